@@ -1,0 +1,1 @@
+"""Gymnasium environments on highway-env: the intersection and following scenarios."""

@@ -1,0 +1,1 @@
+"""Hand-written agents: Risk Maps with and without risk shadowing, simple references."""

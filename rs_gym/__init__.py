@@ -1,0 +1,15 @@
+"""rs_gym: risk shadowing (Puphal & Eggert, 2023) as a filter upstream of behavior planners.
+
+The package holds the method itself (pure numpy/shapely): the path and agent model, the
+closest encounter model, reachability areas and the overlap check. Importing it registers the
+environments ``rs_gym/intersection-v0`` and ``rs_gym/following-v0`` with gymnasium.
+"""
+
+from rs_gym.agent import Agent
+from rs_gym.config import ShadowingConfig
+from rs_gym.path import Path
+from rs_gym.registration import register_envs
+
+__all__ = ["Agent", "Path", "ShadowingConfig"]
+
+register_envs()

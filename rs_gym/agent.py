@@ -1,0 +1,117 @@
+"""Traffic participants: a vehicle on its driving path."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rs_gym._validation import check_finite, check_non_negative, check_positive
+from rs_gym.path import Path
+
+__all__ = ["CAR_LENGTH", "CAR_WIDTH", "TRUCK_LENGTH", "TRUCK_WIDTH", "Agent", "check_agents"]
+
+CAR_LENGTH = 4.5  # [m]
+CAR_WIDTH = 1.8  # [m]
+TRUCK_LENGTH = 12.0  # [m]
+TRUCK_WIDTH = 2.5  # [m]
+
+
+@dataclass(frozen=True)
+class Agent:
+    """A vehicle on its driving path, as the filter and the planner see it.
+
+    The vehicle is a ``length x width`` rectangle centred on ``path.position(s)`` and oriented
+    by ``path.heading(s)``; it drives along the path with ``speed``.
+
+    Attributes:
+        id: Unique name of the agent (e.g. ``"ego"``, ``"car"``, ``"truck"``).
+        path: The agent's driving path.
+        s: Arc length of the vehicle's centre along ``path`` [m].
+        speed: Speed along the path [m/s], >= 0.
+        length: Vehicle length [m], > 0.
+        width: Vehicle width [m], > 0.
+        kind: Free-form vehicle class, e.g. ``"car"`` or ``"truck"``.
+
+    Raises:
+        ValueError: If a field is NaN/inf, ``speed`` is negative, ``length``/``width`` is not
+            positive, ``id`` is empty or ``path`` is not a :class:`Path`.
+
+    Example:
+        >>> road = Path([[0.0, 0.0], [100.0, 0.0]])
+        >>> truck = Agent("truck", road, s=20.0, speed=5.0, length=12.0, width=2.5, kind="truck")
+        >>> truck.position.tolist()
+        [20.0, 0.0]
+    """
+
+    id: str
+    path: Path
+    s: float
+    speed: float
+    length: float = CAR_LENGTH
+    width: float = CAR_WIDTH
+    kind: str = "car"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.id, str) or not self.id:
+            raise ValueError(f"Agent.id must be a non-empty string, got {self.id!r}")
+        if not isinstance(self.path, Path):
+            raise ValueError(
+                f"Agent.path of {self.id!r} must be an rs_gym.Path, got {type(self.path).__name__}"
+                " (wrap the points: Path(points))"
+            )
+        where = f"Agent {self.id!r}"
+        object.__setattr__(self, "s", check_finite(f"{where}: s", self.s))
+        object.__setattr__(self, "speed", check_non_negative(f"{where}: speed", self.speed))
+        object.__setattr__(self, "length", check_positive(f"{where}: length", self.length))
+        object.__setattr__(self, "width", check_positive(f"{where}: width", self.width))
+        if not isinstance(self.kind, str):
+            raise ValueError(f"{where}: kind must be a string, got {self.kind!r}")
+
+    @property
+    def position(self) -> NDArray[np.float64]:
+        """Centre position ``(x, y)`` [m]."""
+        return self.path.position(self.s)
+
+    @property
+    def heading(self) -> float:
+        """Heading [rad] of the path at the centre."""
+        return float(self.path.heading(self.s))
+
+
+def check_agents(ego: Agent, others: Sequence[Agent]) -> tuple[Agent, ...]:
+    """Validate the ego and the other agents of a scene and return ``others`` as a tuple.
+
+    Args:
+        ego: The ego agent.
+        others: The other agents.
+
+    Returns:
+        ``others`` as a tuple.
+
+    Raises:
+        ValueError: If an entry is not an :class:`Agent`, ids are duplicated, or the ego is
+            among the others.
+    """
+    if not isinstance(ego, Agent):
+        raise ValueError(f"ego must be an rs_gym.Agent, got {type(ego).__name__}")
+    if isinstance(others, (str, bytes, Agent)) or not isinstance(others, Sequence):
+        raise ValueError(
+            f"others must be a sequence of rs_gym.Agent, got {type(others).__name__}"
+            " (pass a list, e.g. [car, truck])"
+        )
+    others = tuple(others)
+    seen = set()
+    for k, agent in enumerate(others):
+        if not isinstance(agent, Agent):
+            raise ValueError(f"others[{k}] must be an rs_gym.Agent, got {type(agent).__name__}")
+        if agent.id == ego.id:
+            raise ValueError(
+                f"others[{k}] has the ego's id {ego.id!r}: the ego must not be among the others"
+            )
+        if agent.id in seen:
+            raise ValueError(f"others: duplicate agent id {agent.id!r}; ids must be unique")
+        seen.add(agent.id)
+    return others

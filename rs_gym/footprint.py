@@ -1,0 +1,84 @@
+"""Vehicle shapes: footprints at predicted poses and areas swept along a path.
+
+A footprint is the ``length x width`` rectangle centred on a pose and oriented by its heading.
+All functions are vectorised: numpy for the corners, shapely 2's array functions for polygons.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+
+from rs_gym.agent import Agent
+
+__all__ = ["footprint_corners", "footprint_polygons", "half_diagonal", "swept_areas"]
+
+
+def footprint_corners(
+    xy: ArrayLike, direction: ArrayLike, length: ArrayLike, width: ArrayLike
+) -> NDArray[np.float64]:
+    """Return the four corners of oriented rectangles, counter-clockwise, shape ``(..., 4, 2)``.
+
+    Args:
+        xy: Centres ``(..., 2)``.
+        direction: Unit heading vectors ``(..., 2)``.
+        length: Lengths, broadcastable to ``xy.shape[:-1]``.
+        width: Widths, broadcastable to ``xy.shape[:-1]``.
+    """
+    xy = np.asarray(xy, dtype=float)
+    fwd = np.asarray(direction, dtype=float) * (0.5 * np.asarray(length, dtype=float))[..., None]
+    u = np.asarray(direction, dtype=float)
+    left = (
+        np.stack([-u[..., 1], u[..., 0]], axis=-1)
+        * (0.5 * np.asarray(width, dtype=float))[..., None]
+    )
+    return np.stack([xy - fwd - left, xy + fwd - left, xy + fwd + left, xy - fwd + left], axis=-2)
+
+
+def footprint_polygons(
+    xy: ArrayLike, direction: ArrayLike, length: ArrayLike, width: ArrayLike
+) -> NDArray[np.object_]:
+    """Return shapely footprint polygons, an object array of shape ``xy.shape[:-1]``."""
+    return shapely.polygons(footprint_corners(xy, direction, length, width))
+
+
+def half_diagonal(length: ArrayLike, width: ArrayLike) -> NDArray[np.float64]:
+    """Return the circumradius of a ``length x width`` rectangle (centre to corner) [m]."""
+    return 0.5 * np.hypot(np.asarray(length, dtype=float), np.asarray(width, dtype=float))
+
+
+def swept_areas(
+    agents: Sequence[Agent],
+    lo: ArrayLike,
+    hi: ArrayLike,
+    margin: float = 0.0,
+) -> NDArray[np.object_]:
+    """Return the areas swept by each agent's footprint while its centre moves over ``[lo, hi]``.
+
+    Each area is the path piece ``[lo - length/2, hi + length/2]`` widened by ``width/2`` on
+    each side (flat ends, mitred joins). A ``margin`` > 0 extends the piece by ``margin`` at both
+    ends and widens it by ``margin`` more: a superset of the area inflated by ``margin``
+    (square instead of rounded corners), so a margin never makes an area smaller.
+
+    Args:
+        agents: The agents.
+        lo: ``(n,)`` start of each centre interval [m] along the agent's own path.
+        hi: ``(n,)`` end of each centre interval [m], ``hi >= lo``.
+        margin: Extra safety margin [m], >= 0.
+
+    Returns:
+        ``(n,)`` object array of shapely polygons.
+    """
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    lines = [
+        shapely.LineString(
+            a.path.piece(lo[k] - 0.5 * a.length - margin, hi[k] + 0.5 * a.length + margin)
+        )
+        for k, a in enumerate(agents)
+    ]
+    half_width = np.array([0.5 * a.width + margin for a in agents], dtype=float)
+    return shapely.buffer(lines, half_width, cap_style="flat", join_style="mitre")

@@ -1,0 +1,191 @@
+"""Driving paths: polylines parametrised by arc length."""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["Path"]
+
+_DUPLICATE_TOL = 1e-9  # [m] consecutive points closer than this are merged
+
+
+class Path:
+    """A driving path: a polyline through ``(N, 2)`` points, parametrised by arc length ``l``.
+
+    ``l = 0`` is the first point and ``l = length`` the last. Beyond either end the path is
+    extended straight along the end segment's direction, so a constant-velocity prediction may
+    run past the map. The heading is the direction of the segment that contains ``l``
+    (piecewise constant; sample arcs finely, e.g. every 0.5 m). Consecutive duplicate points
+    are merged.
+
+    All queries accept scalars and arrays; a scalar input gives a scalar (or a single ``(2,)``
+    point), an array input gives an array of matching shape.
+
+    Args:
+        points: ``(N, 2)`` array-like of x, y in metres, N >= 2 distinct points, all finite.
+
+    Raises:
+        ValueError: If ``points`` is not ``(N, 2)``, holds NaN/inf, or has fewer than two
+            distinct points.
+
+    Example:
+        >>> p = Path([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]])
+        >>> p.length
+        20.0
+        >>> p.position(15.0).tolist()
+        [10.0, 5.0]
+        >>> float(p.project([3.0, 1.0]))
+        3.0
+    """
+
+    def __init__(self, points: ArrayLike) -> None:
+        try:
+            pts = np.array(points, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"Path.points must be an (N, 2) array of numbers: {exc}") from None
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise ValueError(f"Path.points must have shape (N, 2), got {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("Path.points must be finite (found NaN or inf)")
+        if len(pts) >= 2:
+            step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+            pts = np.concatenate([pts[:1], pts[1:][step > _DUPLICATE_TOL]])
+        if len(pts) < 2:
+            raise ValueError("Path.points must hold at least 2 distinct points")
+        delta = np.diff(pts, axis=0)
+        seg_len = np.linalg.norm(delta, axis=1)
+        self._points = pts
+        self._points.setflags(write=False)
+        self._seg_len = seg_len
+        self._dirs = delta / seg_len[:, None]
+        self._stations = np.concatenate([[0.0], np.cumsum(seg_len)])
+
+    def __repr__(self) -> str:
+        return f"Path(n_points={len(self._points)}, length={self.length:.2f})"
+
+    @property
+    def points(self) -> NDArray[np.float64]:
+        """The ``(N, 2)`` polyline vertices (read-only, duplicates merged)."""
+        return self._points
+
+    @property
+    def stations(self) -> NDArray[np.float64]:
+        """Arc length of every vertex, ``(N,)``, from 0 to ``length``."""
+        return self._stations
+
+    @property
+    def length(self) -> float:
+        """Total arc length [m]."""
+        return float(self._stations[-1])
+
+    @cached_property
+    def line(self) -> shapely.LineString:
+        """The path as a shapely ``LineString`` (built once)."""
+        return shapely.LineString(self._points)
+
+    @cached_property
+    def _vertex_curvature(self) -> NDArray[np.float64]:
+        turn = np.zeros(len(self._points))
+        if len(self._points) > 2:
+            heading = np.arctan2(self._dirs[:, 1], self._dirs[:, 0])
+            dtheta = np.angle(np.exp(1j * np.diff(heading)))
+            mean_len = 0.5 * (self._seg_len[:-1] + self._seg_len[1:])
+            turn[1:-1] = dtheta / mean_len
+        return turn
+
+    def _segment(self, l_arr: NDArray[np.float64]) -> NDArray[np.intp]:
+        idx = np.searchsorted(self._stations, l_arr, side="right") - 1
+        return np.clip(idx, 0, len(self._seg_len) - 1)
+
+    def position(self, l: ArrayLike) -> NDArray[np.float64]:  # noqa: E741
+        """Return the point at arc length ``l``.
+
+        Args:
+            l: Arc length(s) [m]; any real values (extrapolated beyond the ends).
+
+        Returns:
+            ``(..., 2)`` positions, the shape of ``l`` plus a trailing 2.
+        """
+        l_arr = np.asarray(l, dtype=float)
+        idx = self._segment(l_arr)
+        offset = (l_arr - self._stations[idx])[..., None]
+        return self._points[idx] + offset * self._dirs[idx]
+
+    def heading(self, l: ArrayLike) -> NDArray[np.float64] | float:  # noqa: E741
+        """Return the heading [rad], ``atan2(dy, dx)``, of the segment containing ``l``.
+
+        Args:
+            l: Arc length(s) [m].
+
+        Returns:
+            Heading(s) in ``(-pi, pi]``, the shape of ``l``.
+        """
+        l_arr = np.asarray(l, dtype=float)
+        d = self._dirs[self._segment(l_arr)]
+        result = np.arctan2(d[..., 1], d[..., 0])
+        return float(result) if result.ndim == 0 else result
+
+    def direction(self, l: ArrayLike) -> NDArray[np.float64]:  # noqa: E741
+        """Return the unit tangent ``(cos, sin)`` of the heading at ``l``, shape ``(..., 2)``."""
+        return self._dirs[self._segment(np.asarray(l, dtype=float))]
+
+    def curvature(self, l: ArrayLike) -> NDArray[np.float64] | float:  # noqa: E741
+        """Return the signed curvature [1/m] at ``l`` (positive turning left).
+
+        The curvature is the turning angle at each vertex over the mean length of its two
+        segments (exact for a finely sampled circular arc), linearly interpolated in between;
+        it is 0 at and beyond the ends.
+
+        Args:
+            l: Arc length(s) [m].
+
+        Returns:
+            Curvature(s), the shape of ``l``.
+        """
+        result = np.interp(np.asarray(l, dtype=float), self._stations, self._vertex_curvature)
+        return float(result) if np.ndim(result) == 0 else result
+
+    def project(self, xy: ArrayLike) -> NDArray[np.float64] | float:
+        """Return the arc length of the path point closest to ``xy``.
+
+        Points beyond either end map onto the straight extension there (a negative ``l`` before
+        the start, ``l > length`` past the end), consistent with :meth:`position`.
+
+        Args:
+            xy: A point ``(2,)`` or points ``(..., 2)``.
+
+        Returns:
+            Arc length(s), the shape of ``xy`` without its last axis.
+
+        Raises:
+            ValueError: If ``xy`` is not ``(..., 2)`` or not finite.
+        """
+        pts = np.asarray(xy, dtype=float)
+        if pts.shape[-1:] != (2,):
+            raise ValueError(f"Path.project: xy must have shape (..., 2), got {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("Path.project: xy must be finite")
+        l_arr = shapely.line_locate_point(self.line, shapely.points(pts))
+        before = np.einsum("...i,i->...", pts - self._points[0], self._dirs[0])
+        after = np.einsum("...i,i->...", pts - self._points[-1], self._dirs[-1])
+        l_arr = np.where((l_arr <= 0.0) & (before < 0.0), before, l_arr)
+        l_arr = np.where((l_arr >= self.length) & (after > 0.0), self.length + after, l_arr)
+        return float(l_arr) if np.ndim(l_arr) == 0 else l_arr
+
+    def piece(self, start: float, end: float) -> NDArray[np.float64]:
+        """Return the polyline vertices of the sub-path ``[start, end]`` (``start <= end``).
+
+        Args:
+            start: Arc length where the piece starts [m] (may be negative).
+            end: Arc length where it ends [m] (may exceed ``length``).
+
+        Returns:
+            ``(M, 2)`` vertices, M >= 2 (two equal points when ``start == end``).
+        """
+        inner = (self._stations > start) & (self._stations < end)
+        ends = self.position(np.array([start, end]))
+        return np.concatenate([ends[:1], self._points[inner], ends[1:]])

@@ -1,0 +1,77 @@
+"""Constant-speed prediction of agents along their paths.
+
+Shared by the filter (closest encounters) and the planner (collision risk): every agent is
+predicted along its own path with ``l(t) = s + speed * t`` (see :mod:`rs_gym.footprint` for
+the vehicle shapes at the predicted poses).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rs_gym._validation import check_positive
+from rs_gym.agent import Agent
+
+__all__ = ["predict_arclength", "predict_poses", "time_grid"]
+
+_GRID_TOL = 1e-6  # relative tolerance for "horizon is a multiple of dt"
+
+
+def time_grid(horizon: float, dt: float, *, owner: str = "config") -> NDArray[np.float64]:
+    """Return the prediction times ``0, dt, ..., horizon`` (inclusive).
+
+    Args:
+        horizon: Prediction horizon [s], > 0.
+        dt: Time step [s], > 0 and <= horizon; ``horizon`` must be a multiple of it.
+        owner: Name used in error messages (e.g. ``"ShadowingConfig"``).
+
+    Returns:
+        ``(K + 1,)`` times with ``K = horizon / dt``.
+
+    Raises:
+        ValueError: If a value is not positive or ``horizon`` is not a multiple of ``dt``.
+    """
+    horizon = check_positive(f"{owner}.horizon", horizon)
+    dt = check_positive(f"{owner}.dt", dt)
+    if dt > horizon:
+        raise ValueError(f"{owner}.dt ({dt}) must not exceed {owner}.horizon ({horizon})")
+    steps = round(horizon / dt)
+    if abs(steps * dt - horizon) > _GRID_TOL * horizon:
+        raise ValueError(
+            f"{owner}.horizon ({horizon}) must be a multiple of {owner}.dt ({dt});"
+            f" e.g. horizon={steps * dt:g}"
+        )
+    return np.arange(steps + 1) * dt
+
+
+def predict_arclength(agents: Sequence[Agent], times: ArrayLike) -> NDArray[np.float64]:
+    """Return the constant-speed arc lengths ``s + speed * t``, shape ``(n_agents, n_times)``."""
+    t = np.asarray(times, dtype=float)
+    s = np.array([a.s for a in agents], dtype=float)
+    v = np.array([a.speed for a in agents], dtype=float)
+    return s[:, None] + v[:, None] * t[None, :]
+
+
+def predict_poses(
+    agents: Sequence[Agent], times: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Predict every agent at constant speed along its own path.
+
+    Args:
+        agents: The agents to predict.
+        times: ``(T,)`` prediction times [s].
+
+    Returns:
+        ``(l, xy, direction)``: arc lengths ``(n, T)``, centre positions ``(n, T, 2)`` and unit
+        heading vectors ``(n, T, 2)``.
+    """
+    arclength = predict_arclength(agents, times)
+    xy = np.empty((*arclength.shape, 2))
+    direction = np.empty((*arclength.shape, 2))
+    for k, agent in enumerate(agents):
+        xy[k] = agent.path.position(arclength[k])
+        direction[k] = agent.path.direction(arclength[k])
+    return arclength, xy, direction
