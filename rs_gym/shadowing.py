@@ -1,0 +1,143 @@
+"""Risk shadowing: filter the agents that cannot reach the ego (paper, section II).
+
+Three steps, recomputed from scratch at every call (no memory):
+
+1. closest encounter for every pair of all agents, ego included (group interactions, from
+   every agent's perspective): :mod:`rs_gym.encounter`;
+2. reachability areas ending at each agent's first collision point: :mod:`rs_gym.reachability`;
+3. overlap check: another agent is *filtered* iff its area does not come within ``d_thr`` of
+   the ego's area. The ego is never filtered.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+
+from rs_gym.agent import Agent, check_agents
+from rs_gym.config import ShadowingConfig
+from rs_gym.encounter import CollisionPoint, collision_encounters
+from rs_gym.footprint import swept_areas
+from rs_gym.reachability import collision_points_by_agent, reachability_intervals
+
+__all__ = ["ShadowingResult", "risk_shadowing"]
+
+
+@dataclass(frozen=True)
+class ShadowingResult:
+    """What risk shadowing found, with everything needed to explain it.
+
+    Attributes:
+        ego: The ego's id.
+        filtered: Ids of the other agents that cannot reach the ego, in input order.
+        relevant: Ids of the other agents to keep for the planner, in input order.
+        reachability: 1-D reachability interval ``(lo, hi)`` along its own path of every agent,
+            ego included [m].
+        collision_points: Every agent's collision points, sorted along its path.
+        blocked_by: Per agent, the id whose collision point ends its reachability area (None:
+            the area ends at the prediction horizon).
+        distances: Per other agent, the distance between its 2-D reachability area and the
+            ego's [m]; filtered iff ``>= d_thr``.
+        areas: The 2-D reachability area (shapely polygon) of every agent, ego included, as
+            used by the overlap check (margin included); for plots and overlays.
+        config: The settings used.
+    """
+
+    ego: str
+    filtered: tuple[str, ...]
+    relevant: tuple[str, ...]
+    reachability: dict[str, tuple[float, float]]
+    collision_points: dict[str, tuple[CollisionPoint, ...]]
+    blocked_by: dict[str, str | None]
+    distances: dict[str, float]
+    areas: dict[str, shapely.Polygon] = field(repr=False)
+    config: ShadowingConfig = field(default_factory=ShadowingConfig)
+
+    def select(self, others: Sequence[Agent]) -> list[Agent]:
+        """Return the relevant agents among ``others`` (the planner's input), in their order."""
+        keep = set(self.relevant)
+        return [a for a in others if a.id in keep]
+
+    def explain(self, agent_id: str) -> str:
+        """Return one sentence saying why ``agent_id`` is filtered or kept.
+
+        Raises:
+            ValueError: If ``agent_id`` is not one of the agents of this result.
+        """
+        if agent_id not in self.reachability:
+            raise ValueError(f"unknown agent id {agent_id!r}; known: {sorted(self.reachability)}")
+        lo, hi = self.reachability[agent_id]
+        blocker = self.blocked_by[agent_id]
+        if blocker is None:
+            ends = f"[{lo:.1f}, {hi:.1f}] m, ends at the {self.config.horizon:g} s horizon"
+        else:
+            point = next(p for p in self.collision_points[agent_id] if p.other == blocker)
+            ends = (
+                f"[{lo:.1f}, {hi:.1f}] m, ends at its collision point with {blocker!r}"
+                f" (in {point.tce:.1f} s, {point.dce:.2f} m apart)"
+            )
+        if agent_id == self.ego:
+            return f"{agent_id}: the ego (never filtered); reachability area {ends}"
+        gap = self.distances[agent_id]
+        verdict = "filtered" if agent_id in self.filtered else "relevant"
+        relation = ">=" if verdict == "filtered" else "<"
+        return (
+            f"{agent_id}: {verdict}; reachability area {ends}; {gap:.2f} m from the ego's area"
+            f" ({relation} d_thr {self.config.d_thr:g} m)"
+        )
+
+    def summary(self) -> str:
+        """Return :meth:`explain` for every agent, one line each (ego first)."""
+        return "\n".join(self.explain(key) for key in self.reachability)
+
+
+def risk_shadowing(
+    ego: Agent, others: Sequence[Agent], config: ShadowingConfig | None = None
+) -> ShadowingResult:
+    """Find the other agents that cannot reach the ego because others block their way.
+
+    Args:
+        ego: The ego agent.
+        others: The other agents (unique ids, ego not among them).
+        config: Settings; defaults to ``ShadowingConfig()``.
+
+    Returns:
+        The :class:`ShadowingResult`: filtered and relevant ids with the collision points,
+        reachability areas and distances that explain them.
+
+    Raises:
+        ValueError: On invalid agents (see :func:`rs_gym.agent.check_agents`) or config.
+
+    Example:
+        >>> from rs_gym import Path
+        >>> road = Path([[0.0, 0.0], [200.0, 0.0]])
+        >>> ego = Agent("ego", road, s=10.0, speed=10.0)
+        >>> middle = Agent("middle", road, s=30.0, speed=0.0)  # stopped ahead of the ego
+        >>> front = Agent("front", road, s=60.0, speed=10.0)
+        >>> risk_shadowing(ego, [middle, front]).filtered
+        ('front',)
+    """
+    config = ShadowingConfig() if config is None else config
+    if not isinstance(config, ShadowingConfig):
+        raise ValueError(f"config must be a ShadowingConfig, got {type(config).__name__}")
+    others = check_agents(ego, others)
+    agents = (ego, *others)
+    points = collision_points_by_agent(agents, collision_encounters(agents, config))
+    lo, hi, blocked_by = reachability_intervals(agents, points, config.horizon)
+    areas = swept_areas(agents, lo, hi, config.margin)
+    gaps = shapely.distance(areas[0], areas[1:]) if others else np.empty(0)
+    filtered = tuple(a.id for a, gap in zip(others, gaps, strict=True) if gap >= config.d_thr)
+    return ShadowingResult(
+        ego=ego.id,
+        filtered=filtered,
+        relevant=tuple(a.id for a in others if a.id not in set(filtered)),
+        reachability={a.id: (float(lo[k]), float(hi[k])) for k, a in enumerate(agents)},
+        collision_points=points,
+        blocked_by={a.id: blocked_by[k] for k, a in enumerate(agents)},
+        distances={a.id: float(gap) for a, gap in zip(others, gaps, strict=True)},
+        areas={a.id: areas[k] for k, a in enumerate(agents)},
+        config=config,
+    )

@@ -1,0 +1,227 @@
+"""Risk shadowing on the paper's cases, and its properties on random scenes."""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rs_gym import Agent, ShadowingConfig, closest_encounter, risk_shadowing
+from rs_gym.examples import following_example, grid_paths, straight_path, truck_example
+
+PATHS = grid_paths(blocks=1, spacing=60.0)
+
+
+# --- the paper's cases ------------------------------------------------------------------------
+
+
+def test_truck_example_filters_the_car_and_keeps_the_truck() -> None:
+    ego, others = truck_example()
+    result = risk_shadowing(ego, others)
+    assert result.filtered == ("car",)
+    assert result.relevant == ("truck",)
+    # Why: the car's reachability area ends at its collision point with the truck.
+    assert result.blocked_by["car"] == "truck"
+    car_lo, car_hi = result.reachability["car"]
+    truck_point = next(p for p in result.collision_points["car"] if p.other == "truck")
+    assert car_hi == truck_point.l
+    # The car would meet the ego too, but only after the truck: that point is disregarded.
+    ego_point = next(p for p in result.collision_points["car"] if p.other == "ego")
+    assert ego_point.l > car_hi
+    assert result.distances["car"] >= result.config.d_thr
+    assert "filtered" in result.explain("car") and "'truck'" in result.explain("car")
+    assert [a.id for a in result.select(others)] == ["truck"]
+
+
+def test_truck_already_past_the_car_keeps_the_car() -> None:
+    ego, others = truck_example(truck_passed=True)
+    result = risk_shadowing(ego, others)
+    assert result.filtered == ()
+    assert result.blocked_by["car"] == "ego"
+    assert result.distances["car"] < result.config.d_thr
+
+
+def test_following_with_a_strongly_braking_middle_car_filters_the_front_car() -> None:
+    ego, others = following_example(middle_speed=2.0)
+    result = risk_shadowing(ego, others)
+    assert result.filtered == ("front",)
+    assert result.blocked_by["ego"] == "middle"
+
+
+def test_following_at_similar_speeds_keeps_everyone() -> None:
+    for speed in (11.0, 12.0, 13.0):
+        ego, others = following_example(middle_speed=speed)
+        assert risk_shadowing(ego, others).filtered == ()
+
+
+def test_the_ego_is_never_filtered_and_has_an_area() -> None:
+    ego, others = truck_example()
+    result = risk_shadowing(ego, others)
+    assert ego.id not in result.filtered + result.relevant
+    assert set(result.reachability) == {"ego", "car", "truck"}
+    assert result.areas["ego"].area > 0.0
+    assert "never filtered" in result.explain("ego")
+    with pytest.raises(ValueError, match="unknown agent id"):
+        result.explain("bus")
+
+
+def test_no_others() -> None:
+    ego, _ = truck_example()
+    result = risk_shadowing(ego, [])
+    assert result.filtered == result.relevant == ()
+    assert result.reachability["ego"] == (ego.s, ego.s + ego.speed * 8.0)
+    assert result.blocked_by["ego"] is None
+
+
+def test_reachability_without_collision_ends_at_the_horizon() -> None:
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=10.0, speed=10.0)
+    far = Agent("far", straight_path((0.0, 50.0), (300.0, 50.0)), s=10.0, speed=5.0)
+    result = risk_shadowing(ego, [far], ShadowingConfig(horizon=6.0))
+    assert result.reachability == {"ego": (10.0, 70.0), "far": (10.0, 40.0)}
+    assert result.filtered == ("far",)
+
+
+def test_2d_area_is_the_swept_footprint() -> None:
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=10.0, speed=10.0, length=4.0, width=2.0)
+    result = risk_shadowing(ego, [], ShadowingConfig(horizon=5.0, margin=0.5))
+    expected = shapely.box(10.0 - 2.0 - 0.5, -1.5, 60.0 + 2.0 + 0.5, 1.5)
+    assert result.areas["ego"].symmetric_difference(expected).area == pytest.approx(0.0, abs=1e-9)
+
+
+def test_margin_keeps_an_agent_just_outside_the_threshold() -> None:
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=10.0, speed=0.0)
+    # A parallel lane whose footprints pass 1.2 m away: beyond d_thr = 1, so filtered ...
+    side = Agent("side", straight_path((0.0, 3.0), (300.0, 3.0)), s=10.0, speed=5.0)
+    assert risk_shadowing(ego, [side]).filtered == ("side",)
+    # ... but a 0.2 m margin brings the areas within d_thr.
+    assert risk_shadowing(ego, [side], ShadowingConfig(margin=0.2)).filtered == ()
+
+
+def test_agents_already_overlapping() -> None:
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=10.0, speed=5.0)
+    rammed = Agent("rammed", road, s=12.0, speed=0.0)
+    result = risk_shadowing(ego, [rammed])
+    assert result.reachability["ego"] == (10.0, 10.0)
+    assert result.relevant == ("rammed",)
+
+
+# --- properties on random scenes --------------------------------------------------------------
+
+
+@st.composite
+def agents(draw: st.DrawFn, agent_id: str, far: bool = False) -> Agent:
+    path = PATHS[draw(st.integers(0, len(PATHS) - 1))]
+    if far:
+        path = type(path)(path.points + 10_000.0)
+    truck = draw(st.booleans())
+    return Agent(
+        agent_id,
+        path,
+        s=draw(st.floats(-10.0, path.length + 10.0)),
+        speed=draw(st.floats(0.0, 20.0)),
+        length=12.0 if truck else draw(st.floats(3.0, 6.0)),
+        width=2.5 if truck else draw(st.floats(1.5, 2.2)),
+        kind="truck" if truck else "car",
+    )
+
+
+@st.composite
+def scenes(draw: st.DrawFn, max_others: int = 8) -> tuple[Agent, list[Agent]]:
+    n = draw(st.integers(0, max_others))
+    return draw(agents("ego")), [draw(agents(f"a{k}")) for k in range(n)]
+
+
+configs = st.builds(
+    ShadowingConfig,
+    horizon=st.sampled_from([4.0, 8.0]),
+    dt=st.sampled_from([0.1, 0.2]),
+    d_thr=st.floats(0.2, 2.0),
+)
+
+PROPERTY = settings(max_examples=60, deadline=None)
+
+
+@PROPERTY
+@given(scene=scenes(), config=configs, seed=st.integers(0, 2**32 - 1))
+def test_result_does_not_depend_on_the_order_of_others(
+    scene: tuple[Agent, list[Agent]], config: ShadowingConfig, seed: int
+) -> None:
+    ego, others = scene
+    shuffled = list(others)
+    random.Random(seed).shuffle(shuffled)
+    a, b = risk_shadowing(ego, others, config), risk_shadowing(ego, shuffled, config)
+    assert set(a.filtered) == set(b.filtered)
+    assert a.reachability == b.reachability
+    assert a.blocked_by == b.blocked_by
+    assert [o.id for o in shuffled if o.id in b.filtered] == list(b.filtered)  # input order
+
+
+@PROPERTY
+@given(scene=scenes(), far=st.lists(st.integers(0, 10**6), min_size=1, max_size=3), data=st.data())
+def test_an_agent_that_never_comes_near_is_filtered(
+    scene: tuple[Agent, list[Agent]], far: list[int], data: st.DataObject
+) -> None:
+    ego, others = scene
+    distant = [data.draw(agents(f"far{k}", far=True)) for k in range(len(far))]
+    result = risk_shadowing(ego, others + distant)
+    assert {a.id for a in distant} <= set(result.filtered)
+
+
+@PROPERTY
+@given(scene=scenes(), margin=st.floats(0.0, 5.0))
+def test_margin_never_filters_more(scene: tuple[Agent, list[Agent]], margin: float) -> None:
+    ego, others = scene
+    plain = risk_shadowing(ego, others)
+    safer = risk_shadowing(ego, others, ShadowingConfig(margin=margin))
+    assert set(safer.filtered) <= set(plain.filtered)
+
+
+@PROPERTY
+@given(scene=scenes(), config=configs)
+def test_deterministic_and_consistent(
+    scene: tuple[Agent, list[Agent]], config: ShadowingConfig
+) -> None:
+    ego, others = scene
+    first, second = risk_shadowing(ego, others, config), risk_shadowing(ego, others, config)
+    assert dataclasses.replace(first, areas={}) == dataclasses.replace(second, areas={})
+    assert set(first.filtered) | set(first.relevant) == {a.id for a in others}
+    assert not set(first.filtered) & set(first.relevant)
+    for agent in (ego, *others):
+        lo, hi = first.reachability[agent.id]
+        assert lo == agent.s and agent.s <= hi <= agent.s + agent.speed * config.horizon + 1e-9
+        points = first.collision_points[agent.id]
+        assert [p.l for p in points] == sorted(p.l for p in points)
+        assert all(p.dce < config.d_thr for p in points)
+        assert (first.blocked_by[agent.id] is None) == (not points)
+    for other in others:
+        gap = first.distances[other.id]
+        assert np.isfinite(gap) and gap >= 0.0
+        assert (other.id in first.filtered) == (gap >= config.d_thr)
+
+
+@settings(max_examples=40, deadline=None)
+@given(scene=scenes(max_others=5), config=configs)
+def test_culled_encounters_equal_the_exhaustive_pairwise_model(
+    scene: tuple[Agent, list[Agent]], config: ShadowingConfig
+) -> None:
+    ego, others = scene
+    agents_ = (ego, *others)
+    result = risk_shadowing(ego, others, config)
+    for i, a in enumerate(agents_):
+        for b in agents_[i + 1 :]:
+            enc = closest_encounter(a, b, config)
+            found = [p for p in result.collision_points[a.id] if p.other == b.id]
+            assert bool(found) == enc.collision
+            if found:
+                assert found[0].dce == pytest.approx(enc.dce, abs=1e-12)
+                assert found[0].tce == pytest.approx(enc.tce)
+                assert found[0].l == pytest.approx(enc.l_a)
