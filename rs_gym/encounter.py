@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from rs_gym.agent import Agent
 from rs_gym.config import ShadowingConfig
-from rs_gym.footprint import footprint_corners, half_diagonal
+from rs_gym.footprint import footprint_corners, half_diagonal, separation_lower_bound
 from rs_gym.prediction import predict_poses
 
 __all__ = ["CollisionPoint", "Encounter", "closest_encounter", "collision_encounters"]
@@ -148,24 +148,24 @@ def closest_encounter(a: Agent, b: Agent, config: ShadowingConfig | None = None)
     return _encounter(a, b, dist, times, arclength, xy, config.d_thr)
 
 
-def _corridors(
-    agents: Sequence[Agent],
-    lo: NDArray[np.float64],
-    hi: NDArray[np.float64],
-    radius: NDArray[np.float64],
-) -> NDArray[np.object_]:
-    """Return areas that contain every footprint whose centre lies on the path over [lo, hi].
+def _candidate_pairs(
+    xy: NDArray[np.float64], radius: NDArray[np.float64], d_thr: float
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Return the pairs ``(i < j)`` whose predicted footprints may come within ``d_thr``.
 
-    Each is the path piece buffered by the footprint's half diagonal (round caps): a superset of
-    the swept footprints even on curves, where the corners stick out of a width-wide band.
+    Every footprint at a prediction time lies in the axis-aligned box of the agent's predicted
+    centres padded by its half diagonal; two agents whose boxes, padded by ``d_thr / 2`` more,
+    do not intersect cannot come within ``d_thr``. The box pairs come from a shapely
+    ``STRtree`` (envelope queries only, no exact geometry), so this scales to large scenes.
     """
-    geoms = [
-        shapely.LineString(a.path.piece(lo[k], hi[k]))
-        if hi[k] > lo[k]
-        else shapely.Point(a.position)
-        for k, a in enumerate(agents)
-    ]
-    return shapely.buffer(geoms, radius, quad_segs=4)
+    pad = (radius + 0.5 * d_thr)[:, None]
+    lo, hi = xy.min(axis=1) - pad, xy.max(axis=1) + pad
+    boxes = shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1])
+    left, right = shapely.STRtree(boxes).query(boxes)
+    keep = left < right
+    left, right = left[keep], right[keep]
+    order = np.lexsort((right, left))
+    return left[order], right[order]
 
 
 def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> list[Encounter]:
@@ -174,14 +174,16 @@ def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> li
     Gives the same encounters as :func:`closest_encounter` on every pair (i < j, in input
     order), but culls cheaply first, exactly (no encounter with ``DCE < d_thr`` is lost):
 
-    1. pairs whose prediction corridors (the path pieces covered over the horizon, widened by
-       the footprints' half diagonals) do not come within ``d_thr`` of each other cannot have a
-       collision point (shapely ``STRtree``);
-    2. for the remaining pairs, time steps whose centre distance minus both half diagonals is
-       at least ``d_thr`` cannot bring the footprints closer than ``d_thr``;
-    3. the footprint distance is computed only at the remaining (pair, time) entries. If the
-       minimum over those is below ``d_thr`` it is the true DCE, since every skipped entry is
-       at least ``d_thr`` away.
+    1. pairs whose padded bounding boxes of predicted footprints do not meet
+       (:func:`_candidate_pairs`);
+    2. (pair, time) entries whose centre distance minus both half diagonals is at least
+       ``d_thr``;
+    3. entries whose separating-axis gap (:func:`rs_gym.footprint.separation_lower_bound`) is
+       at least ``d_thr``.
+
+    Every culled entry is at least ``d_thr`` away, so the shapely footprint distance is needed
+    only at the remaining entries: if their minimum is below ``d_thr`` it is the true DCE, and
+    the first entry attaining it is the true TCE.
 
     Args:
         agents: All agents of the scene (ego included), unique ids.
@@ -190,36 +192,41 @@ def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> li
     Returns:
         The colliding pairs' encounters, ordered by (i, j).
     """
-    n = len(agents)
-    if n < 2:
+    if len(agents) < 2:
         return []
     times = config.times
     d_thr = config.d_thr
     arclength, xy, direction = predict_poses(agents, times)
-    length = np.array([a.length for a in agents])
-    width = np.array([a.width for a in agents])
-    speed = np.array([a.speed for a in agents])
-    start = np.array([a.s for a in agents])
+    size = np.array([[a.length, a.width] for a in agents])
+    radius = half_diagonal(size[:, 0], size[:, 1])
 
-    radius = half_diagonal(length, width)
-    corridors = _corridors(agents, start, start + speed * times[-1], radius)
-    left, right = shapely.STRtree(corridors).query(corridors, predicate="dwithin", distance=d_thr)
-    keep = left < right
-    pi, pj = left[keep], right[keep]
-    if len(pi) == 0:
-        return []
-    order = np.lexsort((pj, pi))
-    pi, pj = pi[order], pj[order]
-
+    pi, pj = _candidate_pairs(xy, radius, d_thr)
     centre = np.linalg.norm(xy[pi] - xy[pj], axis=-1)  # (pairs, T)
-    candidate = centre - (radius[pi] + radius[pj])[:, None] < d_thr
-    rows, cols = np.nonzero(candidate)
+    rows, cols = np.nonzero(centre - (radius[pi] + radius[pj])[:, None] < d_thr)
+    a, b = pi[rows], pj[rows]
+    bound = separation_lower_bound(
+        xy[a, cols], direction[a, cols], size[a], xy[b, cols], direction[b, cols], size[b]
+    )
+    near = bound < d_thr
+    rows, cols, a, b = rows[near], cols[near], a[near], b[near]
     if len(rows) == 0:
         return []
-    corners = footprint_corners(xy, direction, length[:, None], width[:, None])  # (n, T, 4, 2)
-    dist = np.full(candidate.shape, np.inf)
+
+    # One polygon per distinct (agent, time) footprint needed.
+    n_times = len(times)
+    keys, inverse = np.unique(
+        np.concatenate([a * n_times + cols, b * n_times + cols]), return_inverse=True
+    )
+    corners = footprint_corners(
+        xy.reshape(-1, 2)[keys],
+        direction.reshape(-1, 2)[keys],
+        size[keys // n_times, 0],
+        size[keys // n_times, 1],
+    )
+    polygons = shapely.polygons(corners)
+    dist = np.full((len(pi), n_times), np.inf)
     dist[rows, cols] = shapely.distance(
-        shapely.polygons(corners[pi[rows], cols]), shapely.polygons(corners[pj[rows], cols])
+        polygons[inverse[: len(rows)]], polygons[inverse[len(rows) :]]
     )
     colliding = np.nonzero(dist.min(axis=1) < d_thr)[0]
     return [

@@ -14,7 +14,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from rs_gym.agent import Agent
 
-__all__ = ["footprint_corners", "footprint_polygons", "half_diagonal", "swept_areas"]
+__all__ = [
+    "footprint_corners",
+    "footprint_polygons",
+    "half_diagonal",
+    "separation_lower_bound",
+    "swept_areas",
+]
 
 
 def footprint_corners(
@@ -48,6 +54,47 @@ def footprint_polygons(
 def half_diagonal(length: ArrayLike, width: ArrayLike) -> NDArray[np.float64]:
     """Return the circumradius of a ``length x width`` rectangle (centre to corner) [m]."""
     return 0.5 * np.hypot(np.asarray(length, dtype=float), np.asarray(width, dtype=float))
+
+
+def separation_lower_bound(
+    xy_a: NDArray[np.float64],
+    dir_a: NDArray[np.float64],
+    size_a: NDArray[np.float64],
+    xy_b: NDArray[np.float64],
+    dir_b: NDArray[np.float64],
+    size_b: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Return a lower bound on the distance between pairs of footprints, for cheap culling.
+
+    The largest gap between the two rectangles' projections onto their four edge normals
+    (the separating axis test): projecting onto a unit axis never increases a distance, so the
+    gap is at most the true footprint distance. It is <= 0 when the rectangles overlap.
+
+    Args:
+        xy_a: Centres of the first footprints ``(m, 2)``.
+        dir_a: Their unit headings ``(m, 2)``.
+        size_a: Their ``(length, width)`` ``(m, 2)``.
+        xy_b: Centres of the second footprints ``(m, 2)``.
+        dir_b: Their unit headings ``(m, 2)``.
+        size_b: Their ``(length, width)`` ``(m, 2)``.
+
+    Returns:
+        ``(m,)`` lower bounds [m] (negative when the projections overlap on every axis).
+    """
+    normal_a = np.stack([-dir_a[:, 1], dir_a[:, 0]], axis=-1)
+    normal_b = np.stack([-dir_b[:, 1], dir_b[:, 0]], axis=-1)
+    delta = xy_b - xy_a
+    half_a, half_b = 0.5 * size_a, 0.5 * size_b
+    bound = np.full(len(delta), -np.inf)
+    for axis in (dir_a, normal_a, dir_b, normal_b):
+        reach = (
+            half_a[:, 0] * np.abs(np.sum(dir_a * axis, axis=-1))
+            + half_a[:, 1] * np.abs(np.sum(normal_a * axis, axis=-1))
+            + half_b[:, 0] * np.abs(np.sum(dir_b * axis, axis=-1))
+            + half_b[:, 1] * np.abs(np.sum(normal_b * axis, axis=-1))
+        )
+        bound = np.maximum(bound, np.abs(np.sum(delta * axis, axis=-1)) - reach)
+    return bound
 
 
 def swept_areas(

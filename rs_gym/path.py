@@ -133,6 +133,13 @@ class Path:
         """Return the unit tangent ``(cos, sin)`` of the heading at ``l``, shape ``(..., 2)``."""
         return self._dirs[self._segment(np.asarray(l, dtype=float))]
 
+    def pose(self, l: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:  # noqa: E741
+        """Return ``(position(l), direction(l))`` with one segment look-up (the hot path)."""
+        l_arr = np.asarray(l, dtype=float)
+        idx = self._segment(l_arr)
+        direction = self._dirs[idx]
+        return self._points[idx] + (l_arr - self._stations[idx])[..., None] * direction, direction
+
     def curvature(self, l: ArrayLike) -> NDArray[np.float64] | float:  # noqa: E741
         """Return the signed curvature [1/m] at ``l`` (positive turning left).
 

@@ -72,6 +72,5 @@ def predict_poses(
     xy = np.empty((*arclength.shape, 2))
     direction = np.empty((*arclength.shape, 2))
     for k, agent in enumerate(agents):
-        xy[k] = agent.path.position(arclength[k])
-        direction[k] = agent.path.direction(arclength[k])
+        xy[k], direction[k] = agent.path.pose(arclength[k])
     return arclength, xy, direction

@@ -28,6 +28,7 @@ def test_truck_example_filters_the_car_and_keeps_the_truck() -> None:
     # Why: the car's reachability area ends at its collision point with the truck.
     assert result.blocked_by["car"] == "truck"
     car_lo, car_hi = result.reachability["car"]
+    assert car_lo == others[0].s
     truck_point = next(p for p in result.collision_points["car"] if p.other == "truck")
     assert car_hi == truck_point.l
     # The car would meet the ego too, but only after the truck: that point is disregarded.

@@ -109,7 +109,7 @@ def test_others_single_agent_instead_of_sequence() -> None:
 
 
 def test_ego_not_an_agent() -> None:
-    with pytest.raises(ValueError, match="ego must be an rs_gym.Agent"):
+    with pytest.raises(ValueError, match=r"ego must be an rs_gym\.Agent"):
         risk_shadowing("ego", [])  # type: ignore[arg-type]
 
 

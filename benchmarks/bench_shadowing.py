@@ -1,0 +1,68 @@
+"""Median time of one ``risk_shadowing`` call for n = 3, 10, 30, 100 agents.
+
+Random agents on urban-grid paths (``rs_gym.examples.random_scene``): a sparse 3 x 3-block grid
+(80 m blocks) and a dense single crossing area (one 60 m block), so both the culling and the
+per-time-step distances are exercised. Pinned to one core where the OS allows it.
+
+Run: ``python benchmarks/bench_shadowing.py [--repeats 30]``. Targets (one core of the 2-core
+dev machine): n = 3 at most 1 ms, n = 100 at most 50 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import numpy as np
+
+from rs_gym import risk_shadowing
+from rs_gym.examples import grid_paths, random_scene
+
+SIZES = (3, 10, 30, 100)
+TARGETS_MS = {3: 1.0, 100: 50.0}
+
+
+def pin_to_one_core() -> None:
+    """Run on one core, as the targets are stated for one core."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+
+
+def median_ms(n: int, paths: list, repeats: int, seed: int) -> tuple[float, float]:
+    """Return the median call time [ms] over ``repeats`` scenes and the mean relevant count."""
+    rng = np.random.default_rng(seed)
+    scenes = [random_scene(n, rng, paths=paths) for _ in range(repeats)]
+    risk_shadowing(*scenes[0])  # warm-up
+    times, relevant = [], []
+    for ego, others in scenes:
+        start = time.perf_counter()
+        result = risk_shadowing(ego, others)
+        times.append(time.perf_counter() - start)
+        relevant.append(len(result.relevant))
+    return 1e3 * statistics.median(times), float(np.mean(relevant))
+
+
+def main() -> None:
+    """Print the table of median times."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=30, help="scenes per size")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    pin_to_one_core()
+    grids = {
+        "sparse (3x3 blocks of 80 m)": grid_paths(blocks=3, spacing=80.0),
+        "dense (1 block of 60 m)": grid_paths(blocks=1, spacing=60.0),
+    }
+    print(f"risk_shadowing, median of {args.repeats} random scenes, one core")
+    print(f"{'grid':<28} {'n':>4} {'median ms':>10} {'relevant':>9} {'target ms':>10}")
+    for name, paths in grids.items():
+        for n in SIZES:
+            ms, relevant = median_ms(n, paths, args.repeats, args.seed)
+            target = f"{TARGETS_MS[n]:.0f}" if n in TARGETS_MS else "-"
+            print(f"{name:<28} {n:>4} {ms:>10.2f} {relevant:>9.1f} {target:>10}")
+
+
+if __name__ == "__main__":
+    main()
