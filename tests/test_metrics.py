@@ -1,0 +1,89 @@
+"""Episode metrics on hand-made series with known values."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rs_gym.metrics import episode_metrics, sign_changes
+
+
+def test_constant_speed_episode() -> None:
+    t = np.arange(0.0, 10.01, 0.1)
+    m = episode_metrics(
+        t, np.full_like(t, 10.0), np.zeros_like(t), collided=False, goal_reached=True
+    )
+    assert m.rms_jerk == 0.0 and m.max_abs_jerk == 0.0
+    assert m.rms_accel == 0.0 and m.accel_sign_changes == 0
+    assert m.mean_speed == pytest.approx(10.0)
+    assert m.time_to_goal == pytest.approx(10.0)
+    assert m.duration == pytest.approx(10.0)
+    assert math.isnan(m.min_gap) and math.isnan(m.filtered_fraction)
+
+
+def test_accelerate_then_brake() -> None:
+    # 1 s at +2 m/s^2, 1 s at -2 m/s^2, sampled every 0.5 s.
+    t = np.array([0.0, 0.5, 1.0, 1.5, 2.0])
+    a = np.array([2.0, 2.0, -2.0, -2.0, -2.0])
+    v = np.array([10.0, 11.0, 12.0, 11.0, 10.0])
+    m = episode_metrics(t, v, a, collided=True, goal_reached=False)
+    # Jerk: one step of -4 m/s^2 over 0.5 s = -8 m/s^3 among four differences.
+    assert m.max_abs_jerk == pytest.approx(8.0)
+    assert m.rms_jerk == pytest.approx(math.sqrt(64.0 / 4.0))
+    assert m.rms_accel == pytest.approx(2.0)
+    assert m.max_abs_accel == pytest.approx(2.0)
+    assert m.accel_sign_changes == 1
+    assert m.mean_speed == pytest.approx(11.0)  # trapezoid: (10.5 + 11.5 + 11.5 + 10.5) / 4
+    assert m.collided and not m.goal_reached and math.isnan(m.time_to_goal)
+
+
+def test_given_jerk_gap_and_filtering() -> None:
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    m = episode_metrics(
+        t,
+        [5.0, 5.0, 5.0, 5.0],
+        [0.0, 0.0, 0.0, 0.0],
+        jerk=[0.0, 3.0, -4.0, 0.0],
+        gap=[8.0, 3.5, 2.25, 6.0],
+        filtered=[[True, False], [True, False], [False, False], [False, False]],
+        collided=False,
+        goal_reached=False,
+    )
+    assert m.max_abs_jerk == 4.0
+    assert m.rms_jerk == pytest.approx(math.sqrt(25.0 / 4.0))
+    assert m.min_gap == 2.25
+    assert m.filtered_fraction == pytest.approx(2.0 / 8.0)
+
+
+def test_sign_changes_respect_the_deadband() -> None:
+    assert sign_changes([0.09, -0.09, 0.09, -0.09]) == 0
+    assert sign_changes([0.2, -0.2, 0.2, -0.2]) == 3
+    assert sign_changes([0.5, 0.0, 0.0, 0.5, -0.5]) == 1
+    assert sign_changes([0.5, -0.5], deadband=1.0) == 0
+    assert sign_changes([]) == 0
+
+
+def test_single_sample() -> None:
+    m = episode_metrics([0.0], [3.0], [0.0], collided=False, goal_reached=False)
+    assert m.mean_speed == 3.0 and m.duration == 0.0 and math.isnan(m.rms_jerk)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"time": [0.0, 0.0]}, "time must increase strictly"),
+        ({"time": []}, "time must be a non-empty"),
+        ({"speed": [1.0]}, "speed must have one entry per time sample"),
+        ({"acceleration": [0.0, math.nan]}, "acceleration must be finite"),
+        ({"gap": [1.0, 2.0, 3.0]}, "gap must have one entry per time sample"),
+        ({"filtered": [[True]]}, "filtered must have one row per time sample"),
+        ({"deadband": -0.1}, "deadband must be >= 0"),
+    ],
+)
+def test_bad_series(kwargs: dict, message: str) -> None:
+    args = {"time": [0.0, 1.0], "speed": [1.0, 1.0], "acceleration": [0.0, 0.0]}
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=message):
+        episode_metrics(**args, collided=False, goal_reached=False)
