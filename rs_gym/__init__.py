@@ -8,6 +8,7 @@ environments ``rs_gym/intersection-v0`` and ``rs_gym/following-v0`` with gymnasi
 from rs_gym.agent import Agent
 from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import CollisionPoint, Encounter, closest_encounter
+from rs_gym.multipath import MultiPathResult, risk_shadowing_multipath
 from rs_gym.path import Path
 from rs_gym.registration import register_envs
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
@@ -16,11 +17,13 @@ __all__ = [
     "Agent",
     "CollisionPoint",
     "Encounter",
+    "MultiPathResult",
     "Path",
     "ShadowingConfig",
     "ShadowingResult",
     "closest_encounter",
     "risk_shadowing",
+    "risk_shadowing_multipath",
 ]
 
 register_envs()
