@@ -1,0 +1,150 @@
+"""Recording an episode step by step, for metrics, figures and explanations."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+from rs_gym.agent import Agent
+from rs_gym.footprint import footprint_polygons
+from rs_gym.metrics import EpisodeMetrics, episode_metrics
+from rs_gym.shadowing import ShadowingResult
+
+__all__ = ["EpisodeRecord", "StepRecord", "footprint_gap"]
+
+
+def footprint_gap(ego: Agent, others: Sequence[Agent]) -> float:
+    """Return the smallest distance between the ego's footprint and any other's [m].
+
+    Returns ``inf`` when there are no others, 0 when footprints touch or overlap.
+    """
+    if not others:
+        return math.inf
+    agents = (ego, *others)
+    xy = np.array([a.position for a in agents])
+    direction = np.array([a.path.direction(a.s) for a in agents])
+    polygons = footprint_polygons(
+        xy, direction, np.array([a.length for a in agents]), np.array([a.width for a in agents])
+    )
+    return float(np.min(shapely.distance(polygons[0], polygons[1:])))
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One recorded time step.
+
+    Attributes:
+        time: Simulation time [s].
+        speed: Ego speed [m/s].
+        acceleration: Ego acceleration [m/s^2].
+        jerk: Ego jerk [m/s^3].
+        ego: The ego as the filter saw it.
+        others: The other agents.
+        filtered: Ids filtered by risk shadowing at this step (empty without the filter).
+        result: The filter's result, when the policy ran it.
+        gap: Footprint distance from the ego to the nearest other agent [m].
+    """
+
+    time: float
+    speed: float
+    acceleration: float
+    jerk: float
+    ego: Agent
+    others: tuple[Agent, ...]
+    filtered: tuple[str, ...] = ()
+    result: ShadowingResult | None = None
+    gap: float = math.inf
+
+
+@dataclass
+class EpisodeRecord:
+    """The steps of one episode and how it ended.
+
+    Attributes:
+        policy: Name of the policy that drove the ego.
+        scenario: Name of the scenario.
+        seed: Reset seed.
+        steps: The recorded steps, in time order.
+        collided: Whether the ego collided.
+        goal_reached: Whether the ego reached its goal.
+    """
+
+    policy: str
+    scenario: str
+    seed: int | None
+    steps: list[StepRecord] = field(default_factory=list)
+    collided: bool = False
+    goal_reached: bool = False
+
+    def add(
+        self,
+        *,
+        time: float,
+        speed: float,
+        acceleration: float,
+        jerk: float,
+        ego: Agent,
+        others: Sequence[Agent],
+        result: ShadowingResult | None = None,
+    ) -> StepRecord:
+        """Record one step (the gap to the nearest other agent is computed here)."""
+        step = StepRecord(
+            time=float(time),
+            speed=float(speed),
+            acceleration=float(acceleration),
+            jerk=float(jerk),
+            ego=ego,
+            others=tuple(others),
+            filtered=result.filtered if result is not None else (),
+            result=result,
+            gap=footprint_gap(ego, others),
+        )
+        self.steps.append(step)
+        return step
+
+    def series(self, name: str) -> NDArray[np.float64]:
+        """Return a per-step scalar (``time``, ``speed``, ``acceleration``, ``jerk``, ``gap``)."""
+        return np.array([getattr(step, name) for step in self.steps], dtype=float)
+
+    @property
+    def other_ids(self) -> list[str]:
+        """Ids of every other agent seen in the episode, in first-seen order."""
+        ids: dict[str, None] = {}
+        for step in self.steps:
+            ids.update(dict.fromkeys(a.id for a in step.others))
+        return list(ids)
+
+    def filtered_matrix(self) -> NDArray[np.bool_]:
+        """Return ``(T, n_others)`` booleans: was agent k filtered at step t."""
+        ids = self.other_ids
+        column = {key: k for k, key in enumerate(ids)}
+        flags = np.zeros((len(self.steps), len(ids)), dtype=bool)
+        for t, step in enumerate(self.steps):
+            for key in step.filtered:
+                flags[t, column[key]] = True
+        return flags
+
+    def metrics(self) -> EpisodeMetrics:
+        """Return the :class:`rs_gym.metrics.EpisodeMetrics` of the recorded episode.
+
+        Raises:
+            ValueError: If nothing was recorded.
+        """
+        if not self.steps:
+            raise ValueError("the episode has no recorded steps")
+        gap = self.series("gap")
+        return episode_metrics(
+            self.series("time"),
+            self.series("speed"),
+            self.series("acceleration"),
+            jerk=self.series("jerk"),
+            gap=gap if np.all(np.isfinite(gap)) else None,
+            filtered=self.filtered_matrix() if self.other_ids else None,
+            collided=self.collided,
+            goal_reached=self.goal_reached,
+        )
