@@ -1,7 +1,8 @@
 """rs_gym: risk shadowing (Puphal & Eggert, 2023) as a filter upstream of behavior planners.
 
 The package holds the method itself (pure numpy/shapely): the path and agent model, the
-closest encounter model, reachability areas and the overlap check. Importing it registers the
+closest encounter model, reachability areas and the overlap check, and the Risk Maps
+behavior planner that the filter feeds. Importing it registers the
 environments ``rs_gym/intersection-v0`` and ``rs_gym/following-v0`` with gymnasium.
 """
 
@@ -10,6 +11,7 @@ from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import CollisionPoint, Encounter, closest_encounter
 from rs_gym.multipath import MultiPathResult, risk_shadowing_multipath
 from rs_gym.path import Path
+from rs_gym.planner import Plan, PlannerConfig, RiskMapsPlanner
 from rs_gym.registration import register_envs
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
 
@@ -19,6 +21,9 @@ __all__ = [
     "Encounter",
     "MultiPathResult",
     "Path",
+    "Plan",
+    "PlannerConfig",
+    "RiskMapsPlanner",
     "ShadowingConfig",
     "ShadowingResult",
     "closest_encounter",

@@ -1,0 +1,116 @@
+"""Median time of one ``RiskMapsPlanner.plan`` call, and what the risk shadowing filter saves.
+
+1. ``plan(ego, others)`` for 3 and 20 other agents, default ``PlannerConfig`` (51 candidates
+   x 81 times), on two kinds of random scenes (``rs_gym.examples.random_scene``): a sparse
+   3 x 3-block urban grid (80 m blocks; most agents far from the ego) and a dense single
+   crossing area (one 60 m block; every agent near the ego, so the exact footprint gaps are
+   computed almost everywhere: the worst case).
+2. The paper's claim that the filter makes planning cheaper: dense scenes of 50 agents on the
+   sparse grid, of which few are relevant, timing ``risk_shadowing + plan(relevant)``
+   against ``plan(all)`` (the baseline).
+
+Each figure is the median of ``--repeats`` scenes x ``--inner`` calls per scene
+(``time.perf_counter`` around each call). Pinned to one core where the OS allows it.
+
+Run: ``python benchmarks/bench_planner.py [--repeats 40]`` (or ``taskset -c 0 python ...``).
+Targets (one core of the 2-core dev machine): 3 agents at most 5 ms, 20 agents at most 25 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from rs_gym.agent import Agent
+from rs_gym.examples import grid_paths, random_scene
+from rs_gym.path import Path
+from rs_gym.planner import RiskMapsPlanner
+from rs_gym.shadowing import risk_shadowing
+
+TARGETS_MS = {3: 5.0, 20: 25.0}
+
+
+def pin_to_one_core() -> None:
+    """Run on one core, as the targets are stated for one core."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+
+
+def scenes(n_others: int, paths: list[Path], repeats: int, seed: int) -> list:
+    """Return ``repeats`` random scenes ``(ego, others)`` with ``n_others`` other agents."""
+    rng = np.random.default_rng(seed)
+    return [random_scene(n_others + 1, rng, paths=paths) for _ in range(repeats)]
+
+
+def timed_ms(call: Callable[[], object], inner: int) -> list[float]:
+    """Return ``inner`` timings of ``call()`` [ms]."""
+    times = []
+    for _ in range(inner):
+        start = time.perf_counter()
+        call()
+        times.append(1e3 * (time.perf_counter() - start))
+    return times
+
+
+def plan_table(planner: RiskMapsPlanner, grids: dict[str, list[Path]], args: argparse.Namespace):
+    """Print the median plan() time per grid and agent count."""
+    n_cand, n_times = len(planner.candidates), len(planner.times)
+    print(f"RiskMapsPlanner.plan, {n_cand} candidates x {n_times} times, one core")
+    print(f"{'grid':<28} {'others':>6} {'median ms':>10} {'target ms':>10}")
+    for name, paths in grids.items():
+        for n in TARGETS_MS:
+            batch = scenes(n, paths, args.repeats, args.seed)
+            planner.plan(*batch[0])  # warm-up
+            times = [t for s in batch for t in timed_ms(lambda s=s: planner.plan(*s), args.inner)]
+            print(f"{name:<28} {n:>6} {statistics.median(times):>10.2f} {TARGETS_MS[n]:>10.0f}")
+
+
+def filter_table(planner: RiskMapsPlanner, paths: list[Path], args: argparse.Namespace) -> None:
+    """Print baseline plan(all) against risk_shadowing + plan(relevant) on 50-agent scenes."""
+    batch = scenes(49, paths, args.repeats, args.seed + 1)
+    baseline, shadowing, filter_only, relevant = [], [], [], []
+
+    def filtered_plan(ego: Agent, others: list[Agent]) -> None:
+        planner.plan(ego, risk_shadowing(ego, others).select(others))
+
+    for ego, others in batch:
+        baseline += timed_ms(lambda e=ego, o=others: planner.plan(e, o), args.inner)
+        shadowing += timed_ms(lambda e=ego, o=others: filtered_plan(e, o), args.inner)
+        filter_only += timed_ms(lambda e=ego, o=others: risk_shadowing(e, o), args.inner)
+        relevant.append(len(risk_shadowing(ego, others).relevant))
+    base, shad = statistics.median(baseline), statistics.median(shadowing)
+    print()
+    print("Dense scene: 50 agents (ego + 49) on the 3x3-block grid, median over all calls")
+    print(f"  relevant others after the filter: median {statistics.median(relevant):.0f}")
+    print(f"  (range {min(relevant)}-{max(relevant)})")
+    print(f"{'system':<36} {'median ms':>10}")
+    print(f"{'baseline: plan(all 49)':<36} {base:>10.2f}")
+    print(f"{'risk_shadowing alone':<36} {statistics.median(filter_only):>10.2f}")
+    print(f"{'risk_shadowing + plan(relevant)':<36} {shad:>10.2f}")
+    print(f"{'speed-up of the filtered system':<36} {base / shad:>9.2f}x")
+
+
+def main() -> None:
+    """Print the tables of median times."""
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=40, help="scenes per figure")
+    parser.add_argument("--inner", type=int, default=5, help="calls per scene")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    pin_to_one_core()
+    planner = RiskMapsPlanner()
+    grids = {
+        "sparse (3x3 blocks of 80 m)": grid_paths(blocks=3, spacing=80.0),
+        "dense (1 block of 60 m)": grid_paths(blocks=1, spacing=60.0),
+    }
+    plan_table(planner, grids, args)
+    filter_table(planner, grids["sparse (3x3 blocks of 80 m)"], args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,516 @@
+"""The Risk Maps behavior planner: a velocity planner along the ego's path.
+
+Risk Maps (Damerow & Eggert 2014; Puphal et al. 2022; the risk shadowing paper, section III-A)
+generates candidate velocity profiles ``v^h`` for the ego along its path and picks the one with
+the lowest cost ``C = R - U + O``:
+
+- **Candidates**: from the current speed, hold an acceleration ``a_h`` for ``T_h`` seconds, then
+  keep the speed reached; speeds are clipped to ``[0, v_max]`` (``v_max`` is the desired, top
+  speed; an ego already faster than ``v_max`` is not made to jump down: its ceiling is its
+  current speed; an optional ``speed_margin`` raises the ceiling). Candidate 0 is "keep the
+  current speed", so exact ties go to it: at ``v_max`` every accelerating candidate is
+  clipped to the same profile and "keep speed" wins exactly.
+- **Risk R** (survival analysis, :mod:`rs_gym.risk`): every other agent is predicted at
+  constant speed along its own path (:func:`rs_gym.prediction.predict_poses`, shared with the
+  filter). Its collision rate ``collision_rate * exp(-beta * (gap - d_min))`` grows
+  exponentially as the exact footprint gap to the ego shrinks (vehicle rectangles, so a 12 m
+  truck is a 12 m truck). A constant-speed prediction is uncertain along the path, so each
+  predicted footprint is lengthened by ``2 * speed_uncertainty * speed * t`` along its heading
+  (0 for a stopped car, nothing sideways, so neighbours in adjacent lanes stay harmless). A
+  loss-of-control rate grows with the ego's lateral acceleration ``v^2 |curvature|`` (the
+  path's curvature sampled at each candidate's predicted arc length) above a comfortable
+  limit, and a cost-free escape rate discounts far-future events. Each event costs its
+  severity ``severity_base + severity_gain * dv^2``, ``dv`` the relative speed of the
+  collision (the ego's speed for loss of control).
+- **Utility U**: the distance travelled along the ego's path within the horizon, counted only
+  up to the end of the route: ``path.length`` is the goal, and driving beyond it earns nothing;
+  speed above ``v_max`` earns nothing either (it is credited as ``v_max``). Each step's
+  distance is weighted by the probability that no collision or loss of control has happened
+  before (the survival without the escape event): the expected progress. Without risk this is
+  exactly the distance; with it, distance "after the crash" earns nothing, so driving into an
+  obstacle that the model already finds nearly certain to touch never pays.
+- **Comfort O**: weighted integrals of acceleration^2 and jerk^2; the jerk includes the step
+  from the ego's current acceleration to the first planned one. Speed above ``v_max`` adds a
+  weighted integral of the overspeed^2 (zero unless the ego is already faster than ``v_max``
+  or a ``speed_margin`` is set).
+
+The command to apply now is the chosen profile's first step ``(v_1 - v_0) / dt``: the planned
+acceleration, except that it never asks for a negative speed (a profile that stops within the
+first step commands ``-v_0 / dt``) nor a speed above the ceiling (it is 0 at ``v_max``).
+
+Known limits: the prediction is constant speed (no reaction of the others; the speed
+uncertainty stands in for it), and the rate of a gap accumulates over time even when nothing
+moves, so two vehicles standing less than about 1 m apart already count as a near-certain
+contact (the planner then holds still rather than creep on).
+
+Everything is vectorised over candidates x agents x times with numpy. The same planner with the
+same :class:`PlannerConfig` is the paper's "baseline" (fed every agent) and "risk shadowing"
+(fed the relevant agents only).
+
+Example:
+    >>> from rs_gym.agent import Agent
+    >>> from rs_gym.path import Path
+    >>> road = Path([[0.0, 0.0], [500.0, 0.0]])
+    >>> plan = RiskMapsPlanner().plan(Agent("ego", road, s=0.0, speed=12.0), [])
+    >>> plan.index, plan.acceleration
+    (0, 0.0)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rs_gym._validation import check_finite, check_non_negative, check_positive
+from rs_gym.agent import Agent, check_agents
+from rs_gym.prediction import predict_poses, time_grid
+from rs_gym.risk import (
+    collision_severity,
+    curve_rate,
+    gap_rate,
+    rectangle_gap,
+    survival_risk,
+)
+
+__all__ = ["Plan", "PlannerConfig", "RiskMapsPlanner"]
+
+_OWNER = "PlannerConfig"
+_RATE_EXPONENT = 36.0  # exact gaps only where the collision rate exceeds exp(-36) of its peak
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Settings of :class:`RiskMapsPlanner`; the defaults serve every scenario and both systems.
+
+    Costs are in metres of travel (the utility's unit): a cost of 10 is worth driving 10 m less.
+    The defaults were chosen once, from the behaviour they produce in the tests, to make a
+    careful urban driver (measured with replanning every 0.1 s):
+
+    - nothing at stake: "keep speed" wins exactly (acceleration 0, no oscillation) at
+      ``v_max``; below it the ego accelerates gently (1 m/s^2, then 0.5) up to ``v_max``;
+    - a stopped car ahead: brakes early and comfortably (1-3 m/s^2), stops about 2 m behind
+      it; too close for that, brakes hard (up to 6 m/s^2) rather than touch it;
+    - a car about to cross its path: lets it pass (brakes 1-2 m/s^2) and keeps about 3-4 m
+      of gap; a crossing car far from any conflict, or a car in the adjacent oncoming lane
+      (2.2 m lateral gap): no reaction at all;
+    - following a slower car (10 m/s): settles at about 18 m (1.8 s) behind it;
+    - a curve: keeps the lateral acceleration below ``lateral_acceleration_max``.
+
+    A contact costs at least ``severity_base`` (500, more than any avoidance manoeuvre: a full
+    stop loses at most ``v_max * horizon`` = 96 m of utility plus about 150 of comfort), a
+    collision at 12 m/s about 800.
+
+    Attributes:
+        v_max: Desired (top) speed [m/s]; 12 m/s (43 km/h) suits urban roads and intersections.
+        horizon: Planning horizon [s]; a multiple of ``dt``.
+        dt: Time step of the profiles and of the prediction [s].
+        accelerations: Held accelerations ``a_h`` of the candidate grid [m/s^2] (0 excluded:
+            "keep speed" is always candidate 0).
+        hold_times: Durations ``T_h`` for which ``a_h`` is held [s]; afterwards the speed is kept.
+        utility_weight: Utility per metre travelled along the path toward the goal [-].
+        acceleration_weight: Comfort cost per unit of the integral of acceleration^2
+            [m per m^2/s^3].
+        jerk_weight: Comfort cost per unit of the integral of jerk^2 [m per m^2/s^5].
+        collision_rate: Collision event rate at gap ``d_min`` (the paper's ``1/tau_0``) [1/s].
+        collision_beta: Exponential growth of the collision rate per metre of gap lost [1/m].
+        d_min: Footprint gap at which the collision rate equals ``collision_rate`` [m].
+        severity_base: Cost of any event (contact, loss of control), even at zero relative
+            speed [m of travel].
+        severity_gain: Cost per (m/s)^2 of relative speed at the collision (of the ego's
+            speed for loss of control) [s^2/m].
+        curve_rate: Loss-of-control rate at the lateral acceleration limit [1/s].
+        curve_beta: Exponential growth of the curve rate per m/s^2 of lateral acceleration
+            [s^2/m].
+        lateral_acceleration_max: Comfortable lateral acceleration ``v^2 |curvature|``
+            [m/s^2]; the curve rate makes the planner stay somewhat below it.
+        escape_rate: Rate of the cost-free escape event that discounts far-future risk [1/s].
+        speed_uncertainty: Along-path uncertainty of the constant-speed prediction, as a
+            fraction of the distance the other agent drives [-]: its footprint is lengthened
+            by ``2 * speed_uncertainty * speed * t`` along its heading (0: bare footprints).
+        speed_margin: How far candidates may exceed ``v_max`` [m/s]; 0 (default) clips them
+            to ``[0, v_max]``. With a margin, progress still counts only up to ``v_max`` and
+            ``overspeed_weight`` pulls the speed back, so the planner may briefly speed up to
+            avoid a risk and then return to ``v_max`` (the paper's baseline in Fig. 5).
+        overspeed_weight: Cost per unit of the integral of ``(v - v_max)^2`` above ``v_max``
+            [m per m^2/s]; only matters with a ``speed_margin`` or an ego faster than ``v_max``.
+
+    Raises:
+        ValueError: If a value is NaN/inf or out of range (naming the field), the horizon is
+            not a multiple of ``dt``, or a candidate grid is empty.
+    """
+
+    v_max: float = 12.0
+    horizon: float = 8.0
+    dt: float = 0.1
+    accelerations: tuple[float, ...] = (-6.0, -4.0, -3.0, -2.0, -1.0, -0.5, 0.5, 1.0, 2.0, 3.0)
+    hold_times: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0, 8.0)
+    utility_weight: float = 1.0
+    acceleration_weight: float = 1.0
+    jerk_weight: float = 0.1
+    collision_rate: float = 10.0
+    collision_beta: float = 4.0
+    d_min: float = 0.0
+    severity_base: float = 500.0
+    severity_gain: float = 2.0
+    curve_rate: float = 0.2
+    curve_beta: float = 4.0
+    lateral_acceleration_max: float = 3.0
+    escape_rate: float = 0.1
+    speed_uncertainty: float = 0.2
+    speed_margin: float = 0.0
+    overspeed_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("v_max", "horizon", "dt", "collision_rate", "curve_rate"):
+            object.__setattr__(self, name, check_positive(f"{_OWNER}.{name}", getattr(self, name)))
+        for name in (
+            "utility_weight",
+            "acceleration_weight",
+            "jerk_weight",
+            "collision_beta",
+            "severity_base",
+            "severity_gain",
+            "curve_beta",
+            "lateral_acceleration_max",
+            "escape_rate",
+            "speed_uncertainty",
+            "speed_margin",
+            "overspeed_weight",
+        ):
+            value = check_non_negative(f"{_OWNER}.{name}", getattr(self, name))
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "d_min", check_finite(f"{_OWNER}.d_min", self.d_min))
+        object.__setattr__(self, "accelerations", self._grid("accelerations", positive=False))
+        object.__setattr__(self, "hold_times", self._grid("hold_times", positive=True))
+        time_grid(self.horizon, self.dt, owner=_OWNER)
+
+    def _grid(self, name: str, *, positive: bool) -> tuple[float, ...]:
+        values = getattr(self, name)
+        if isinstance(values, (str, bytes)) or not isinstance(values, Sequence):
+            raise ValueError(f"{_OWNER}.{name} must be a sequence of numbers, got {values!r}")
+        if len(values) == 0:
+            raise ValueError(
+                f"{_OWNER}.{name} is empty: the candidate grid needs at least one value"
+                f" (default {getattr(PlannerConfig, name)})"
+            )
+        check = check_positive if positive else check_finite
+        result = tuple(check(f"{_OWNER}.{name}[{k}]", v) for k, v in enumerate(values))
+        if not positive and any(v == 0.0 for v in result):
+            raise ValueError(
+                f"{_OWNER}.{name} must not contain 0: 'keep speed' is always candidate 0"
+            )
+        return result
+
+    @property
+    def times(self) -> NDArray[np.float64]:
+        """Planning times ``0, dt, ..., horizon`` [s]."""
+        return time_grid(self.horizon, self.dt, owner=_OWNER)
+
+    @property
+    def n_candidates(self) -> int:
+        """Number of candidate profiles: ``1 + len(accelerations) * len(hold_times)``."""
+        return 1 + len(self.accelerations) * len(self.hold_times)
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """The result of :meth:`RiskMapsPlanner.plan`: the chosen profile and every candidate's costs.
+
+    All arrays are read-only. Costs are in metres of travel (see :class:`PlannerConfig`).
+
+    Attributes:
+        index: Index of the chosen candidate (the argmin of ``cost``; 0 is "keep speed").
+        acceleration: The command to apply now [m/s^2]: the chosen profile's first step.
+        speeds: The chosen speed profile ``(T,)`` [m/s] at ``times``.
+        profiles: Every candidate's speed profile ``(n_candidates, T)`` [m/s].
+        risk: Collision plus curve risk per candidate ``(n_candidates,)``.
+        utility: Utility per candidate ``(n_candidates,)``.
+        comfort: Comfort cost per candidate ``(n_candidates,)``.
+        cost: ``risk - utility + comfort`` per candidate ``(n_candidates,)``.
+        times: Planning times ``(T,)`` [s].
+        candidates: ``(n_candidates, 2)`` held acceleration [m/s^2] and hold time [s] of each
+            candidate (``(0, 0)`` for "keep speed").
+        agent_ids: Ids of the other agents, in input order.
+        agent_risk: Collision risk per candidate and agent ``(n_candidates, n_agents)``.
+        curve_risk: Loss-of-control risk per candidate ``(n_candidates,)``.
+        min_gap: Smallest predicted gap per candidate and agent ``(n_candidates, n_agents)``
+            [m], as the risk model sees it: the other footprints lengthened by the speed
+            uncertainty (the bare footprints at t = 0).
+    """
+
+    index: int
+    acceleration: float
+    speeds: NDArray[np.float64]
+    profiles: NDArray[np.float64]
+    risk: NDArray[np.float64]
+    utility: NDArray[np.float64]
+    comfort: NDArray[np.float64]
+    cost: NDArray[np.float64]
+    times: NDArray[np.float64]
+    candidates: NDArray[np.float64]
+    agent_ids: tuple[str, ...] = field(default=())
+    agent_risk: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
+    curve_risk: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    min_gap: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
+
+    def __repr__(self) -> str:
+        a_h, t_h = self.candidates[self.index]
+        return (
+            f"Plan(index={self.index}, acceleration={self.acceleration:.3f}, "
+            f"a_h={a_h:g}, T_h={t_h:g}, cost={self.cost[self.index]:.3f}, "
+            f"risk={self.risk[self.index]:.3f}, utility={self.utility[self.index]:.3f}, "
+            f"comfort={self.comfort[self.index]:.3f})"
+        )
+
+
+class RiskMapsPlanner:
+    """Risk Maps velocity planner: the candidate with the lowest ``risk - utility + comfort`` wins.
+
+    The planner holds no state between calls: every :meth:`plan` starts from the scene it is
+    given, so the same instance serves any number of egos and scenes.
+
+    Args:
+        config: Planner settings; ``None`` for the defaults of :class:`PlannerConfig`.
+
+    Raises:
+        ValueError: If ``config`` is not a :class:`PlannerConfig`.
+
+    Example:
+        >>> from rs_gym.agent import Agent
+        >>> from rs_gym.path import Path
+        >>> road = Path([[0.0, 0.0], [500.0, 0.0]])
+        >>> ego = Agent("ego", road, s=0.0, speed=12.0)
+        >>> stopped = Agent("car", road, s=40.0, speed=0.0)
+        >>> RiskMapsPlanner().plan(ego, [stopped]).acceleration < -1.0
+        True
+    """
+
+    def __init__(self, config: PlannerConfig | None = None) -> None:
+        if config is None:
+            config = PlannerConfig()
+        if not isinstance(config, PlannerConfig):
+            raise ValueError(
+                f"RiskMapsPlanner: config must be a PlannerConfig or None, got"
+                f" {type(config).__name__}"
+            )
+        self._config = config
+        self._times = config.times
+        grid = [(a, t) for a in config.accelerations for t in config.hold_times]
+        self._candidates = np.array([(0.0, 0.0), *grid], dtype=float)
+        self._held = np.minimum(self._times[None, :], self._candidates[:, 1:])
+        for array in (self._times, self._candidates, self._held):
+            array.setflags(write=False)
+
+    def __repr__(self) -> str:
+        return f"RiskMapsPlanner({self._config!r})"
+
+    @property
+    def config(self) -> PlannerConfig:
+        """The planner's settings (read-only)."""
+        return self._config
+
+    @property
+    def times(self) -> NDArray[np.float64]:
+        """Planning times ``0, dt, ..., horizon`` [s] (read-only)."""
+        return self._times
+
+    @property
+    def candidates(self) -> NDArray[np.float64]:
+        """``(n_candidates, 2)`` held acceleration [m/s^2] and hold time [s]; row 0 keeps speed."""
+        return self._candidates
+
+    def profiles(self, speed: float) -> NDArray[np.float64]:
+        """Return the candidate speed profiles ``(n_candidates, T)`` from ``speed`` [m/s].
+
+        Each holds its acceleration for its hold time and then keeps the speed reached,
+        clipped to ``[0, max(v_max + speed_margin, speed)]``.
+        """
+        ceiling = max(self._config.v_max + self._config.speed_margin, speed)
+        return np.clip(speed + self._candidates[:, :1] * self._held, 0.0, ceiling)
+
+    def plan(self, ego: Agent, others: Sequence[Agent], *, acceleration: float = 0.0) -> Plan:
+        """Plan the ego's velocity along its path.
+
+        Args:
+            ego: The ego agent (its ``path``, ``s``, ``speed``, ``length`` and ``width``).
+            others: The other agents to consider (all of them for the baseline, the relevant
+                ones with risk shadowing). The result does not depend on their order.
+            acceleration: The ego's current acceleration [m/s^2], so the first jerk counts.
+
+        Returns:
+            The :class:`Plan`.
+
+        Raises:
+            ValueError: If the scene is invalid (see :func:`rs_gym.agent.check_agents`) or
+                ``acceleration`` is not finite.
+        """
+        others = check_agents(ego, others)
+        acceleration = check_finite("RiskMapsPlanner.plan: acceleration", acceleration)
+        cfg = self._config
+        profiles = self.profiles(ego.speed)
+        travelled = _cumulative_distance(profiles, cfg.dt)
+        comfort = _comfort(profiles, acceleration, cfg)
+        # Sorted by id, so the sums (hence the argmin) are bitwise independent of input order.
+        order = np.array(sorted(range(len(others)), key=lambda k: others[k].id), dtype=int)
+        ranked = [others[k] for k in order]
+        agent_risk, curve_risk, no_event, min_gap = self._risk(
+            ego, ranked, profiles, ego.s + travelled
+        )
+        utility = cfg.utility_weight * _progress(ego, profiles, no_event, cfg)
+        risk = agent_risk.sum(axis=1) + curve_risk
+        cost = risk - utility + comfort
+        index = int(np.argmin(cost))
+        inverse = np.argsort(order)
+        agent_risk, min_gap = agent_risk[:, inverse], min_gap[:, inverse]
+        for array in (profiles, risk, utility, comfort, cost, agent_risk, curve_risk, min_gap):
+            array.setflags(write=False)
+        return Plan(
+            index=index,
+            acceleration=float((profiles[index, 1] - profiles[index, 0]) / cfg.dt),
+            speeds=profiles[index],
+            profiles=profiles,
+            risk=risk,
+            utility=utility,
+            comfort=comfort,
+            cost=cost,
+            times=self._times,
+            candidates=self._candidates,
+            agent_ids=tuple(a.id for a in others),
+            agent_risk=agent_risk,
+            curve_risk=curve_risk,
+            min_gap=min_gap,
+        )
+
+    def _risk(
+        self,
+        ego: Agent,
+        others: Sequence[Agent],
+        profiles: NDArray[np.float64],
+        arclength: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], ...]:
+        """Return ``(agent_risk, curve_risk, no_event, min_gap)`` of every candidate.
+
+        Shapes: ``(C, N)``, ``(C,)``, ``(C, K)`` (see :func:`rs_gym.risk.survival_risk`) and
+        ``(C, N)``, for C candidates, N others and K steps.
+        """
+        cfg = self._config
+        # Step k covers (t_{k-1}, t_k]; its rates are sampled at its end, t_1 ... t_K.
+        speed, arc = profiles[:, 1:], arclength[:, 1:]
+        ego_xy = ego.path.position(arc)  # (C, K, 2)
+        ego_dir = ego.path.direction(arc)
+        lateral = np.square(speed) * np.abs(ego.path.curvature(arc))
+        c_rate = curve_rate(
+            lateral, rate=cfg.curve_rate, beta=cfg.curve_beta, limit=cfg.lateral_acceleration_max
+        )
+        c_sev = collision_severity(speed, base=cfg.severity_base, gain=cfg.severity_gain)
+        if others:
+            gap, rel_speed = _gaps(ego, others, self._times[1:], ego_xy, ego_dir, speed, cfg)
+            rates = gap_rate(gap, rate=cfg.collision_rate, beta=cfg.collision_beta, d_min=cfg.d_min)
+            sev = collision_severity(rel_speed, base=cfg.severity_base, gain=cfg.severity_gain)
+            min_gap = np.minimum(gap.min(axis=-1), _initial_gap(ego, others))
+        else:
+            rates = sev = np.zeros((len(profiles), 0, speed.shape[1]))
+            min_gap = np.zeros((len(profiles), 0))
+        agent_risk, curve_risk, no_event = survival_risk(
+            rates, sev, c_rate, c_sev, escape_rate=cfg.escape_rate, dt=cfg.dt
+        )
+        return agent_risk, curve_risk, no_event, min_gap
+
+
+def _cumulative_distance(profiles: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+    """Distance travelled since t = 0 by every profile ``(C, T)`` (trapezoidal rule)."""
+    steps = 0.5 * dt * (profiles[:, 1:] + profiles[:, :-1])
+    return np.concatenate([np.zeros((len(profiles), 1)), np.cumsum(steps, axis=1)], axis=1)
+
+
+def _progress(
+    ego: Agent, profiles: NDArray[np.float64], no_event: NDArray[np.float64], cfg: PlannerConfig
+) -> NDArray[np.float64]:
+    """Expected distance covered toward the goal ``ego.path.length`` per profile ``(C,)``.
+
+    Speed above ``v_max`` earns no progress (``v_max`` is the desired speed), nothing counts
+    beyond the goal, and each step's progress counts with the probability that no collision
+    or loss of control has happened by its end (no progress after a crash, so driving into an
+    obstacle that is already almost certain to be hit never pays).
+    """
+    credited = _cumulative_distance(np.minimum(profiles, cfg.v_max), cfg.dt)
+    goal = ego.path.length
+    progress = np.minimum(ego.s + credited, goal) - min(ego.s, goal)
+    return (np.diff(progress, axis=1) * no_event).sum(axis=1)
+
+
+def _comfort(
+    profiles: NDArray[np.float64], acceleration: float, cfg: PlannerConfig
+) -> NDArray[np.float64]:
+    """Weighted integrals of acceleration^2, jerk^2 (from ``acceleration``) and overspeed^2."""
+    accel = np.diff(profiles, axis=1) / cfg.dt
+    jerk = np.diff(accel, axis=1, prepend=acceleration) / cfg.dt
+    overspeed = np.maximum(profiles[:, 1:] - cfg.v_max, 0.0)
+    return cfg.dt * (
+        cfg.acceleration_weight * np.square(accel).sum(axis=1)
+        + cfg.jerk_weight * np.square(jerk).sum(axis=1)
+        + cfg.overspeed_weight * np.square(overspeed).sum(axis=1)
+    )
+
+
+def _gaps(
+    ego: Agent,
+    others: Sequence[Agent],
+    times: NDArray[np.float64],
+    ego_xy: NDArray[np.float64],
+    ego_dir: NDArray[np.float64],
+    ego_speed: NDArray[np.float64],
+    cfg: PlannerConfig,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Footprint gaps and relative speeds ``(C, N, K)`` of the ego's candidates to every agent.
+
+    Every other footprint is lengthened by ``2 * speed_uncertainty * speed * t`` along its
+    heading (centre unchanged): a constant-speed prediction is uncertain along the path, not
+    across it. The gap is exact where the bounding circles come close enough for the rate to
+    matter; farther, the bounding-circle gap (a lower bound of the exact one) is used, where
+    the rate is below ``collision_rate * exp(-_RATE_EXPONENT)`` anyway.
+    """
+    _, xy, direction = predict_poses(others, times)  # (N, K, 2)
+    speed = np.array([a.speed for a in others])[None, :, None]
+    stretch = 2.0 * cfg.speed_uncertainty * speed * times
+    length = np.array([a.length for a in others])[None, :, None] + stretch  # (1, N, K)
+    width = np.broadcast_to(np.array([a.width for a in others])[None, :, None], length.shape)
+    rel_v = ego_speed[:, None, :, None] * ego_dir[:, None] - speed[..., None] * direction[None]
+    rel_speed = np.hypot(rel_v[..., 0], rel_v[..., 1])
+    offset = ego_xy[:, None] - xy[None]
+    centre = np.hypot(offset[..., 0], offset[..., 1])
+    gap = centre - (0.5 * math.hypot(ego.length, ego.width) + 0.5 * np.hypot(length, width))
+    cutoff = cfg.d_min + _RATE_EXPONENT / cfg.collision_beta if cfg.collision_beta > 0 else np.inf
+    near = np.nonzero(gap < cutoff)
+    if near[0].size:
+        c, n, k = near
+        gap[near] = rectangle_gap(
+            ego_xy[c, k],
+            ego_dir[c, k],
+            ego.length,
+            ego.width,
+            xy[n, k],
+            direction[n, k],
+            length[0, n, k],
+            width[0, n, k],
+        )
+    return np.maximum(gap, 0.0), rel_speed
+
+
+def _initial_gap(ego: Agent, others: Sequence[Agent]) -> NDArray[np.float64]:
+    """Exact footprint gaps ``(N,)`` between the ego and every agent now (t = 0)."""
+    _, xy, direction = predict_poses(others, np.zeros(1))
+    return rectangle_gap(
+        ego.position,
+        ego.path.direction(ego.s),
+        ego.length,
+        ego.width,
+        xy[:, 0],
+        direction[:, 0],
+        np.array([a.length for a in others]),
+        np.array([a.width for a in others]),
+    )
