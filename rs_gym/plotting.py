@@ -49,6 +49,7 @@ def draw_scene(
     view: float = 45.0,
     center: Sequence[float] | None = None,
     title: str | None = None,
+    y_down: bool = False,
 ) -> None:
     """Draw one step from above: paths, reachability areas, footprints, filtered marks.
 
@@ -57,6 +58,7 @@ def draw_scene(
         step: The recorded step.
         view: Half width of the square view [m].
         center: Centre of the view; defaults to the ego's position.
+        y_down: Draw the y axis pointing down, as screen coordinates (highway-env) do.
         title: Axes title; defaults to the step's time.
     """
     agents = (step.ego, *step.others)
@@ -79,7 +81,7 @@ def draw_scene(
         )
     cx, cy = step.ego.position if center is None else center
     ax.set_xlim(cx - view, cx + view)
-    ax.set_ylim(cy - view, cy + view)
+    ax.set_ylim((cy + view, cy - view) if y_down else (cy - view, cy + view))
     ax.set_aspect("equal")
     ax.set_xticks([])
     ax.set_yticks([])
@@ -121,6 +123,7 @@ def comparison_figure(
     *,
     snapshot_times: Sequence[float] | None = None,
     title: str | None = None,
+    y_down: bool = False,
 ) -> Figure:
     """Return a figure comparing systems on one scenario, like the paper's Fig. 5.
 
@@ -132,6 +135,7 @@ def comparison_figure(
         records: ``{system label: episode record}``, e.g. baseline and risk shadowing.
         snapshot_times: Three times [s] for the snapshots; default: start, middle, end.
         title: Figure title.
+        y_down: Draw the snapshots with the y axis pointing down (highway-env's screen view).
 
     Returns:
         The matplotlib figure (save it with ``fig.savefig(path)``).
@@ -149,7 +153,8 @@ def comparison_figure(
         center = np.mean([shot.ego.position for shot in shots], axis=0)
         for c, step in enumerate(shots):
             ax = fig.add_subplot(grid[r, c])
-            draw_scene(ax, step, center=center, title=f"{label}, t = {step.time:.1f} s")
+            heading = f"{label}, t = {step.time:.1f} s"
+            draw_scene(ax, step, center=center, title=heading, y_down=y_down)
         draw_filtering(fig.add_subplot(grid[r, 3]), record)
     ax_speed = fig.add_subplot(grid[rows, :])
     ax_accel = fig.add_subplot(grid[rows + 1, :], sharex=ax_speed)

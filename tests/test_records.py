@@ -76,3 +76,7 @@ def test_comparison_figure(tmp_path: FilePath) -> None:
     snapshot = fig.axes[4]  # first snapshot of the shadowing row: areas drawn as patches
     assert len(snapshot.patches) > len(fig.axes[0].patches)
     np.testing.assert_allclose(fig.axes[0].get_xlim()[1] - fig.axes[0].get_xlim()[0], 90.0)
+    assert fig.get_suptitle() == "truck"
+    flipped = comparison_figure({"rs": _record(True)}, y_down=True)
+    low, high = flipped.axes[0].get_ylim()
+    assert low > high
