@@ -1,0 +1,117 @@
+"""Gymnasium wrapper that applies risk shadowing to an environment's observations.
+
+This is the only module of ``rs_gym`` that imports gymnasium. It works on any environment
+whose unwrapped env offers ``agents() -> (ego, others)`` as :class:`rs_gym.Agent` objects and
+reports ``info["agent_ids"]`` (the agent id of every observation row, ego first), with one
+row per agent and its presence flag in column 0, as a ``(rows, features)`` array or flattened
+row by row to ``(rows * features,)`` (the rs-gym environments do all of this).
+"""
+
+from __future__ import annotations
+
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+
+from rs_gym.config import ShadowingConfig
+from rs_gym.shadowing import ShadowingResult, risk_shadowing
+
+__all__ = ["RiskShadowingObservation"]
+
+
+class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+    """Blank the observation rows of the agents that risk shadowing filters out.
+
+    After every ``reset`` and ``step`` the wrapper runs :func:`rs_gym.risk_shadowing` on
+    ``env.unwrapped.agents()`` and sets the rows of the filtered agents to zero (presence 0,
+    every feature 0), as if those agents were not there. The ego's row is never touched.
+    ``info["filtered"]`` lists the filtered ids (in observation-row order) and
+    ``last_result`` keeps the :class:`rs_gym.ShadowingResult` for plots and overlays. The
+    observation space is unchanged (an all-zero row must be inside it).
+
+    Args:
+        env: The environment to wrap.
+        config: Settings of the filter; defaults to ``ShadowingConfig()``.
+
+    Raises:
+        ValueError: If the environment does not offer ``agents()`` or its observation space
+            is not a 1-D or 2-D ``Box`` that contains all-zero rows.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import rs_gym
+        >>> from rs_gym.wrappers import RiskShadowingObservation
+        >>> env = RiskShadowingObservation(gym.make("rs_gym/intersection-v0"))
+        >>> obs, info = env.reset(seed=0)
+        >>> "car" in info["filtered"]  # the truck shadows the fast car
+        True
+        >>> float(abs(obs[info["agent_ids"].index("car")]).sum())
+        0.0
+    """
+
+    def __init__(self, env: gym.Env, config: ShadowingConfig | None = None) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, config=config)
+        gym.ObservationWrapper.__init__(self, env)
+        if not callable(getattr(env.unwrapped, "agents", None)):
+            raise ValueError(
+                f"{type(env.unwrapped).__name__} has no agents() method: RiskShadowingObservation"
+                " needs env.unwrapped.agents() -> (ego, others) as rs_gym.Agent objects"
+            )
+        space = env.observation_space
+        if not isinstance(space, gym.spaces.Box) or len(space.shape) not in (1, 2):
+            raise ValueError(
+                "RiskShadowingObservation needs a Box observation space of agent rows,"
+                f" (rows, features) or flattened, got {space}"
+            )
+        if not (np.all(space.low <= 0.0) and np.all(space.high >= 0.0)):
+            raise ValueError("the observation space must contain all-zero rows (blanked agents)")
+        self.config = ShadowingConfig() if config is None else config
+        self.last_result: ShadowingResult | None = None
+        self._row_ids: list[str | None] = []
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset the environment, filter, and return the blanked observation."""
+        obs, info = self.env.reset(seed=seed, options=options)
+        return self.observation(self._filter(obs, info)), self._annotate(info)
+
+    def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Step the environment, filter, and return the blanked observation."""
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        obs = self.observation(self._filter(obs, info))
+        return obs, reward, terminated, truncated, self._annotate(info)
+
+    def _filter(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        ids = info.get("agent_ids")
+        if ids is None:
+            raise ValueError(
+                "info['agent_ids'] is missing: RiskShadowingObservation needs the agent id of"
+                " every observation row"
+            )
+        self._row_ids = list(ids)
+        ego, others = self.env.unwrapped.agents()
+        self.last_result = risk_shadowing(ego, others, self.config)
+        return obs
+
+    def _annotate(self, info: dict[str, Any]) -> dict[str, Any]:
+        filtered = set(self.last_result.filtered) if self.last_result else set()
+        info = dict(info)
+        info["filtered"] = [key for key in self._row_ids if key in filtered]
+        return info
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        """Return ``observation`` with the rows of the filtered agents set to zero."""
+        if self.last_result is None or not self.last_result.filtered:
+            return observation
+        filtered = set(self.last_result.filtered)
+        rows = [k for k, key in enumerate(self._row_ids) if key in filtered]
+        blanked = np.array(observation, copy=True)
+        if blanked.size % len(self._row_ids):
+            raise ValueError(
+                f"observation of shape {blanked.shape} does not split into"
+                f" {len(self._row_ids)} agent rows (info['agent_ids'])"
+            )
+        blanked.reshape(len(self._row_ids), -1)[rows] = 0
+        return blanked

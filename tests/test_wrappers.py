@@ -1,0 +1,111 @@
+"""The risk shadowing observation wrapper."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+import rs_gym
+from rs_gym.wrappers import RiskShadowingObservation
+
+ENV_SCENARIOS = [
+    ("rs_gym/intersection-v0", "truck_obstruction"),
+    ("rs_gym/intersection-v0", "crossing"),
+    ("rs_gym/following-v0", "strong_brake"),
+]
+
+
+def make(
+    env_id: str = "rs_gym/intersection-v0",
+    scenario: str = "truck_obstruction",
+    flatten: bool = False,
+) -> gym.Env:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date.*")
+        env = gym.make(env_id, config={"scenario": scenario, "observation_flatten": flatten})
+    return RiskShadowingObservation(env)
+
+
+def test_filtered_rows_are_blank_and_named() -> None:
+    env = make()
+    obs, info = env.reset(seed=0)
+    result = env.last_result
+    assert result is not None and "car" in result.filtered
+    assert info["filtered"] == [k for k in info["agent_ids"] if k in result.filtered]
+    for row, key in enumerate(info["agent_ids"]):
+        if key in result.filtered:
+            assert not obs[row].any()
+        else:
+            assert obs[row, 0] == 1.0  # present
+    assert obs in env.observation_space
+
+
+def test_matches_the_filter_at_every_step() -> None:
+    env = make()
+    plain_obs, _ = env.unwrapped.reset(seed=3)
+    obs, info = env.reset(seed=3)
+    for _ in range(40):
+        ego, others = env.unwrapped.agents()
+        expected = rs_gym.risk_shadowing(ego, others).filtered
+        assert set(info["filtered"]) == set(expected)
+        raw = env.unwrapped.observation_type.observe()
+        for row, key in enumerate(info["agent_ids"]):
+            if key in expected:
+                assert not obs[row].any()
+            else:
+                np.testing.assert_array_equal(obs[row], raw[row])
+        obs, _, terminated, truncated, info = env.step(np.zeros(1, dtype=np.float32))
+        if terminated or truncated:
+            break
+    assert plain_obs.shape == obs.shape
+
+
+@pytest.mark.parametrize(("env_id", "scenario"), ENV_SCENARIOS, ids=lambda v: str(v))
+def test_checkers_pass_without_warnings(env_id: str, scenario: str) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        # gymnasium always notes that a wrapped env differs from its unwrapped version:
+        # that note is the point of this test, every other warning fails it.
+        warnings.filterwarnings("ignore", message=".*different from the unwrapped version.*")
+        check_env(make(env_id, scenario), skip_render_check=True)
+        # SB3 recommends flat vectors for its MLP policies.
+        sb3_check_env(make(env_id, scenario, flatten=True), warn=True)
+
+
+def test_flattened_observations_are_blanked_row_by_row() -> None:
+    rows_env, flat_env = make(), make(flatten=True)
+    rows_obs, info = rows_env.reset(seed=1)
+    flat_obs, _ = flat_env.reset(seed=1)
+    assert info["filtered"]
+    np.testing.assert_array_equal(flat_obs, rows_obs.reshape(-1))
+
+
+def test_rejects_an_env_without_agents() -> None:
+    with pytest.raises(ValueError, match="has no agents"):
+        RiskShadowingObservation(gym.make("CartPole-v1"))
+
+
+def _factory() -> gym.Env:
+    import rs_gym  # noqa: F401  (registers the envs in the worker)
+
+    return make()
+
+
+@pytest.mark.parametrize("vec_cls", [DummyVecEnv, SubprocVecEnv])
+def test_works_in_vectorised_envs(vec_cls: type) -> None:
+    vec = vec_cls([_factory, _factory])
+    try:
+        vec.seed(0)
+        obs = vec.reset()
+        assert obs.shape[0] == 2
+        for _ in range(5):
+            obs, _, _, infos = vec.step(np.zeros((2, 1), dtype=np.float32))
+        assert all("filtered" in info for info in infos)
+    finally:
+        vec.close()
