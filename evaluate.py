@@ -1,0 +1,235 @@
+"""Evaluate policies on the rs-gym scenarios: comfort, jerk and safety (the paper's section IV).
+
+The default run (no arguments) is the paper's experiment: every scenario of both environments
+from its nominal start, Risk Maps without ("risk-maps", the baseline) and with risk shadowing
+("risk-maps-shadowing"), one episode each, written to ``results/``.
+
+Examples:
+    python evaluate.py
+    python evaluate.py --randomize --episodes 100 --workers 2 --out results/randomized
+    python evaluate.py --scenarios truck_obstruction --policies risk-maps-shadowing --video
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from tqdm import tqdm
+
+from envs.following import FollowingEnv
+from envs.intersection import IntersectionEnv
+from policies.rollout import POLICIES, SB3_PREFIX, EpisodeSpec, run_episode
+from rs_gym.plotting import comparison_figure
+from rs_gym.records import EpisodeRecord
+from rs_gym.stats import summarize
+
+SCENARIOS: dict[str, tuple[str, ...]] = {
+    "intersection": tuple(IntersectionEnv.SCENARIOS),
+    "following": tuple(FollowingEnv.SCENARIOS),
+}
+DEFAULT_POLICIES = ("risk-maps", "risk-maps-shadowing")
+TABLE_COLUMNS = (
+    ("collided", "collision"),
+    ("goal_reached", "goal"),
+    ("rms_jerk", "RMS jerk"),
+    ("max_abs_accel", "max|a|"),
+    ("accel_sign_changes", "sign chg"),
+    ("time_to_goal", "t goal"),
+    ("min_gap", "min gap"),
+    ("filtered_fraction", "filtered"),
+)
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """Parse the command line."""
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--envs", nargs="+", choices=sorted(SCENARIOS), default=list(SCENARIOS), help="environments"
+    )
+    parser.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=None,
+        help="scenarios (default: every scenario of the chosen environments); valid: "
+        + ", ".join(f"{env}: {'/'.join(names)}" for env, names in SCENARIOS.items()),
+    )
+    parser.add_argument(
+        "--policies",
+        nargs="+",
+        default=list(DEFAULT_POLICIES),
+        help=f"policies: {', '.join(POLICIES)}, sb3:RUN_DIR (default: %(default)s)",
+    )
+    parser.add_argument("--episodes", type=int, default=1, help="episodes per scenario and policy")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    parser.add_argument(
+        "--randomize", action="store_true", help="perturb starts and speeds (from the seed)"
+    )
+    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    parser.add_argument("--video", action="store_true", help="write a GIF per episode")
+    parser.add_argument("--workers", type=int, default=1, help="parallel episode processes")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error("--episodes must be >= 1")
+    if args.workers < 1:
+        parser.error("--workers must be >= 1")
+    for name in args.policies:
+        if name.startswith(SB3_PREFIX):
+            if not Path(name[len(SB3_PREFIX) :]).is_dir():
+                parser.error(f"{name}: no such run folder")
+        elif name not in POLICIES:
+            parser.error(
+                f"unknown policy {name!r}; valid: {', '.join(POLICIES)}, or {SB3_PREFIX}RUN_DIR"
+            )
+    valid = {s for env in args.envs for s in SCENARIOS[env]}
+    for name in args.scenarios or ():
+        if name not in valid:
+            parser.error(f"unknown scenario {name!r} for {args.envs}; valid: {sorted(valid)}")
+    return args
+
+
+def episode_specs(args: argparse.Namespace) -> list[EpisodeSpec]:
+    """Return every episode of the run, in a fixed order."""
+    return [
+        EpisodeSpec(env, scenario, policy, args.seed + k, args.randomize)
+        for env in args.envs
+        for scenario in SCENARIOS[env]
+        if args.scenarios is None or scenario in args.scenarios
+        for policy in args.policies
+        for k in range(args.episodes)
+    ]
+
+
+def _run(job: tuple[EpisodeSpec, bool, Path | None]) -> tuple[dict, EpisodeRecord | None]:
+    spec, keep, video_dir = job
+    frames: list | None = [] if video_dir is not None else None
+    record = run_episode(spec, frames=frames)
+    if frames:
+        _write_gif(frames, video_dir / f"{spec.scenario}__{spec.policy}__{spec.seed}.gif")
+    row = {
+        "env": spec.env,
+        "scenario": spec.scenario,
+        "policy": spec.policy,
+        "seed": spec.seed,
+        "randomize": spec.randomize,
+        **record.metrics().as_dict(),
+    }
+    return row, record if keep else None
+
+
+def _write_gif(frames: list, path: Path, fps: int = 10) -> None:
+    from PIL import Image
+
+    images = [Image.fromarray(frame) for frame in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=1000 // fps, loop=0)
+
+
+def run(args: argparse.Namespace) -> tuple[list[dict], dict[tuple[str, str], dict]]:
+    """Run every episode (in parallel with ``--workers``; results equal the serial run)."""
+    specs = episode_specs(args)
+    video_dir = args.out / "videos" if args.video else None
+    if video_dir is not None:
+        video_dir.mkdir(parents=True, exist_ok=True)
+    jobs = [(spec, spec.seed == args.seed, video_dir) for spec in specs]
+    bar = tqdm(total=len(jobs), desc="episodes", unit="ep", file=sys.stderr)
+    if args.workers == 1:
+        outcomes = []
+        for job in jobs:
+            outcomes.append(_run(job))
+            bar.update()
+    else:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            outcomes = []
+            for outcome in pool.map(_run, jobs):
+                outcomes.append(outcome)
+                bar.update()
+    bar.close()
+    rows = [row for row, _ in outcomes]
+    figures: dict[tuple[str, str], dict] = {}
+    for (_, record), spec in zip(outcomes, specs, strict=True):
+        if record is not None:
+            figures.setdefault((spec.env, spec.scenario), {})[spec.policy] = record
+    return rows, figures
+
+
+def summary_rows(rows: list[dict]) -> list[dict]:
+    """Return one summary row per (env, scenario, policy): mean, std and 95 % interval."""
+    groups: dict[tuple[str, str, str], list[dict]] = {}
+    for row in rows:
+        groups.setdefault((row["env"], row["scenario"], row["policy"]), []).append(row)
+    result = []
+    for (env, scenario, policy), members in groups.items():
+        metrics = {k: v for k, v in members[0].items() if k not in ("seed", "randomize")}
+        entry: dict = {"env": env, "scenario": scenario, "policy": policy, "episodes": len(members)}
+        for name, summary in summarize([{k: m[k] for k in metrics} for m in members]).items():
+            entry[f"{name}_mean"] = summary.mean
+            entry[f"{name}_std"] = summary.std
+            entry[f"{name}_ci_low"] = summary.ci_low
+            entry[f"{name}_ci_high"] = summary.ci_high
+        result.append(entry)
+    return result
+
+
+def _cell(entry: dict, name: str) -> str:
+    mean = entry.get(f"{name}_mean", math.nan)
+    if name in ("collided", "goal_reached"):
+        low, high = entry[f"{name}_ci_low"], entry[f"{name}_ci_high"]
+        return f"{mean:.2f} [{low:.2f},{high:.2f}]" if entry["episodes"] > 1 else f"{mean:.0f}"
+    std = entry.get(f"{name}_std", math.nan)
+    return f"{mean:.2f}" if math.isnan(std) else f"{mean:.2f}±{std:.2f}"
+
+
+def format_table(entries: list[dict]) -> str:
+    """Return the terminal summary table (rates with 95 % Wilson intervals, else mean±std)."""
+    header = ["env", "scenario", "policy", "n"] + [label for _, label in TABLE_COLUMNS]
+    lines = [header]
+    for e in entries:
+        cells = [e["env"], e["scenario"], e["policy"], str(e["episodes"])]
+        lines.append(cells + [_cell(e, name) for name, _ in TABLE_COLUMNS])
+    widths = [max(len(line[k]) for line in lines) for k in range(len(header))]
+    text = [
+        "  ".join(cell.ljust(w) for cell, w in zip(line, widths, strict=True)) for line in lines
+    ]
+    text.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(text)
+
+
+def write_outputs(
+    out: Path, rows: list[dict], entries: list[dict], figures: dict[tuple[str, str], dict]
+) -> None:
+    """Write episodes.csv, summary.csv, summary.json and one figure per scenario."""
+    out.mkdir(parents=True, exist_ok=True)
+    for name, table in (("episodes.csv", rows), ("summary.csv", entries)):
+        with open(out / name, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(table[0]))
+            writer.writeheader()
+            writer.writerows(table)
+    with open(out / "summary.json", "w") as handle:
+        json.dump(entries, handle, indent=2, allow_nan=True)
+    for (env, scenario), records in figures.items():
+        # highway-env's y axis points down (screen coordinates): draw it as the env renders.
+        fig = comparison_figure(records, title=f"{env}: {scenario}", y_down=True)
+        fig.savefig(out / f"{env}__{scenario}.png", dpi=90)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the evaluation and print the summary table."""
+    args = parse_args(argv)
+    rows, figures = run(args)
+    entries = summary_rows(rows)
+    write_outputs(args.out, rows, entries, figures)
+    print(format_table(entries))
+    print(f"\nwrote {args.out}/episodes.csv, summary.csv, summary.json and figures")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

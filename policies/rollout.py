@@ -1,0 +1,186 @@
+"""Running one episode of a policy in an rs-gym environment and recording it."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+import rs_gym  # noqa: F401  (registers the environments)
+from policies.reference import ConstantSpeedPolicy
+from policies.risk_maps import RiskMapsPolicy
+from rs_gym.records import EpisodeRecord
+from rs_gym.shadowing import risk_shadowing
+
+__all__ = [
+    "POLICIES",
+    "SB3_PREFIX",
+    "EpisodeSpec",
+    "Predictor",
+    "make_env",
+    "make_policy",
+    "run_episode",
+]
+
+ENV_IDS = {"intersection": "rs_gym/intersection-v0", "following": "rs_gym/following-v0"}
+
+
+class Predictor(Protocol):
+    """Anything with stable-baselines3's ``predict`` (hand-written agents, trained models)."""
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Return ``(action, state)``."""
+
+
+POLICIES: dict[str, Callable[[gym.Env], Predictor]] = {
+    "risk-maps": lambda env: RiskMapsPolicy(env, shadowing=False),
+    "risk-maps-shadowing": lambda env: RiskMapsPolicy(env, shadowing=True),
+    "constant-speed": ConstantSpeedPolicy,
+}
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One episode to run: where, with what, from which seed.
+
+    Attributes:
+        env: Short env name (``"intersection"``, ``"following"``) or a full gymnasium id.
+        scenario: Scenario name of that env.
+        policy: Policy name (a key of :data:`POLICIES`, or ``sb3:RUN_DIR`` for a trained
+            model).
+        seed: Reset seed.
+        randomize: Perturb the scenario's starts and speeds (drawn from the seed).
+    """
+
+    env: str
+    scenario: str
+    policy: str
+    seed: int
+    randomize: bool = False
+
+    @property
+    def env_id(self) -> str:
+        """The gymnasium id."""
+        return ENV_IDS.get(self.env, self.env)
+
+
+SB3_PREFIX = "sb3:"
+
+
+def make_env(spec: EpisodeSpec, render_mode: str | None = None) -> gym.Env:
+    """Build the environment of an episode.
+
+    For a trained model (``policy = "sb3:RUN_DIR"``) the observation settings the run was
+    trained with are applied, and the env is wrapped as it was in training (e.g. with
+    :class:`rs_gym.wrappers.RiskShadowingObservation`); see :mod:`policies.sb3`.
+    """
+    config: dict[str, Any] = {"scenario": spec.scenario, "randomize": spec.randomize}
+    run_dir = spec.policy[len(SB3_PREFIX) :] if spec.policy.startswith(SB3_PREFIX) else None
+    if run_dir is not None:
+        from policies import sb3
+
+        config.update(sb3.observation_config(run_dir))
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date.*")
+        env = gym.make(spec.env_id, config=config, render_mode=render_mode)
+    if run_dir is not None:
+        env = sb3.wrap_for_run(env, run_dir)
+    return env
+
+
+def make_policy(name: str, env: gym.Env) -> Predictor:
+    """Build the policy called ``name`` for ``env``: a key of :data:`POLICIES` or ``sb3:RUN``.
+
+    Raises:
+        ValueError: If the name is unknown (the message lists the valid ones).
+    """
+    if name.startswith(SB3_PREFIX):
+        from policies import sb3
+
+        return sb3.load_policy(name[len(SB3_PREFIX) :], env)
+    if name not in POLICIES:
+        raise ValueError(
+            f"unknown policy {name!r}; valid: {', '.join(POLICIES)}, or {SB3_PREFIX}RUN_DIR"
+        )
+    return POLICIES[name](env)
+
+
+def run_episode(
+    spec: EpisodeSpec,
+    *,
+    policy: Predictor | None = None,
+    env: gym.Env | None = None,
+    frames: list[np.ndarray] | None = None,
+) -> EpisodeRecord:
+    """Run one episode and record every decision step.
+
+    Args:
+        spec: The episode.
+        policy: The policy to drive (default: ``make_policy(spec.policy, env)``).
+        env: The environment (default: ``make_env(spec)``; with ``frames``, an ``rgb_array``
+            one).
+        frames: If given, an ``rgb_array`` frame per step is appended, with the filter's
+            reachability areas and filtered agents drawn when the policy keeps a
+            ``last_result``.
+
+    Returns:
+        The :class:`rs_gym.records.EpisodeRecord`: one step per decision, starting at the
+        reset state, plus the final state (filtered there too when the policy filters), and
+        how the episode ended.
+    """
+    env = env if env is not None else make_env(spec, "rgb_array" if frames is not None else None)
+    policy = policy if policy is not None else make_policy(spec.policy, env)
+    record = EpisodeRecord(spec.policy, spec.scenario, spec.seed)
+    observation, info = env.reset(seed=spec.seed)
+    episode_start = True
+    while True:
+        action, _ = policy.predict(observation, episode_start=episode_start, deterministic=True)
+        episode_start = False
+        ego, others = env.unwrapped.agents()
+        result = getattr(policy, "last_result", None)
+        record.add(
+            time=info["time"],
+            speed=info["speed"],
+            acceleration=info["acceleration"],
+            jerk=info["jerk"],
+            ego=ego,
+            others=others,
+            result=result,
+        )
+        if frames is not None:
+            if result is not None:
+                env.unwrapped.set_overlay(result.areas, result.filtered)
+            frames.append(env.render())
+        observation, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    ego, others = env.unwrapped.agents()
+    shadowing_config = getattr(policy, "shadowing_config", None)
+    final = (
+        risk_shadowing(ego, others, shadowing_config)
+        if getattr(policy, "last_result", None) is not None
+        else None
+    )
+    record.add(
+        time=info["time"],
+        speed=info["speed"],
+        acceleration=info["acceleration"],
+        jerk=info["jerk"],
+        ego=ego,
+        others=others,
+        result=final,
+    )
+    record.collided = bool(info["crashed"])
+    record.goal_reached = bool(info["goal_reached"])
+    env.close()
+    return record
