@@ -16,6 +16,7 @@ import argparse
 import csv
 import json
 import math
+import re
 import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -113,7 +114,8 @@ def _run(job: tuple[EpisodeSpec, bool, Path | None]) -> tuple[dict, EpisodeRecor
     frames: list | None = [] if video_dir is not None else None
     record = run_episode(spec, frames=frames)
     if frames:
-        _write_gif(frames, video_dir / f"{spec.scenario}__{spec.policy}__{spec.seed}.gif")
+        policy = re.sub(r"[^A-Za-z0-9_.-]+", "_", spec.policy)  # sb3:runs/x -> sb3_runs_x
+        _write_gif(frames, video_dir / f"{spec.env}__{spec.scenario}__{policy}__{spec.seed}.gif")
     row = {
         "env": spec.env,
         "scenario": spec.scenario,

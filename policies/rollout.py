@@ -14,7 +14,8 @@ import rs_gym  # noqa: F401  (registers the environments)
 from policies.reference import ConstantSpeedPolicy
 from policies.risk_maps import RiskMapsPolicy
 from rs_gym.records import EpisodeRecord
-from rs_gym.shadowing import risk_shadowing
+from rs_gym.shadowing import ShadowingResult, risk_shadowing
+from rs_gym.wrappers import RiskShadowingObservation
 
 __all__ = [
     "POLICIES",
@@ -141,13 +142,9 @@ def run_episode(
     env = env if env is not None else make_env(spec, "rgb_array" if frames is not None else None)
     policy = policy if policy is not None else make_policy(spec.policy, env)
     record = EpisodeRecord(spec.policy, spec.scenario, spec.seed)
-    observation, info = env.reset(seed=spec.seed)
-    episode_start = True
-    while True:
-        action, _ = policy.predict(observation, episode_start=episode_start, deterministic=True)
-        episode_start = False
+
+    def add(info: dict[str, Any], result: ShadowingResult | None) -> None:
         ego, others = env.unwrapped.agents()
-        result = getattr(policy, "last_result", None)
         record.add(
             time=info["time"],
             speed=info["speed"],
@@ -157,6 +154,14 @@ def run_episode(
             others=others,
             result=result,
         )
+
+    observation, info = env.reset(seed=spec.seed)
+    episode_start = True
+    while True:
+        action, _ = policy.predict(observation, episode_start=episode_start, deterministic=True)
+        episode_start = False
+        result = _filter_result(env, policy)
+        add(info, result)
         if frames is not None:
             if result is not None:
                 env.unwrapped.set_overlay(result.areas, result.filtered)
@@ -164,23 +169,27 @@ def run_episode(
         observation, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
             break
-    ego, others = env.unwrapped.agents()
-    shadowing_config = getattr(policy, "shadowing_config", None)
-    final = (
-        risk_shadowing(ego, others, shadowing_config)
-        if getattr(policy, "last_result", None) is not None
-        else None
-    )
-    record.add(
-        time=info["time"],
-        speed=info["speed"],
-        acceleration=info["acceleration"],
-        jerk=info["jerk"],
-        ego=ego,
-        others=others,
-        result=final,
-    )
+    add(info, _filter_result(env, policy, final=True))
     record.collided = bool(info["crashed"])
     record.goal_reached = bool(info["goal_reached"])
     env.close()
     return record
+
+
+def _filter_result(env: gym.Env, policy: Predictor, final: bool = False) -> ShadowingResult | None:
+    """Return what the filter saw now: the wrapper's result, else the policy's (if any).
+
+    A trained model sees the filter through :class:`RiskShadowingObservation` (always current);
+    a hand-written agent keeps the result of its last decision, so at the ``final`` state,
+    after the last step, the filter is run once more with the agent's settings.
+    """
+    layer = env
+    while isinstance(layer, gym.Wrapper):
+        if isinstance(layer, RiskShadowingObservation):
+            return layer.last_result
+        layer = layer.env
+    result = getattr(policy, "last_result", None)
+    if final and result is not None:
+        ego, others = env.unwrapped.agents()
+        return risk_shadowing(ego, others, result.config)
+    return result
