@@ -20,7 +20,10 @@ __all__ = [
     "half_diagonal",
     "separation_lower_bound",
     "swept_areas",
+    "swept_footprints",
 ]
+
+CURVE_SPACING = 0.5  # [m] spacing of the footprints added to a swept area along a curve
 
 
 def footprint_corners(
@@ -129,3 +132,38 @@ def swept_areas(
     ]
     half_width = np.array([0.5 * a.width + margin for a in agents], dtype=float)
     return shapely.buffer(lines, half_width, cap_style="flat", join_style="mitre")
+
+
+def swept_footprints(
+    agent: Agent, lo: float, hi: float, margin: float = 0.0, spacing: float = CURVE_SPACING
+) -> NDArray[np.object_]:
+    """Return the footprints that complete a swept area where the path curves.
+
+    On a curve a rectangle's corners stick out of the band that :func:`swept_areas` builds
+    (for a 12 m truck on a 13 m radius turn by about 1.5 m). The area swept by the footprint is
+    the band plus the footprints whose centre lies on ``[lo, hi]`` near a turning vertex
+    (within half a length of one): they are sampled every ``spacing`` metres and at both ends
+    of the interval, each grown by ``margin`` on every side. On a straight stretch the band is
+    exact and nothing is returned.
+
+    Args:
+        agent: The agent.
+        lo: Start of the centre interval [m].
+        hi: End of the centre interval [m], ``hi >= lo``.
+        margin: Extra safety margin [m], >= 0.
+        spacing: Largest distance between sampled centres [m].
+
+    Returns:
+        Object array of shapely polygons (empty on straight stretches).
+    """
+    half = 0.5 * agent.length
+    span = agent.path.turning_span(lo - half, hi + half)
+    if span is None:
+        return np.empty(0, dtype=object)
+    start, end = max(lo, span[0] - half), min(hi, span[1] + half)
+    count = max(2, int(np.ceil((end - start) / spacing)) + 1)
+    centres = np.unique(np.concatenate([np.linspace(start, end, count), [lo, hi]]))
+    xy, direction = agent.path.pose(centres)
+    return footprint_polygons(
+        xy, direction, agent.length + 2.0 * margin, agent.width + 2.0 * margin
+    )

@@ -156,6 +156,17 @@ class Path:
         result = np.interp(np.asarray(l, dtype=float), self._stations, self._vertex_curvature)
         return float(result) if np.ndim(result) == 0 else result
 
+    def turning_span(self, start: float, end: float) -> tuple[float, float] | None:
+        """Return the arc lengths of the first and last turning vertex in ``[start, end]``.
+
+        A turning vertex is one where the heading changes (a curve's sample point). Returns None
+        when the path is straight over ``[start, end]`` (then a footprint moving along it stays
+        inside a band of the footprint's width).
+        """
+        turning = self._stations[(self._vertex_curvature != 0.0)]
+        inside = turning[(turning >= start) & (turning <= end)]
+        return (float(inside[0]), float(inside[-1])) if inside.size else None
+
     def project(self, xy: ArrayLike) -> NDArray[np.float64] | float:
         """Return the arc length of the path point closest to ``xy``.
 

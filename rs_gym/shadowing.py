@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import shapely
@@ -20,7 +21,7 @@ import shapely
 from rs_gym.agent import Agent, check_agents
 from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import CollisionPoint, collision_encounters
-from rs_gym.footprint import swept_areas
+from rs_gym.footprint import half_diagonal, swept_areas, swept_footprints
 from rs_gym.reachability import collision_points_by_agent, reachability_intervals
 
 __all__ = ["ShadowingResult", "risk_shadowing"]
@@ -41,8 +42,9 @@ class ShadowingResult:
             the area ends at the prediction horizon).
         distances: Per other agent, the distance between its 2-D reachability area and the
             ego's [m]; filtered iff ``>= d_thr``.
-        areas: The 2-D reachability area (shapely polygon) of every agent, ego included, as
-            used by the overlap check (margin included); for plots and overlays.
+        area_parts: Per agent, the pieces whose union is its 2-D reachability area: the band
+            swept along its path and, where the path curves, the footprints that stick out of
+            it (:mod:`rs_gym.footprint`); the overlap check measures distances between them.
         config: The settings used.
     """
 
@@ -53,8 +55,17 @@ class ShadowingResult:
     collision_points: dict[str, tuple[CollisionPoint, ...]]
     blocked_by: dict[str, str | None]
     distances: dict[str, float]
-    areas: dict[str, shapely.Polygon] = field(repr=False)
+    area_parts: dict[str, tuple[shapely.Polygon, ...]] = field(repr=False, compare=False)
     config: ShadowingConfig = field(default_factory=ShadowingConfig)
+
+    @cached_property
+    def areas(self) -> dict[str, shapely.Geometry]:
+        """The 2-D reachability area of every agent, ego included (margin included).
+
+        The union of :attr:`area_parts`, built on first access (for plots and overlays; the
+        filter itself never needs it).
+        """
+        return {key: shapely.union_all(parts) for key, parts in self.area_parts.items()}
 
     def select(self, others: Sequence[Agent]) -> list[Agent]:
         """Return the relevant agents among ``others`` (the planner's input), in their order."""
@@ -127,8 +138,8 @@ def risk_shadowing(
     agents = (ego, *others)
     points = collision_points_by_agent(agents, collision_encounters(agents, config))
     lo, hi, blocked_by = reachability_intervals(agents, points, config.horizon)
-    areas = swept_areas(agents, lo, hi, config.margin)
-    gaps = shapely.distance(areas[0], areas[1:]) if others else np.empty(0)
+    parts = _area_parts(agents, lo, hi, config.margin)
+    gaps = _area_gaps(agents, parts, config)
     filtered = tuple(a.id for a, gap in zip(others, gaps, strict=True) if gap >= config.d_thr)
     return ShadowingResult(
         ego=ego.id,
@@ -138,6 +149,49 @@ def risk_shadowing(
         collision_points=points,
         blocked_by={a.id: blocked_by[k] for k, a in enumerate(agents)},
         distances={a.id: float(gap) for a, gap in zip(others, gaps, strict=True)},
-        areas={a.id: areas[k] for k, a in enumerate(agents)},
+        area_parts={a.id: parts[k] for k, a in enumerate(agents)},
         config=config,
     )
+
+
+def _area_parts(
+    agents: Sequence[Agent], lo: np.ndarray, hi: np.ndarray, margin: float
+) -> list[tuple[shapely.Polygon, ...]]:
+    """Return each agent's area pieces: its swept band, then any curve footprints."""
+    bands = swept_areas(agents, lo, hi, margin)
+    return [
+        (bands[k], *swept_footprints(agent, lo[k], hi[k], margin)) for k, agent in enumerate(agents)
+    ]
+
+
+def _area_gaps(
+    agents: Sequence[Agent], parts: list[tuple[shapely.Polygon, ...]], config: ShadowingConfig
+) -> np.ndarray:
+    """Return the distance from the ego's area (``parts[0]``) to every other agent's area.
+
+    The bands' distances come first, vectorised. A footprint sticks out of its band by at most
+    its (margin-grown) half diagonal minus its half width, so only agents with curve pieces
+    whose band gap is within ``d_thr`` plus both overhangs need the exact distance between
+    the collections of pieces; for every other agent the band gap is exact or already proves
+    the areas apart.
+    """
+    if len(agents) < 2:
+        return np.empty(0)
+    margin = config.margin
+    bands = np.array([p[0] for p in parts], dtype=object)
+    gaps = shapely.distance(bands[0], bands[1:])
+    curved = np.array([len(p) > 1 for p in parts])
+    overhang = np.where(
+        curved,
+        half_diagonal(
+            [a.length + 2 * margin for a in agents], [a.width + 2 * margin for a in agents]
+        )
+        - np.array([0.5 * a.width + margin for a in agents]),
+        0.0,
+    )
+    refine = (curved[0] | curved[1:]) & (gaps < config.d_thr + overhang[0] + overhang[1:])
+    if np.any(refine):
+        ego = shapely.geometrycollections(list(parts[0]))
+        others = [shapely.geometrycollections(list(parts[k + 1])) for k in np.nonzero(refine)[0]]
+        gaps[refine] = shapely.distance(ego, others)
+    return gaps

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import dataclasses
+import math
 import random
 
 import numpy as np
@@ -11,8 +11,9 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rs_gym import Agent, ShadowingConfig, closest_encounter, risk_shadowing
+from rs_gym import Agent, Path, ShadowingConfig, closest_encounter, risk_shadowing
 from rs_gym.examples import following_example, grid_paths, straight_path, truck_example
+from rs_gym.footprint import swept_areas
 
 PATHS = grid_paths(blocks=1, spacing=60.0)
 
@@ -106,6 +107,41 @@ def test_margin_keeps_an_agent_just_outside_the_threshold() -> None:
     assert risk_shadowing(ego, [side], ShadowingConfig(margin=0.2)).filtered == ()
 
 
+def _turning_truck_and_standing_ego(ego_radius: float) -> tuple[Agent, Agent]:
+    # A 12 m truck turns on a 13 m radius arc around the origin; the ego stands still outside
+    # the arc, tangential to it, at 45 degrees. The truck's corners stick out of the band along
+    # its centre line by about 1.2 m.
+    theta = np.linspace(-0.75 * math.pi, 0.25 * math.pi, 200)
+    arc = Path(np.c_[13.0 * np.cos(theta), 13.0 * np.sin(theta)])
+    truck = Agent("truck", arc, s=13.0 * 0.15 * math.pi, speed=3.0, length=12.0, width=2.5)
+    at = np.array([math.cos(-0.25 * math.pi), math.sin(-0.25 * math.pi)]) * ego_radius
+    tangent = np.array([math.cos(0.25 * math.pi), math.sin(0.25 * math.pi)])
+    ego = Agent("ego", Path([at - 10.0 * tangent, at + 10.0 * tangent]), s=10.0, speed=0.0)
+    return ego, truck
+
+
+def test_a_turning_truck_whose_corner_sweeps_over_the_ego_is_kept() -> None:
+    # The band along the truck's path stays 1.1 m (> d_thr) from the ego, but the truck's
+    # body sweeps into it: the areas must be the swept footprints, not just the band.
+    ego, truck = _turning_truck_and_standing_ego(ego_radius=13.0 + 1.25 + 1.1 + 0.9)
+    enc = closest_encounter(ego, truck)
+    assert enc.collision
+    band_gap = shapely.distance(
+        swept_areas([ego], [ego.s], [ego.s])[0],
+        swept_areas([truck], [truck.s], [enc.l_b])[0],
+    )
+    assert band_gap > ShadowingConfig().d_thr
+    result = risk_shadowing(ego, [truck])
+    assert result.relevant == ("truck",)
+    assert result.distances["truck"] < ShadowingConfig().d_thr
+    assert result.areas["truck"].area > swept_areas([truck], [truck.s], [enc.l_b])[0].area
+
+
+def test_a_turning_truck_that_passes_far_outside_is_filtered() -> None:
+    ego, truck = _turning_truck_and_standing_ego(ego_radius=13.0 + 1.25 + 5.0)
+    assert risk_shadowing(ego, [truck]).filtered == ("truck",)
+
+
 def test_agents_already_overlapping() -> None:
     road = straight_path((0.0, 0.0), (300.0, 0.0))
     ego = Agent("ego", road, s=10.0, speed=5.0)
@@ -193,7 +229,7 @@ def test_deterministic_and_consistent(
 ) -> None:
     ego, others = scene
     first, second = risk_shadowing(ego, others, config), risk_shadowing(ego, others, config)
-    assert dataclasses.replace(first, areas={}) == dataclasses.replace(second, areas={})
+    assert first == second  # every field but the (equal) area geometry
     assert set(first.filtered) | set(first.relevant) == {a.id for a in others}
     assert not set(first.filtered) & set(first.relevant)
     for agent in (ego, *others):
@@ -207,6 +243,9 @@ def test_deterministic_and_consistent(
         gap = first.distances[other.id]
         assert np.isfinite(gap) and gap >= 0.0
         assert (other.id in first.filtered) == (gap >= config.d_thr)
+        # Two agents whose areas both end at their mutual collision point reach each other.
+        if first.blocked_by[other.id] == ego.id and first.blocked_by[ego.id] == other.id:
+            assert other.id in first.relevant
 
 
 @settings(max_examples=40, deadline=None)
