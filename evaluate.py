@@ -7,6 +7,7 @@ from its nominal start, Risk Maps without ("risk-maps", the baseline) and with r
 Examples:
     python evaluate.py
     python evaluate.py --randomize --episodes 100 --workers 2 --out results/randomized
+    python evaluate.py --randomize --episodes 100 --others-yield --out results/yielding
     python evaluate.py --scenarios truck_obstruction --policies risk-maps-shadowing --video
 """
 
@@ -74,6 +75,11 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--randomize", action="store_true", help="perturb starts and speeds (from the seed)"
     )
+    parser.add_argument(
+        "--others-yield",
+        action="store_true",
+        help="scripted agents react to the ego too (default: they ignore it)",
+    )
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     parser.add_argument("--video", action="store_true", help="write a GIF per episode")
     parser.add_argument("--workers", type=int, default=1, help="parallel episode processes")
@@ -100,7 +106,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 def episode_specs(args: argparse.Namespace) -> list[EpisodeSpec]:
     """Return every episode of the run, in a fixed order."""
     return [
-        EpisodeSpec(env, scenario, policy, args.seed + k, args.randomize)
+        EpisodeSpec(env, scenario, policy, args.seed + k, args.randomize, args.others_yield)
         for env in args.envs
         for scenario in SCENARIOS[env]
         if args.scenarios is None or scenario in args.scenarios
@@ -122,6 +128,7 @@ def _run(job: tuple[EpisodeSpec, bool, Path | None]) -> tuple[dict, EpisodeRecor
         "policy": spec.policy,
         "seed": spec.seed,
         "randomize": spec.randomize,
+        "others_yield": spec.others_yield_to_ego,
         **record.metrics().as_dict(),
     }
     return row, record if keep else None
@@ -169,7 +176,9 @@ def summary_rows(rows: list[dict]) -> list[dict]:
         groups.setdefault((row["env"], row["scenario"], row["policy"]), []).append(row)
     result = []
     for (env, scenario, policy), members in groups.items():
-        metrics = {k: v for k, v in members[0].items() if k not in ("seed", "randomize")}
+        metrics = {
+            k: v for k, v in members[0].items() if k not in ("seed", "randomize", "others_yield")
+        }
         entry: dict = {"env": env, "scenario": scenario, "policy": policy, "episodes": len(members)}
         for name, summary in summarize([{k: m[k] for k in metrics} for m in members]).items():
             entry[f"{name}_mean"] = summary.mean

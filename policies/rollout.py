@@ -61,6 +61,8 @@ class EpisodeSpec:
             model).
         seed: Reset seed.
         randomize: Perturb the scenario's starts and speeds (drawn from the seed).
+        others_yield_to_ego: The scripted agents react to the ego too (default: they ignore
+            it, and the ego alone must avoid them).
     """
 
     env: str
@@ -68,6 +70,7 @@ class EpisodeSpec:
     policy: str
     seed: int
     randomize: bool = False
+    others_yield_to_ego: bool = False
 
     @property
     def env_id(self) -> str:
@@ -85,7 +88,11 @@ def make_env(spec: EpisodeSpec, render_mode: str | None = None) -> gym.Env:
     trained with are applied, and the env is wrapped as it was in training (e.g. with
     :class:`rs_gym.wrappers.RiskShadowingObservation`); see :mod:`policies.sb3`.
     """
-    config: dict[str, Any] = {"scenario": spec.scenario, "randomize": spec.randomize}
+    config: dict[str, Any] = {
+        "scenario": spec.scenario,
+        "randomize": spec.randomize,
+        "others_yield_to_ego": spec.others_yield_to_ego,
+    }
     run_dir = spec.policy[len(SB3_PREFIX) :] if spec.policy.startswith(SB3_PREFIX) else None
     if run_dir is not None:
         from policies import sb3
@@ -143,7 +150,7 @@ def run_episode(
     policy = policy if policy is not None else make_policy(spec.policy, env)
     record = EpisodeRecord(spec.policy, spec.scenario, spec.seed)
 
-    def add(info: dict[str, Any], result: ShadowingResult | None) -> None:
+    def add(info: dict[str, Any], state: tuple[ShadowingResult | None, tuple[str, ...]]) -> None:
         ego, others = env.unwrapped.agents()
         record.add(
             time=info["time"],
@@ -152,7 +159,8 @@ def run_episode(
             jerk=info["jerk"],
             ego=ego,
             others=others,
-            result=result,
+            result=state[0],
+            filtered=state[1],
         )
 
     observation, info = env.reset(seed=spec.seed)
@@ -160,36 +168,44 @@ def run_episode(
     while True:
         action, _ = policy.predict(observation, episode_start=episode_start, deterministic=True)
         episode_start = False
-        result = _filter_result(env, policy)
-        add(info, result)
+        state = _filter_state(env, policy)
+        add(info, state)
         if frames is not None:
-            if result is not None:
-                env.unwrapped.set_overlay(result.areas, result.filtered)
+            if state[0] is not None:
+                env.unwrapped.set_overlay(state[0].areas, state[1])
             frames.append(env.render())
         observation, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
             break
-    add(info, _filter_result(env, policy, final=True))
+    add(info, _filter_state(env, policy, final=True))
     record.collided = bool(info["crashed"])
     record.goal_reached = bool(info["goal_reached"])
     env.close()
     return record
 
 
-def _filter_result(env: gym.Env, policy: Predictor, final: bool = False) -> ShadowingResult | None:
-    """Return what the filter saw now: the wrapper's result, else the policy's (if any).
+def _filter_state(
+    env: gym.Env, policy: Predictor, final: bool = False
+) -> tuple[ShadowingResult | None, tuple[str, ...]]:
+    """Return what the filter saw now and which agents the policy did not see.
 
-    A trained model sees the filter through :class:`RiskShadowingObservation` (always current);
-    a hand-written agent keeps the result of its last decision, so at the ``final`` state,
-    after the last step, the filter is run once more with the agent's settings.
+    A trained model sees the filter through :class:`RiskShadowingObservation` (always
+    current). A hand-written agent keeps the result of its last decision and the ids its
+    planner did not see (``last_filtered``, which its plan check may make smaller than the
+    filter's); at the ``final`` state, after the last step, the filter runs once more with the
+    agent's settings (there is no plan to check there).
     """
     layer = env
     while isinstance(layer, gym.Wrapper):
         if isinstance(layer, RiskShadowingObservation):
-            return layer.last_result
+            result = layer.last_result
+            return result, result.filtered if result is not None else ()
         layer = layer.env
     result = getattr(policy, "last_result", None)
-    if final and result is not None:
+    if result is None:
+        return None, ()
+    if final:
         ego, others = env.unwrapped.agents()
-        return risk_shadowing(ego, others, result.config)
-    return result
+        result = risk_shadowing(ego, others, result.config)
+        return result, result.filtered
+    return result, tuple(getattr(policy, "last_filtered", result.filtered))

@@ -45,7 +45,7 @@ class StepRecord:
         jerk: Ego jerk [m/s^3].
         ego: The ego as the filter saw it.
         others: The other agents.
-        filtered: Ids filtered by risk shadowing at this step (empty without the filter).
+        filtered: Ids the planner did not see at this step (empty without the filter).
         result: The filter's result, when the policy ran it.
         gap: Footprint distance from the ego to the nearest other agent [m].
     """
@@ -91,8 +91,12 @@ class EpisodeRecord:
         ego: Agent,
         others: Sequence[Agent],
         result: ShadowingResult | None = None,
+        filtered: Sequence[str] | None = None,
     ) -> StepRecord:
-        """Record one step (the gap to the nearest other agent is computed here)."""
+        """Record one step (the gap to the nearest other agent is computed here).
+
+        ``filtered`` are the ids the planner did not see; default: ``result.filtered``.
+        """
         step = StepRecord(
             time=float(time),
             speed=float(speed),
@@ -100,7 +104,9 @@ class EpisodeRecord:
             jerk=float(jerk),
             ego=ego,
             others=tuple(others),
-            filtered=result.filtered if result is not None else (),
+            filtered=tuple(filtered)
+            if filtered is not None
+            else (result.filtered if result is not None else ()),
             result=result,
             gap=footprint_gap(ego, others),
         )

@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import rs_gym  # noqa: F401
+import rs_gym
 from policies import ConstantSpeedPolicy, RiskMapsPolicy
 from policies.rollout import EpisodeSpec, make_policy, run_episode
 
@@ -79,3 +79,40 @@ def test_run_episode_is_deterministic() -> None:
     a, b = run_episode(spec), run_episode(spec)
     np.testing.assert_array_equal(a.series("speed"), b.series("speed"))
     assert a.metrics() == b.metrics() or np.isnan(a.metrics().time_to_goal)
+
+
+class _Scene:
+    """A stand-in env holding one fixed scene (the policy only reads these members)."""
+
+    def __init__(self, ego: rs_gym.Agent, others: list[rs_gym.Agent]) -> None:
+        self.unwrapped = self
+        self._scene = (ego, others)
+        self.ego_acceleration = 0.0
+        self.ego_desired_speed = 10.0
+
+    def agents(self) -> tuple[rs_gym.Agent, list[rs_gym.Agent]]:
+        return self._scene
+
+    def acceleration_to_action(self, acceleration: float) -> np.ndarray:
+        return np.array([acceleration], dtype=np.float32)
+
+
+def test_plan_check_adds_agents_the_plan_would_meet() -> None:
+    from rs_gym.examples import straight_path
+
+    # The ego stands 10 m before a crossing; a car will pass the crossing in 3 s. Standing,
+    # the ego's reachability area is its footprint, so the car is filtered; but the planner,
+    # not seeing it, would pull away into the car's way.
+    ego = rs_gym.Agent("ego", straight_path((0.0, -60.0), (0.0, 60.0)), s=50.0, speed=0.0)
+    car = rs_gym.Agent("car", straight_path((-60.0, 0.0), (60.0, 0.0)), s=30.0, speed=10.0)
+    scene = _Scene(ego, [car])
+    paper = RiskMapsPolicy(scene, plan_check=False)  # type: ignore[arg-type]
+    paper.predict(None)
+    assert paper.last_result.filtered == ("car",) and paper.last_filtered == ("car",)
+    assert paper.last_plan.acceleration > 0.0
+    checked = RiskMapsPolicy(scene)  # type: ignore[arg-type]
+    checked.predict(None)
+    assert checked.last_result.filtered == ("car",)  # the paper's filter alone
+    assert checked.last_checks and "car" in checked.last_checks[0].relevant
+    assert checked.last_filtered == ()
+    assert checked.last_plan.agent_ids == ("car",)

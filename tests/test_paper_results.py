@@ -1,0 +1,158 @@
+"""What the evaluation must show (the paper's section IV), asserted from measured metrics.
+
+Every scenario runs from its nominal start with the same planner settings for both systems:
+"baseline" (Risk Maps fed every agent) and "risk shadowing" (fed the relevant agents). Where
+our reproduction does not show what the paper shows, the case stays here as a strict xfail
+with the reason, so that it turns red once it is fixed.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+import shapely
+
+from policies.rollout import EpisodeSpec, run_episode
+from rs_gym.records import EpisodeRecord
+
+BASELINE, SHADOWING = "risk-maps", "risk-maps-shadowing"
+
+
+@functools.cache
+def episode(
+    env: str,
+    scenario: str,
+    policy: str,
+    seed: int = 0,
+    randomize: bool = False,
+    yields: bool = False,
+) -> EpisodeRecord:
+    return run_episode(EpisodeSpec(env, scenario, policy, seed, randomize, yields))
+
+
+def _acceleration(record: EpisodeRecord) -> np.ndarray:
+    return record.series("acceleration")
+
+
+def _passage_times(record: EpisodeRecord, other: str) -> tuple[float, float]:
+    """Times at which the ego has cleared, and the other agent has reached, their crossing."""
+    first = record.steps[0]
+    car = next(a for a in first.others if a.id == other)
+    crossing = shapely.intersection(first.ego.path.line, car.path.line)
+    point = np.array(shapely.get_coordinates(crossing)[0])
+    ego_at = float(first.ego.path.project(point))
+    car_at = float(car.path.project(point))
+    times = record.series("time")
+    ego_s = np.array([step.ego.s for step in record.steps])
+    car_s = np.array([next(a for a in step.others if a.id == other).s for step in record.steps])
+    ego_cleared = times[np.argmax(ego_s - first.ego.length / 2 > ego_at + 2.0)]
+    car_reached = (
+        times[np.argmax(car_s + car.length / 2 > car_at - 2.0)]
+        if np.any(car_s + car.length / 2 > car_at - 2.0)
+        else np.inf
+    )
+    return float(ego_cleared), float(car_reached)
+
+
+# --- truck_obstruction: the introduction example ----------------------------------------------
+
+
+def test_truck_obstruction_filters_the_car_while_the_truck_blocks_it() -> None:
+    # Until the ego has crossed the car's road, the car is filtered at every step, and the
+    # reason is always the truck: the car's reachability area ends at its collision point
+    # with the truck.
+    record = episode("intersection", "truck_obstruction", SHADOWING)
+    ego_cleared, _ = _passage_times(record, "car")
+    before = [step for step in record.steps if step.time < ego_cleared]
+    assert len(before) >= 30  # at least 3 s of the crossing
+    for step in before:
+        assert "car" in step.filtered, step.time
+        assert step.result is not None and step.result.blocked_by["car"] == "truck", step.time
+
+
+def test_truck_obstruction_with_shadowing_keeps_its_speed_and_crosses_first() -> None:
+    record = episode("intersection", "truck_obstruction", SHADOWING)
+    assert record.goal_reached and not record.collided
+    assert np.max(np.abs(_acceleration(record))) <= 0.5
+    ego_cleared, car_reached = _passage_times(record, "car")
+    assert ego_cleared < car_reached
+
+
+def test_truck_obstruction_baseline_changes_its_behavior_for_the_car() -> None:
+    baseline = episode("intersection", "truck_obstruction", BASELINE)
+    assert np.max(np.abs(_acceleration(baseline))) >= 1.0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="our Risk Maps baseline brakes for the car (and the truck turning ahead) instead of"
+    " accelerating ahead of them as in the paper's Fig. 5",
+)
+def test_truck_obstruction_baseline_accelerates_then_brakes_back() -> None:
+    a = _acceleration(episode("intersection", "truck_obstruction", BASELINE))
+    first_strong = np.nonzero(np.abs(a) >= 1.0)[0][0]
+    assert a[first_strong] > 0.0
+    assert np.min(a[first_strong:]) < 0.0
+
+
+# --- crossing, following, turning: Fig. 6 -------------------------------------------------------
+
+
+@pytest.mark.parametrize("scenario", ["crossing", "following", "turning"])
+def test_shadowing_is_smoother_than_the_baseline(scenario: str) -> None:
+    base = episode("intersection", scenario, BASELINE).metrics()
+    shadow = episode("intersection", scenario, SHADOWING).metrics()
+    assert not shadow.collided and shadow.goal_reached
+    assert shadow.rms_jerk < base.rms_jerk
+    assert shadow.max_abs_accel < base.max_abs_accel
+    assert shadow.accel_sign_changes <= base.accel_sign_changes
+
+
+# --- longitudinal following -------------------------------------------------------------------
+
+
+def test_strong_brake_filters_the_front_car_while_the_middle_car_brakes() -> None:
+    record = episode("following", "strong_brake", SHADOWING)
+    times = record.series("time")
+    middle = np.array([next(a for a in s.others if a.id == "middle").speed for s in record.steps])
+    braking = np.gradient(middle, times) <= -3.0
+    filtered = np.array(["front" in step.filtered for step in record.steps])
+    assert np.any(braking & filtered)
+    assert not np.any(filtered[times < 2.0])  # nothing before the scripted brake at 2 s
+
+
+def test_similar_speeds_never_filters_the_front_car() -> None:
+    record = episode("following", "similar_speeds", SHADOWING)
+    assert not any("front" in step.filtered for step in record.steps)
+
+
+# --- randomized safety --------------------------------------------------------------------------
+
+INTERSECTION = ["truck_obstruction", "crossing", "following", "turning"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", INTERSECTION)
+def test_shadowing_never_collides_in_traffic_that_reacts_to_the_ego(scenario: str) -> None:
+    for seed in range(1000, 1010):
+        record = episode("intersection", scenario, SHADOWING, seed, randomize=True, yields=True)
+        assert not record.collided, f"seed {seed}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["crossing", "following", "turning"])
+def test_shadowing_never_collides_even_when_nobody_yields(scenario: str) -> None:
+    for seed in range(1000, 1010):
+        assert not episode("intersection", scenario, SHADOWING, seed, randomize=True).collided
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="when no one yields to it, the ego waits in the car's lane for the turning truck"
+    " and is hit by the car that starts once the truck has gone: constant-speed prediction"
+    " sees a stopped car as no risk (both systems; the baseline collides more often)",
+)
+def test_truck_obstruction_regression_seed_1003_when_nobody_yields() -> None:
+    assert not episode("intersection", "truck_obstruction", SHADOWING, 1003, True).collided
