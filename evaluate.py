@@ -198,13 +198,22 @@ def _cell(entry: dict, name: str) -> str:
     return f"{mean:.2f}" if math.isnan(std) else f"{mean:.2f}±{std:.2f}"
 
 
-def format_table(entries: list[dict]) -> str:
-    """Return the terminal summary table (rates with 95 % Wilson intervals, else mean±std)."""
+def format_table(entries: list[dict], *, markdown: bool = False) -> str:
+    """Return the summary table (rates with 95 % Wilson intervals, else mean±std).
+
+    Args:
+        entries: :func:`summary_rows` output.
+        markdown: A Markdown table instead of aligned plain text.
+    """
     header = ["env", "scenario", "policy", "n"] + [label for _, label in TABLE_COLUMNS]
     lines = [header]
     for e in entries:
         cells = [e["env"], e["scenario"], e["policy"], str(e["episodes"])]
         lines.append(cells + [_cell(e, name) for name, _ in TABLE_COLUMNS])
+    if markdown:
+        rows = ["| " + " | ".join(c.replace("|", "\\|") for c in line) + " |" for line in lines]
+        rows.insert(1, "|" + "---|" * len(header))
+        return "\n".join(rows)
     widths = [max(len(line[k]) for line in lines) for k in range(len(header))]
     text = [
         "  ".join(cell.ljust(w) for cell, w in zip(line, widths, strict=True)) for line in lines
@@ -216,7 +225,7 @@ def format_table(entries: list[dict]) -> str:
 def write_outputs(
     out: Path, rows: list[dict], entries: list[dict], figures: dict[tuple[str, str], dict]
 ) -> None:
-    """Write episodes.csv, summary.csv, summary.json and one figure per scenario."""
+    """Write episodes.csv, summary.csv, summary.json, summary.md and a figure per scenario."""
     out.mkdir(parents=True, exist_ok=True)
     for name, table in (("episodes.csv", rows), ("summary.csv", entries)):
         with open(out / name, "w", newline="") as handle:
@@ -225,6 +234,7 @@ def write_outputs(
             writer.writerows(table)
     with open(out / "summary.json", "w") as handle:
         json.dump(entries, handle, indent=2, allow_nan=True)
+    (out / "summary.md").write_text(format_table(entries, markdown=True) + "\n")
     for (env, scenario), records in figures.items():
         # highway-env's y axis points down (screen coordinates): draw it as the env renders.
         fig = comparison_figure(records, title=f"{env}: {scenario}", y_down=True)
@@ -238,7 +248,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     entries = summary_rows(rows)
     write_outputs(args.out, rows, entries, figures)
     print(format_table(entries))
-    print(f"\nwrote {args.out}/episodes.csv, summary.csv, summary.json and figures")
+    print(f"\nwrote {args.out}/episodes.csv, summary.csv, summary.json, summary.md and figures")
     return 0
 
 

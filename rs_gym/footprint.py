@@ -84,20 +84,19 @@ def separation_lower_bound(
     Returns:
         ``(m,)`` lower bounds [m] (negative when the projections overlap on every axis).
     """
-    normal_a = np.stack([-dir_a[:, 1], dir_a[:, 0]], axis=-1)
-    normal_b = np.stack([-dir_b[:, 1], dir_b[:, 0]], axis=-1)
-    delta = xy_b - xy_a
-    half_a, half_b = 0.5 * size_a, 0.5 * size_b
-    bound = np.full(len(delta), -np.inf)
-    for axis in (dir_a, normal_a, dir_b, normal_b):
-        reach = (
-            half_a[:, 0] * np.abs(np.sum(dir_a * axis, axis=-1))
-            + half_a[:, 1] * np.abs(np.sum(normal_a * axis, axis=-1))
-            + half_b[:, 0] * np.abs(np.sum(dir_b * axis, axis=-1))
-            + half_b[:, 1] * np.abs(np.sum(normal_b * axis, axis=-1))
-        )
-        bound = np.maximum(bound, np.abs(np.sum(delta * axis, axis=-1)) - reach)
-    return bound
+    ax, ay = dir_a[:, 0], dir_a[:, 1]  # a's heading; its normal is (-ay, ax)
+    bx, by = dir_b[:, 0], dir_b[:, 1]
+    dx, dy = xy_b[:, 0] - xy_a[:, 0], xy_b[:, 1] - xy_a[:, 1]
+    la, wa = 0.5 * size_a[:, 0], 0.5 * size_a[:, 1]
+    lb, wb = 0.5 * size_b[:, 0], 0.5 * size_b[:, 1]
+    cos_ab = np.abs(ax * bx + ay * by)  # |heading_a . heading_b| = |normal_a . normal_b|
+    sin_ab = np.abs(ax * by - ay * bx)  # |heading_a . normal_b| = |normal_a . heading_b|
+    # Gap along each axis: |delta . axis| minus both rectangles' half extents on it.
+    along_a = np.abs(dx * ax + dy * ay) - la - lb * cos_ab - wb * sin_ab
+    across_a = np.abs(dy * ax - dx * ay) - wa - lb * sin_ab - wb * cos_ab
+    along_b = np.abs(dx * bx + dy * by) - lb - la * cos_ab - wa * sin_ab
+    across_b = np.abs(dy * bx - dx * by) - wb - la * sin_ab - wa * cos_ab
+    return np.maximum(np.maximum(along_a, across_a), np.maximum(along_b, across_b))
 
 
 def swept_areas(

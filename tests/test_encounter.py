@@ -96,3 +96,34 @@ def test_horizon_limits_the_prediction() -> None:
     ns = Agent("ns", NORTH, s=0.0, speed=5.0)
     assert not closest_encounter(ew, ns, ShadowingConfig(horizon=8.0)).collision
     assert closest_encounter(ew, ns, ShadowingConfig(horizon=12.0)).collision
+
+
+def test_separation_bound_never_exceeds_the_footprint_distance() -> None:
+    import shapely
+
+    from rs_gym.footprint import footprint_polygons, separation_lower_bound
+
+    rng = np.random.default_rng(0)
+    m = 5000
+    xy_a, xy_b = rng.uniform(-10, 10, (m, 2)), rng.uniform(-10, 10, (m, 2))
+    ang_a, ang_b = rng.uniform(-np.pi, np.pi, m), rng.uniform(-np.pi, np.pi, m)
+    dir_a, dir_b = np.c_[np.cos(ang_a), np.sin(ang_a)], np.c_[np.cos(ang_b), np.sin(ang_b)]
+    size_a = np.c_[rng.uniform(3, 12, m), rng.uniform(1.5, 2.5, m)]
+    size_b = np.c_[rng.uniform(3, 12, m), rng.uniform(1.5, 2.5, m)]
+    bound = separation_lower_bound(xy_a, dir_a, size_a, xy_b, dir_b, size_b)
+    true = shapely.distance(
+        footprint_polygons(xy_a, dir_a, size_a[:, 0], size_a[:, 1]),
+        footprint_polygons(xy_b, dir_b, size_b[:, 0], size_b[:, 1]),
+    )
+    assert np.all(bound <= true + 1e-9)
+    np.testing.assert_array_equal(bound <= 0.0, true == 0.0)  # the separating axis theorem
+    # Exact for parallel rectangles side by side.
+    aligned = separation_lower_bound(
+        np.array([[0.0, 0.0]]),
+        np.array([[1.0, 0.0]]),
+        np.array([[4.0, 2.0]]),
+        np.array([[0.0, 5.0]]),
+        np.array([[1.0, 0.0]]),
+        np.array([[4.0, 2.0]]),
+    )
+    assert aligned[0] == pytest.approx(3.0)

@@ -64,6 +64,8 @@ def test_small_run_writes_every_output(tmp_path: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary) == 2 and all(entry["episodes"] == 2 for entry in summary)
     assert (out / "following__strong_brake.png").stat().st_size > 10_000
+    table = (out / "summary.md").read_text().splitlines()
+    assert len(table) == 2 + 2 and table[0].startswith("| env | scenario | policy")
     assert "risk-maps-shadowing" in result.stdout
     # Parallel episodes give the serial results.
     serial = tmp_path / "serial"
