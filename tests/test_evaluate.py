@@ -38,25 +38,24 @@ def test_bad_arguments_are_named() -> None:
     assert result.returncode == 2 and "unknown scenario 'trukc'" in result.stderr
 
 
+SMALL_RUN = (
+    "--envs",
+    "following",
+    "--scenarios",
+    "strong_brake",
+    "--policies",
+    "risk-maps",
+    "risk-maps-shadowing",
+    "--episodes",
+    "2",
+    "--randomize",
+)
+
+
 @pytest.mark.slow
 def test_small_run_writes_every_output(tmp_path: Path) -> None:
     out = tmp_path / "res"
-    result = run_cli(
-        "--envs",
-        "following",
-        "--scenarios",
-        "strong_brake",
-        "--policies",
-        "risk-maps",
-        "risk-maps-shadowing",
-        "--episodes",
-        "2",
-        "--randomize",
-        "--workers",
-        "2",
-        "--out",
-        str(out),
-    )
+    result = run_cli(*SMALL_RUN, "--workers", "2", "--out", str(out))
     assert result.returncode == 0, result.stderr
     rows = list(csv.DictReader(open(out / "episodes.csv")))
     assert len(rows) == 4
@@ -69,19 +68,6 @@ def test_small_run_writes_every_output(tmp_path: Path) -> None:
     assert "risk-maps-shadowing" in result.stdout
     # Parallel episodes give the serial results.
     serial = tmp_path / "serial"
-    result = run_cli(
-        "--envs",
-        "following",
-        "--scenarios",
-        "strong_brake",
-        "--policies",
-        "risk-maps",
-        "risk-maps-shadowing",
-        "--episodes",
-        "2",
-        "--randomize",
-        "--out",
-        str(serial),
-    )
+    result = run_cli(*SMALL_RUN, "--out", str(serial))
     assert result.returncode == 0, result.stderr
     assert (serial / "episodes.csv").read_text() == (out / "episodes.csv").read_text()
