@@ -150,9 +150,11 @@ def test_shadowing_never_collides_even_when_nobody_yields(scenario: str) -> None
 
 @pytest.mark.xfail(
     strict=True,
-    reason="when no one yields to it, the ego waits in the car's lane for the turning truck"
-    " and is hit by the car that starts once the truck has gone: constant-speed prediction"
-    " sees a stopped car as no risk (both systems; the baseline collides more often)",
+    reason="when no one yields to it, the ego waits for the turning truck, then creeps on as"
+    " the truck clears; the car that waited behind the truck starts at the same time and hits"
+    " it: constant-speed prediction keeps a stopped car stopped (its reachability area is its"
+    " own footprint, and the planner sees no risk in it). Both systems; the baseline collides"
+    " more often",
 )
 def test_truck_obstruction_regression_seed_1003_when_nobody_yields() -> None:
     assert not episode("intersection", "truck_obstruction", SHADOWING, 1003, True).collided
