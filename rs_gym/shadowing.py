@@ -140,11 +140,11 @@ def risk_shadowing(
     lo, hi, blocked_by = reachability_intervals(agents, points, config.horizon)
     parts = _area_parts(agents, lo, hi, config.margin)
     gaps = _area_gaps(agents, parts, config)
-    filtered = tuple(a.id for a, gap in zip(others, gaps, strict=True) if gap >= config.d_thr)
+    far = gaps >= config.d_thr
     return ShadowingResult(
         ego=ego.id,
-        filtered=filtered,
-        relevant=tuple(a.id for a in others if a.id not in set(filtered)),
+        filtered=tuple(a.id for a, out in zip(others, far, strict=True) if out),
+        relevant=tuple(a.id for a, out in zip(others, far, strict=True) if not out),
         reachability={a.id: (float(lo[k]), float(hi[k])) for k, a in enumerate(agents)},
         collision_points=points,
         blocked_by={a.id: blocked_by[k] for k, a in enumerate(agents)},
