@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = ["Path"]
 
 _DUPLICATE_TOL = 1e-9  # [m] consecutive points closer than this are merged
+_STRAIGHT_TOL = 1e-9  # [1/m] smaller vertex curvatures are rounding noise of a straight line
 
 
 class Path:
@@ -159,11 +160,12 @@ class Path:
     def turning_span(self, start: float, end: float) -> tuple[float, float] | None:
         """Return the arc lengths of the first and last turning vertex in ``[start, end]``.
 
-        A turning vertex is one where the heading changes (a curve's sample point). Returns None
+        A turning vertex is one where the heading changes (a curve's sample point; rounding noise
+        of collinear points does not count). Returns None
         when the path is straight over ``[start, end]`` (then a footprint moving along it stays
         inside a band of the footprint's width).
         """
-        turning = self._stations[(self._vertex_curvature != 0.0)]
+        turning = self._stations[np.abs(self._vertex_curvature) > _STRAIGHT_TOL]
         inside = turning[(turning >= start) & (turning <= end)]
         return (float(inside[0]), float(inside[-1])) if inside.size else None
 

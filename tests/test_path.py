@@ -77,3 +77,16 @@ def test_agent_is_frozen(corner: Path) -> None:
     agent = Agent("a", corner, s=1.0, speed=1.0)
     with pytest.raises(AttributeError):
         agent.speed = 2.0  # type: ignore[misc]
+
+
+def test_turning_span() -> None:
+    theta = np.linspace(0.0, math.pi / 2, 20)
+    arc = np.c_[10.0 * np.sin(theta), 10.0 * (1 - np.cos(theta))]
+    path = Path(np.concatenate([[[-20.0, 0.0]], arc, [[10.0, 30.0]]]))
+    start, end = path.turning_span(-100.0, 100.0)
+    assert start == pytest.approx(20.0)  # the arc's first point
+    assert end == pytest.approx(path.stations[-2])  # its last point
+    assert path.turning_span(0.0, 15.0) is None  # still on the straight approach
+    # Collinear points with rounding noise are straight.
+    noisy = Path([[0.0, 0.0], [0.1 + 0.2, 0.0], [1.0, 1e-17], [5.0, 0.0]])
+    assert noisy.turning_span(-10.0, 10.0) is None
