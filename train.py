@@ -20,7 +20,8 @@ import sys
 from collections.abc import Sequence
 
 from policies.sb3 import TrainArgs, parse_assignments, resume, train
-from policies.sb3_config import ALGOS, SHORT_ENV_NAMES
+from policies.sb3_config import ALGOS
+from rs_gym.registration import SHORT_NAMES
 
 
 def parse_args(argv: Sequence[str] | None = None) -> tuple[argparse.Namespace, TrainArgs]:
@@ -34,7 +35,7 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[argparse.Namespace, T
     add(
         "--env",
         default=defaults.env,
-        help=f"env: {', '.join(SHORT_ENV_NAMES)} or a gymnasium id (%(default)s)",
+        help=f"env: {', '.join(SHORT_NAMES)} or a gymnasium id (%(default)s)",
     )
     add(
         "--scenario",

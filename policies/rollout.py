@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -14,6 +13,7 @@ import rs_gym  # noqa: F401  (registers the environments)
 from policies.reference import ConstantSpeedPolicy
 from policies.risk_maps import RiskMapsPolicy
 from rs_gym.records import EpisodeRecord
+from rs_gym.registration import SHORT_NAMES, make
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
 from rs_gym.wrappers import RiskShadowingObservation
 
@@ -26,8 +26,6 @@ __all__ = [
     "make_policy",
     "run_episode",
 ]
-
-ENV_IDS = {"intersection": "rs_gym/intersection-v0", "following": "rs_gym/following-v0"}
 
 
 class Predictor(Protocol):
@@ -75,7 +73,7 @@ class EpisodeSpec:
     @property
     def env_id(self) -> str:
         """The gymnasium id."""
-        return ENV_IDS.get(self.env, self.env)
+        return SHORT_NAMES.get(self.env, self.env)
 
 
 SB3_PREFIX = "sb3:"
@@ -98,9 +96,7 @@ def make_env(spec: EpisodeSpec, render_mode: str | None = None) -> gym.Env:
         from policies import sb3
 
         config.update(sb3.observation_config(run_dir))
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*out of date.*")
-        env = gym.make(spec.env_id, config=config, render_mode=render_mode)
+    env = make(spec.env_id, config=config, render_mode=render_mode)
     if run_dir is not None:
         env = sb3.wrap_for_run(env, run_dir)
     return env

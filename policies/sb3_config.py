@@ -27,12 +27,12 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 import rs_gym  # noqa: F401  (registers the environments)
 from rs_gym.config import ShadowingConfig
-from rs_gym.registration import ENV_IDS
+from rs_gym.registration import ENV_IDS, SHORT_NAMES
 
 __all__ = [
     "ALGOS",
     "HYPERPARAMS_DIR",
-    "SHORT_ENV_NAMES",
+    "SHORT_NAMES",
     "TrainArgs",
     "algorithm_kwargs",
     "env_class",
@@ -46,7 +46,6 @@ __all__ = [
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3}
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"
-SHORT_ENV_NAMES: dict[str, str] = {env_id.split("/")[1].split("-")[0]: env_id for env_id in ENV_IDS}
 # Constructor arguments that the run sets itself (not hyperparameters).
 _RUN_SET = {"self", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model"}
 # Constructor arguments that take classes or objects (not plain YAML values).
@@ -172,10 +171,10 @@ def resolve_env_id(env: str) -> str:
     Raises:
         ValueError: If the env is not an rs-gym env (the message lists the valid ones).
     """
-    env_id = SHORT_ENV_NAMES.get(env, env)
+    env_id = SHORT_NAMES.get(env, env)
     if env_id not in ENV_IDS:
         raise ValueError(
-            f"unknown env {env!r}; valid: {', '.join(SHORT_ENV_NAMES)} or {', '.join(ENV_IDS)}"
+            f"unknown env {env!r}; valid: {', '.join(SHORT_NAMES)} or {', '.join(ENV_IDS)}"
         )
     return env_id
 

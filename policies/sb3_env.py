@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -14,6 +13,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 import rs_gym  # noqa: F401  (registers the environments)
 from rs_gym.config import ShadowingConfig
+from rs_gym.registration import make
 from rs_gym.wrappers import RiskShadowingObservation
 
 __all__ = [
@@ -108,9 +108,7 @@ def make_run_env(
         "scenario": scenarios[0],
         "randomize": randomize,
     }
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*out of date.*")
-        env = gym.make(env_id, config=config)
+    env = make(env_id, config=config)
     if len(scenarios) > 1:
         env = ScenarioMixture(env, scenarios)
     if shadowing:

@@ -6,14 +6,21 @@ environment module is imported by ``gymnasium.make`` only.
 
 from __future__ import annotations
 
+import warnings
+from typing import Any
+
+import gymnasium as gym
 from gymnasium.envs.registration import register, registry
 
-__all__ = ["ENV_IDS", "register_envs"]
+__all__ = ["ENV_IDS", "SHORT_NAMES", "make", "register_envs"]
 
 ENV_IDS: dict[str, str] = {
     "rs_gym/intersection-v0": "envs.intersection:IntersectionEnv",
     "rs_gym/following-v0": "envs.following:FollowingEnv",
 }
+
+# Short names for the command lines: "intersection" -> "rs_gym/intersection-v0".
+SHORT_NAMES: dict[str, str] = {env_id.split("/")[1].split("-")[0]: env_id for env_id in ENV_IDS}
 
 
 def register_envs() -> None:
@@ -21,3 +28,15 @@ def register_envs() -> None:
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in registry:
             register(id=env_id, entry_point=entry_point)
+
+
+def make(env_id: str, **kwargs: Any) -> gym.Env:
+    """``gymnasium.make`` without highway-env's misleading "out of date" DeprecationWarning.
+
+    Args:
+        env_id: A gymnasium id (or a short name of :data:`SHORT_NAMES`).
+        **kwargs: Passed to ``gymnasium.make`` (``config``, ``render_mode``, ...).
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date.*")
+        return gym.make(SHORT_NAMES.get(env_id, env_id), **kwargs)
