@@ -3,19 +3,35 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import gymnasium as gym
 import numpy as np
+import shapely
 
 from policies.base import EnvPolicy
+from rs_gym.agent import Agent
 from rs_gym.config import ShadowingConfig
+from rs_gym.footprint import footprint_polygons, swept_areas
+from rs_gym.multipath import risk_shadowing_multipath
 from rs_gym.planner import Plan, PlannerConfig, RiskMapsPlanner
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
 
-__all__ = ["MAX_PLAN_CHECKS", "RiskMapsPolicy"]
+__all__ = [
+    "MAX_PLAN_CHECKS",
+    "QUEUE_GAP",
+    "START_SPEED",
+    "START_SUFFIX",
+    "STOPPED",
+    "RiskMapsPolicy",
+]
 
 MAX_PLAN_CHECKS = 3  # filter re-runs per decision at most (each may add agents, never removes)
 SPEED_TOLERANCE = 0.05  # [m/s] a plan this little faster than the ego needs no check
+START_SPEED = 3.0  # [m/s] pull-away hypothesis of a stopped agent (1.5 s of 2 m/s^2)
+STOPPED = 0.5  # [m/s] an agent (or a plan's final speed) this slow counts as stopped
+QUEUE_GAP = 10.0  # [m] a stopped agent with another one this close ahead is queued
+START_SUFFIX = "@start"  # id suffix of the pull-away hypothesis in the planner's input
 
 
 class RiskMapsPolicy(EnvPolicy):
@@ -36,7 +52,30 @@ class RiskMapsPolicy(EnvPolicy):
     higher top speed than the ego's current one, the filter runs again with the ego at that
     top speed; agents relevant there are added (the union of both is kept: never fewer
     agents than the paper's filter) and the planner plans again, up to
-    ``MAX_PLAN_CHECKS`` times. ``plan_check=False`` gives the paper's filter alone.
+    ``MAX_PLAN_CHECKS`` times. When the chosen plan comes to a stop within the horizon (final
+    speed under ``STOPPED``), a *stop check* follows: the filter runs once more with
+    ``expiring_shadows`` (:func:`rs_gym.reachability.expire_shadows`), so that an agent held
+    back only by a blocker that leaves its way before the horizon is seen too; a stopped ego
+    stays where it stopped after the blocker has gone. ``plan_check=False`` gives the paper's
+    filter alone. (Measured on 100 randomized strict ``truck_obstruction`` episodes: the stop
+    check took risk shadowing's collisions from 24 % to 10 %; using ``expiring_shadows`` in
+    every filter call instead made the turning truck relevant at once, the ego braked for it
+    and waited in the car's way: 25 % collisions.)
+
+    **Pull-away hypothesis** (beyond the paper, on by default, both systems): the paper's
+    constant-speed prediction keeps a stopped agent where it is, so a car queued behind a
+    truck looks harmless until it has pulled away, and the ego crept into its way (79 % of
+    the strict randomized ``truck_obstruction`` baseline episodes ended in that collision).
+    A *queued* agent, one that stands (slower than ``STOPPED``) with another agent (not the
+    ego) within ``d_thr`` of the next ``QUEUE_GAP`` metres of its way, waits for that agent and
+    will pull away when it goes; it gets a second hypothesis: it drives at ``start_speed``
+    (still constant speed, from where it stands). An agent standing with a free way ahead (a
+    truck waiting at a stop line) or waiting for the ego keeps the paper's prediction: it may
+    wait for a reason the ego cannot see, and a hypothesis for it would make the ego stop for
+    every parked or yielding vehicle. The filter keeps an agent if
+    either hypothesis reaches the ego (:func:`rs_gym.risk_shadowing_multipath`), and the
+    planner sees both: the hypothesis as an extra agent with id ``<id>@start``
+    (``START_SUFFIX``). ``start_speed=None`` turns it off.
 
     The planner's desired speed ``v_max`` is the scenario's (``env.unwrapped.
     ego_desired_speed``, the ego's nominal speed unless the spec sets one): like a speed limit
@@ -50,13 +89,15 @@ class RiskMapsPolicy(EnvPolicy):
         planner_config: Planner settings (default ``PlannerConfig()``), shared by both systems.
         shadowing_config: Filter settings (default ``ShadowingConfig()``).
         use_scenario_speed: Take ``v_max`` from the scenario (see above).
-        plan_check: Re-run the filter at the plan's top speed (see above).
+        plan_check: Re-run the filter at the plan's top speed, and with expiring shadows
+            when the plan stops (see above).
+        start_speed: Speed of the pull-away hypothesis [m/s] (see above), or None.
 
     Attributes:
-        last_result: The filter's result of the last decision at the ego's current speed
-            (None without shadowing).
+        last_result: The filter's result of the last decision at the ego's current speed,
+            every agent at its current speed (None without shadowing).
         last_checks: The plan check's filter results of the last decision (ego at the plan's
-            top speed), in order; empty when the plan did not speed up.
+            top speed, then the stop check), in order; empty when no check ran.
         last_filtered: Ids the planner did not see in the last decision.
         last_plan: The planner's last :class:`rs_gym.Plan`.
     """
@@ -70,8 +111,19 @@ class RiskMapsPolicy(EnvPolicy):
         *,
         use_scenario_speed: bool = True,
         plan_check: bool = True,
+        start_speed: float | None = START_SPEED,
     ) -> None:
         super().__init__(env)
+        if start_speed is not None and not (
+            isinstance(start_speed, (int, float))
+            and math.isfinite(start_speed)
+            and start_speed > 0.0
+        ):
+            raise ValueError(
+                f"start_speed must be a positive finite speed [m/s] or None (no pull-away"
+                f" hypothesis), got {start_speed!r}"
+            )
+        self.start_speed = start_speed
         self.shadowing = bool(shadowing)
         self.use_scenario_speed = bool(use_scenario_speed)
         self.plan_check = bool(plan_check)
@@ -94,30 +146,91 @@ class RiskMapsPolicy(EnvPolicy):
             config = dataclasses.replace(self.planner.config, v_max=env.ego_desired_speed)
             self.planner = RiskMapsPlanner(config)
         ego, others = env.agents()
+        starts = self._pull_away(others)
         if not self.shadowing:
             self.last_filtered = ()
-            self.last_plan = self.planner.plan(ego, others, acceleration=env.ego_acceleration)
+            self.last_plan = self.planner.plan(
+                ego, self._planned(others, starts), acceleration=env.ego_acceleration
+            )
             return self.last_plan.acceleration
-        self.last_result = risk_shadowing(ego, others, self.shadowing_config)
-        relevant = set(self.last_result.relevant)
-        plan = self.planner.plan(
-            ego, self.last_result.select(others), acceleration=env.ego_acceleration
-        )
+        self.last_result, relevant = self._filter(ego, others, starts)
+
+        def replan() -> Plan:
+            seen = [a for a in others if a.id in relevant]
+            return self.planner.plan(
+                ego, self._planned(seen, starts), acceleration=env.ego_acceleration
+            )
+
+        plan = replan()
         checks: list[ShadowingResult] = []
         while self.plan_check and len(checks) < MAX_PLAN_CHECKS:
             top = float(np.max(plan.speeds))
             if top <= ego.speed + SPEED_TOLERANCE:
                 break
-            checks.append(
-                risk_shadowing(dataclasses.replace(ego, speed=top), others, self.shadowing_config)
-            )
-            added = set(checks[-1].relevant) - relevant
-            if not added:
+            result, check = self._filter(dataclasses.replace(ego, speed=top), others, starts)
+            checks.append(result)
+            if check <= relevant:
                 break
-            relevant |= added
-            seen = [a for a in others if a.id in relevant]
-            plan = self.planner.plan(ego, seen, acceleration=env.ego_acceleration)
+            relevant |= check
+            plan = replan()
+        stop = self.plan_check and not self.shadowing_config.expiring_shadows
+        if stop and plan.speeds[-1] < STOPPED:  # the stop check
+            lasting = dataclasses.replace(self.shadowing_config, expiring_shadows=True)
+            result, check = self._filter(ego, others, starts, lasting)
+            checks.append(result)
+            if not check <= relevant:
+                relevant |= check
+                plan = replan()
         self.last_checks = tuple(checks)
         self.last_filtered = tuple(a.id for a in others if a.id not in relevant)
         self.last_plan = plan
         return plan.acceleration
+
+    def _pull_away(self, others: tuple[Agent, ...]) -> dict[str, Agent]:
+        """Return the pull-away hypothesis of every queued agent, by id.
+
+        Queued: stopped (slower than ``STOPPED``) with another agent, the ego not counted,
+        within ``d_thr`` of the way it would cover in the next ``QUEUE_GAP`` metres.
+        """
+        if self.start_speed is None:
+            return {}
+        stopped = [a for a in others if a.speed < STOPPED]
+        if not stopped or len(others) < 2:
+            return {}
+        xy = np.array([a.position for a in others])
+        direction = np.array([a.path.direction(a.s) for a in others])
+        bodies = footprint_polygons(
+            xy, direction, [a.length for a in others], [a.width for a in others]
+        )
+        ways = swept_areas(stopped, [a.s for a in stopped], [a.s + QUEUE_GAP for a in stopped])
+        starts = {}
+        for agent, way in zip(stopped, ways, strict=True):
+            ahead = [body for other, body in zip(others, bodies, strict=True) if other is not agent]
+            if np.any(shapely.distance(way, ahead) < self.shadowing_config.d_thr):
+                starts[agent.id] = dataclasses.replace(agent, speed=self.start_speed)
+        return starts
+
+    @staticmethod
+    def _planned(seen: list[Agent] | tuple[Agent, ...], starts: dict[str, Agent]) -> list[Agent]:
+        """The planner's input: the seen agents plus their pull-away hypotheses."""
+        hypotheses = (starts[a.id] for a in seen if a.id in starts)
+        return [*seen, *(dataclasses.replace(h, id=h.id + START_SUFFIX) for h in hypotheses)]
+
+    def _filter(
+        self,
+        ego: Agent,
+        others: tuple[Agent, ...],
+        starts: dict[str, Agent],
+        config: ShadowingConfig | None = None,
+    ) -> tuple[ShadowingResult, set[str]]:
+        """Filter at the given ego; an agent is kept if either of its speed hypotheses is.
+
+        Returns the paper's result (every agent at its current speed) and the relevant ids.
+        """
+        config = self.shadowing_config if config is None else config
+        if not starts:
+            result = risk_shadowing(ego, others, config)
+            return result, set(result.relevant)
+        scene = [(a, starts[a.id]) if a.id in starts else a for a in others]
+        multi = risk_shadowing_multipath(ego, scene, config)
+        return multi.results[0], set(multi.relevant)

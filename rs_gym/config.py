@@ -24,6 +24,10 @@ class ShadowingConfig:
             collision point; two reachability areas closer than this overlap.
         margin: Extra safety margin [m] added around every reachability area (the paper's
             discussion); larger margins filter fewer agents.
+        expiring_shadows: Beyond the paper: a blocker that leaves an agent's way within the
+            horizon ends that agent's area only until then; the agent drives on at its speed
+            for the rest of the horizon (:func:`rs_gym.reachability.expire_shadows`). False
+            (default): the paper's areas, ending at the first collision point.
 
     Raises:
         ValueError: If a value is NaN/inf, not positive (``margin``: negative), or ``horizon``
@@ -34,6 +38,7 @@ class ShadowingConfig:
     dt: float = 0.1
     d_thr: float = 1.0
     margin: float = 0.0
+    expiring_shadows: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "horizon", check_positive("ShadowingConfig.horizon", self.horizon))
@@ -42,6 +47,11 @@ class ShadowingConfig:
         object.__setattr__(
             self, "margin", check_non_negative("ShadowingConfig.margin", self.margin)
         )
+        if not isinstance(self.expiring_shadows, bool):
+            raise ValueError(
+                "ShadowingConfig.expiring_shadows must be True or False, got"
+                f" {self.expiring_shadows!r}"
+            )
         time_grid(self.horizon, self.dt, owner="ShadowingConfig")
 
     @property

@@ -4,6 +4,10 @@ The reachability area of agent i is the interval ``RA_i = [s_i, min_j PCE_ij]`` 
 path; with no collision point it is ``[s_i, s_i + speed_i * horizon]``. In 2-D it is the region
 swept by the agent's footprint while its centre moves over that interval
 (:func:`rs_gym.footprint.swept_areas`), inflated by the safety margin.
+
+Beyond the paper, :func:`expire_shadows` lifts a shadow that does not last: a blocker that
+leaves the agent's way within the horizon (a truck turning off ahead of a car) ends the area
+only until then (``ShadowingConfig.expiring_shadows``).
 """
 
 from __future__ import annotations
@@ -11,12 +15,16 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from rs_gym.agent import Agent
+from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import CollisionPoint, Encounter
+from rs_gym.footprint import footprint_polygons, swept_areas
+from rs_gym.prediction import predict_poses
 
-__all__ = ["collision_points_by_agent", "reachability_intervals"]
+__all__ = ["collision_points_by_agent", "expire_shadows", "reachability_intervals"]
 
 
 def collision_points_by_agent(
@@ -71,3 +79,69 @@ def reachability_intervals(
             hi[k] = own[0].l
             blocked_by[k] = own[0].other
     return lo, hi, blocked_by
+
+
+def expire_shadows(
+    agents: Sequence[Agent],
+    points: dict[str, tuple[CollisionPoint, ...]],
+    hi: NDArray[np.float64],
+    blocked_by: list[str | None],
+    config: ShadowingConfig,
+) -> tuple[NDArray[np.float64], list[str | None], dict[str, tuple[str, float]]]:
+    """Lift the shadows whose blocker leaves the agent's way before the horizon (beyond the paper).
+
+    The paper ends an agent's area at its first collision point: "an agent will not be able to
+    drive further". That holds while the blocker stays. A blocker that moves on (a truck turning
+    off ahead of a car, a crossing agent) frees the way, and the blocked agent, predicted to
+    wait at its collision point, drives on at its own speed for the rest of the horizon. Here:
+
+    - the agent's way beyond its collision point is the area its footprint would sweep from
+      there to where it would be at the horizon unblocked (``s + speed * horizon``);
+    - the blocker, predicted at constant speed from the time of the collision on, *clears* at
+      the first time after which its footprint stays ``d_thr`` or more away from that way; if
+      it is still within ``d_thr`` at the horizon (or stands still), the shadow lasts and the
+      area ends at the collision point as in the paper;
+    - otherwise the area goes on to ``l_coll + speed * (horizon - t_clear)``: the agent's
+      unblocked motion, delayed by its wait. Later collision points do not cut this extension
+      (they were predicted without the wait, so they do not hold), which errs on the side of
+      keeping agents.
+
+    Args:
+        agents: All agents of the scene.
+        points: Collision points per agent id, sorted along the path.
+        hi: ``(n,)`` ends of the reachability intervals (:func:`reachability_intervals`).
+        blocked_by: Per agent, the id whose collision point ends its interval, or None.
+        config: Filter settings (horizon, time step and ``d_thr``).
+
+    Returns:
+        ``(hi, blocked_by, cleared)``: the new interval ends, the blockers whose shadow lasts
+        (None where it was lifted), and ``{agent id: (blocker id, t_clear)}`` for every lifted
+        shadow.
+    """
+    hi = np.array(hi, dtype=float)
+    blocked_by = list(blocked_by)
+    cleared: dict[str, tuple[str, float]] = {}
+    index = {a.id: k for k, a in enumerate(agents)}
+    times = config.times
+    for k, agent in enumerate(agents):
+        blocker_id = blocked_by[k]
+        if blocker_id is None:
+            continue
+        blocker = agents[index[blocker_id]]
+        point = points[agent.id][0]
+        free_end = agent.s + agent.speed * config.horizon
+        if blocker.speed <= 0.0 or free_end <= point.l:
+            continue  # a standing blocker stays; a standing agent goes nowhere anyway
+        way = swept_areas([agent], [point.l], [free_end])[0]
+        later = times[times >= point.tce - 1e-9]
+        _, xy, direction = predict_poses([blocker], later)
+        footprints = footprint_polygons(xy[0], direction[0], blocker.length, blocker.width)
+        close = shapely.distance(way, footprints) < config.d_thr
+        if close[-1]:
+            continue  # still in the way at the horizon: the shadow lasts
+        inside = np.nonzero(close)[0]
+        t_clear = float(later[inside[-1] + 1]) if inside.size else float(later[0])
+        hi[k] = point.l + agent.speed * (config.horizon - t_clear)
+        blocked_by[k] = None
+        cleared[agent.id] = (blocker_id, t_clear)
+    return hi, blocked_by, cleared

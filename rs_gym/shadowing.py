@@ -22,7 +22,11 @@ from rs_gym.agent import Agent, check_agents
 from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import CollisionPoint, collision_encounters
 from rs_gym.footprint import half_diagonal, swept_areas, swept_footprints
-from rs_gym.reachability import collision_points_by_agent, reachability_intervals
+from rs_gym.reachability import (
+    collision_points_by_agent,
+    expire_shadows,
+    reachability_intervals,
+)
 
 __all__ = ["ShadowingResult", "risk_shadowing"]
 
@@ -46,6 +50,9 @@ class ShadowingResult:
             swept along its path and, where the path curves, the footprints that stick out of
             it (:mod:`rs_gym.footprint`); the overlap check measures distances between them.
         config: The settings used.
+        cleared: With ``config.expiring_shadows``: ``{agent id: (blocker id, t_clear)}`` for
+            every agent whose first collision point did not end its area because the blocker
+            leaves its way at ``t_clear`` [s] (:func:`rs_gym.reachability.expire_shadows`).
     """
 
     ego: str
@@ -57,6 +64,7 @@ class ShadowingResult:
     distances: dict[str, float]
     area_parts: dict[str, tuple[shapely.Polygon, ...]] = field(repr=False, compare=False)
     config: ShadowingConfig = field(default_factory=ShadowingConfig)
+    cleared: dict[str, tuple[str, float]] = field(default_factory=dict)
 
     @cached_property
     def areas(self) -> dict[str, shapely.Geometry]:
@@ -82,7 +90,13 @@ class ShadowingResult:
             raise ValueError(f"unknown agent id {agent_id!r}; known: {sorted(self.reachability)}")
         lo, hi = self.reachability[agent_id]
         blocker = self.blocked_by[agent_id]
-        if blocker is None:
+        if agent_id in self.cleared:
+            blocker_id, t_clear = self.cleared[agent_id]
+            ends = (
+                f"[{lo:.1f}, {hi:.1f}] m, past its collision point with {blocker_id!r}, which"
+                f" leaves its way in {t_clear:.1f} s"
+            )
+        elif blocker is None:
             ends = f"[{lo:.1f}, {hi:.1f}] m, ends at the {self.config.horizon:g} s horizon"
         else:
             point = next(p for p in self.collision_points[agent_id] if p.other == blocker)
@@ -138,6 +152,9 @@ def risk_shadowing(
     agents = (ego, *others)
     points = collision_points_by_agent(agents, collision_encounters(agents, config))
     lo, hi, blocked_by = reachability_intervals(agents, points, config.horizon)
+    cleared: dict[str, tuple[str, float]] = {}
+    if config.expiring_shadows:
+        hi, blocked_by, cleared = expire_shadows(agents, points, hi, blocked_by, config)
     parts = _area_parts(agents, lo, hi, config.margin)
     gaps = _area_gaps(agents, parts, config)
     far = gaps >= config.d_thr
@@ -151,6 +168,7 @@ def risk_shadowing(
         distances={a.id: float(gap) for a, gap in zip(others, gaps, strict=True)},
         area_parts={a.id: parts[k] for k, a in enumerate(agents)},
         config=config,
+        cleared=cleared,
     )
 
 

@@ -148,13 +148,18 @@ def test_shadowing_never_collides_even_when_nobody_yields(scenario: str) -> None
         assert not episode("intersection", scenario, SHADOWING, seed, randomize=True).collided
 
 
+def test_truck_obstruction_seed_1003_baseline_waits_for_the_queued_car() -> None:
+    # Before the pull-away hypothesis the baseline crept into the way of the car queued behind
+    # the truck (constant speed predicted it to stay) and was hit when it pulled away.
+    assert not episode("intersection", "truck_obstruction", BASELINE, 1003, True).collided
+
+
 @pytest.mark.xfail(
     strict=True,
-    reason="when no one yields to it, the ego waits for the turning truck, then creeps on as"
-    " the truck clears; the car that waited behind the truck starts at the same time and hits"
-    " it: constant-speed prediction keeps a stopped car stopped (its reachability area is its"
-    " own footprint, and the planner sees no risk in it). Both systems; the baseline collides"
-    " more often",
+    reason="when no one yields to it, the shadowing ego stops for the turning truck inside the"
+    " way of the car queued behind that truck: the car is filtered (its area ends at the"
+    " truck, which is still in its way at the 8 s horizon, so even the stop check's expiring"
+    " shadows keep it), and once the truck has gone the car pulls away into the waiting ego",
 )
 def test_truck_obstruction_regression_seed_1003_when_nobody_yields() -> None:
     assert not episode("intersection", "truck_obstruction", SHADOWING, 1003, True).collided

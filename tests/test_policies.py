@@ -116,3 +116,80 @@ def test_plan_check_adds_agents_the_plan_would_meet() -> None:
     assert checked.last_checks and "car" in checked.last_checks[0].relevant
     assert checked.last_filtered == ()
     assert checked.last_plan.agent_ids == ("car",)
+
+
+def test_stop_check_sees_an_agent_whose_blocker_leaves_before_the_horizon() -> None:
+    from rs_gym.examples import straight_path
+
+    # The ego must stop behind a van standing just beyond a road; on that road a car is held
+    # up by a slow truck crossing ahead of it, which leaves the car's way in about 4 s. The
+    # paper's filter ends the car's area at the truck; the stop check sees that the stopped
+    # ego will still stand in the car's way when the truck has gone.
+    lane = straight_path((30.0, -40.0), (30.0, 100.0))
+    ego = rs_gym.Agent("ego", lane, s=30.0, speed=5.0)
+    van = rs_gym.Agent("van", lane, s=46.0, speed=0.0)
+    car = rs_gym.Agent("car", straight_path((-60.0, 0.0), (120.0, 0.0)), s=30.0, speed=10.0)
+    truck = rs_gym.Agent(
+        "truck", straight_path((0.0, 20.0), (0.0, -200.0)), s=20.0, speed=2.0, length=12.0
+    )
+    scene = _Scene(ego, [van, car, truck])
+    paper = RiskMapsPolicy(scene, plan_check=False)  # type: ignore[arg-type]
+    paper.predict(None)
+    assert paper.last_filtered == ("car", "truck")
+    assert paper.last_plan.speeds[-1] == 0.0  # it stops behind the van
+    checked = RiskMapsPolicy(scene)  # type: ignore[arg-type]
+    checked.predict(None)
+    assert checked.last_result.filtered == ("car", "truck")  # the paper's filter alone
+    stop_check = checked.last_checks[-1]
+    assert stop_check.config.expiring_shadows and stop_check.cleared["car"][0] == "truck"
+    assert checked.last_filtered == ("truck",)
+    assert "car" in checked.last_plan.agent_ids
+    assert checked.last_plan.acceleration < paper.last_plan.acceleration  # stops earlier
+
+
+def _queue_scene(van_ahead: bool) -> _Scene:
+    from rs_gym.examples import straight_path
+
+    # A car stands 8 m before the crossing the ego reaches in 2.5 s. With a van just turning
+    # away in front of it, it is queued: it waits for the van and will pull away.
+    ego = rs_gym.Agent("ego", straight_path((0.0, -60.0), (0.0, 60.0)), s=40.0, speed=8.0)
+    car = rs_gym.Agent("car", straight_path((-60.0, 0.0), (60.0, 0.0)), s=52.0, speed=0.0)
+    van = rs_gym.Agent("van", straight_path((-3.0, 0.0), (-3.0, -100.0)), s=2.0, speed=5.0)
+    return _Scene(ego, [car, van] if van_ahead else [car])
+
+
+@pytest.mark.parametrize("shadowing", [False, True])
+def test_a_queued_agent_may_pull_away(shadowing: bool) -> None:
+    scene = _queue_scene(van_ahead=True)
+    paper = RiskMapsPolicy(scene, shadowing, start_speed=None)  # type: ignore[arg-type]
+    paper.predict(None)
+    assert paper.last_plan.acceleration >= 0.0  # at constant speed the car stays: harmless
+    cautious = RiskMapsPolicy(scene, shadowing)  # type: ignore[arg-type]
+    cautious.predict(None)
+    assert "car" not in cautious.last_filtered
+    assert "car@start" in cautious.last_plan.agent_ids
+    assert "van@start" not in cautious.last_plan.agent_ids  # it moves
+    assert cautious.last_plan.acceleration < 0.0
+
+
+def test_an_agent_standing_with_a_free_way_keeps_the_constant_speed_prediction() -> None:
+    policy = RiskMapsPolicy(_queue_scene(van_ahead=False), shadowing=False)  # type: ignore[arg-type]
+    policy.predict(None)
+    assert policy.last_plan.agent_ids == ("car",)
+    assert policy.last_plan.acceleration >= 0.0
+
+
+def test_moving_agents_get_no_pull_away_hypothesis() -> None:
+    from rs_gym.examples import straight_path
+
+    ego = rs_gym.Agent("ego", straight_path((0.0, -60.0), (0.0, 60.0)), s=40.0, speed=8.0)
+    car = rs_gym.Agent("car", straight_path((-60.0, 0.0), (60.0, 0.0)), s=20.0, speed=1.0)
+    policy = RiskMapsPolicy(_Scene(ego, [car]), shadowing=False)  # type: ignore[arg-type]
+    policy.predict(None)
+    assert policy.last_plan.agent_ids == ("car",)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), "3"])
+def test_start_speed_must_be_a_positive_speed(bad: object) -> None:
+    with pytest.raises(ValueError, match="start_speed"):
+        RiskMapsPolicy(make(), start_speed=bad)  # type: ignore[arg-type]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 
@@ -142,6 +143,49 @@ def test_a_turning_truck_that_passes_far_outside_is_filtered() -> None:
     assert risk_shadowing(ego, [truck]).filtered == ("truck",)
 
 
+def _crossing_scene(truck_speed: float) -> tuple[Agent, list[Agent]]:
+    """A car heading east is blocked by a truck crossing its road; the ego waits beyond it."""
+    car = Agent("car", straight_path((-60.0, 0.0), (120.0, 0.0)), s=30.0, speed=10.0)
+    truck = Agent(
+        "truck",
+        straight_path((0.0, 20.0), (0.0, -200.0)),
+        s=20.0,
+        speed=truck_speed,
+        length=12.0,
+        width=2.5,
+        kind="truck",
+    )
+    ego = Agent("ego", straight_path((30.0, -40.0), (30.0, 100.0)), s=38.0, speed=0.0)
+    return ego, [car, truck]
+
+
+def test_a_blocker_that_leaves_the_way_lifts_its_shadow() -> None:
+    ego, others = _crossing_scene(truck_speed=2.0)
+    paper = risk_shadowing(ego, others)
+    assert paper.blocked_by["car"] == "truck" and "car" in paper.filtered
+    lifted = risk_shadowing(ego, others, ShadowingConfig(expiring_shadows=True))
+    blocker, t_clear = lifted.cleared["car"]
+    assert blocker == "truck" and 0.0 < t_clear < 8.0
+    point = paper.collision_points["car"][0]
+    assert lifted.reachability["car"][1] == pytest.approx(point.l + 10.0 * (8.0 - t_clear))
+    assert "car" in lifted.relevant  # the waiting car reaches the ego once the truck has gone
+    assert "leaves its way" in lifted.explain("car")
+
+
+def test_a_blocker_still_in_the_way_at_the_horizon_keeps_its_shadow() -> None:
+    ego, others = _crossing_scene(truck_speed=0.5)
+    paper = risk_shadowing(ego, others)
+    lifted = risk_shadowing(ego, others, ShadowingConfig(expiring_shadows=True))
+    assert "car" not in lifted.cleared
+    assert lifted.reachability["car"] == paper.reachability["car"]
+    assert "car" in lifted.filtered
+
+
+def test_expiring_shadows_must_be_a_bool() -> None:
+    with pytest.raises(ValueError, match="expiring_shadows"):
+        ShadowingConfig(expiring_shadows=1)  # type: ignore[arg-type]
+
+
 def test_agents_already_overlapping() -> None:
     road = straight_path((0.0, 0.0), (300.0, 0.0))
     ego = Agent("ego", road, s=10.0, speed=5.0)
@@ -220,6 +264,26 @@ def test_margin_never_filters_more(scene: tuple[Agent, list[Agent]], margin: flo
     plain = risk_shadowing(ego, others)
     safer = risk_shadowing(ego, others, ShadowingConfig(margin=margin))
     assert set(safer.filtered) <= set(plain.filtered)
+
+
+@PROPERTY
+@given(scene=scenes(), config=configs)
+def test_expiring_shadows_only_lengthen_areas_and_never_filter_more(
+    scene: tuple[Agent, list[Agent]], config: ShadowingConfig
+) -> None:
+    ego, others = scene
+    plain = risk_shadowing(ego, others, config)
+    lifted = risk_shadowing(ego, others, dataclasses.replace(config, expiring_shadows=True))
+    assert set(lifted.filtered) <= set(plain.filtered)
+    for key, (lo, hi) in plain.reachability.items():
+        assert lifted.reachability[key][0] == lo
+        assert lifted.reachability[key][1] >= hi - 1e-9
+        if key in lifted.cleared:
+            assert lifted.blocked_by[key] is None
+            assert lifted.cleared[key][0] == plain.blocked_by[key]
+        else:
+            assert lifted.reachability[key][1] == hi
+            assert lifted.blocked_by[key] == plain.blocked_by[key]
 
 
 @PROPERTY
