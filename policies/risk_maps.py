@@ -31,6 +31,7 @@ SPEED_TOLERANCE = 0.05  # [m/s] a plan this little faster than the ego needs no 
 START_SPEED = 3.0  # [m/s] pull-away hypothesis of a stopped agent (1.5 s of 2 m/s^2)
 STOPPED = 0.5  # [m/s] an agent (or a plan's final speed) this slow counts as stopped
 QUEUE_GAP = 10.0  # [m] a stopped agent with another one this close ahead is queued
+STOP_HORIZON_FACTOR = 2  # the stop check looks this many horizons ahead
 START_SUFFIX = "@start"  # id suffix of the pull-away hypothesis in the planner's input
 
 
@@ -53,14 +54,15 @@ class RiskMapsPolicy(EnvPolicy):
     top speed; agents relevant there are added (the union of both is kept: never fewer
     agents than the paper's filter) and the planner plans again, up to
     ``MAX_PLAN_CHECKS`` times. When the chosen plan comes to a stop within the horizon (final
-    speed under ``STOPPED``), a *stop check* follows: the filter runs once more with
-    ``expiring_shadows`` (:func:`rs_gym.reachability.expire_shadows`), so that an agent held
-    back only by a blocker that leaves its way before the horizon is seen too; a stopped ego
-    stays where it stopped after the blocker has gone. ``plan_check=False`` gives the paper's
-    filter alone. (Measured on 100 randomized strict ``truck_obstruction`` episodes: the stop
-    check took risk shadowing's collisions from 24 % to 10 %; using ``expiring_shadows`` in
-    every filter call instead made the turning truck relevant at once, the ego braked for it
-    and waited in the car's way: 25 % collisions.)
+    speed under ``STOPPED``), a *stop check* follows: a stopped ego stays where it stopped,
+    beyond the horizon too, so the filter runs once more with ``expiring_shadows``
+    (:func:`rs_gym.reachability.expire_shadows`) over ``STOP_HORIZON_FACTOR`` horizons: an
+    agent held back only by a blocker that leaves its way in that time is seen too.
+    ``plan_check=False`` gives the paper's filter alone. (Measured on 100 randomized strict
+    ``truck_obstruction`` episodes, where the ego stops for a slowly turning truck inside the
+    way of the car queued behind it: collisions 24 % without the stop check, 10 % with it over
+    one horizon, 0 % over two. Expiring shadows in every filter call instead made the truck
+    relevant at once; the ego braked for it and waited in the car's way: 25 %.)
 
     **Pull-away hypothesis** (beyond the paper, on by default, both systems): the paper's
     constant-speed prediction keeps a stopped agent where it is, so a car queued behind a
@@ -175,7 +177,11 @@ class RiskMapsPolicy(EnvPolicy):
             plan = replan()
         stop = self.plan_check and not self.shadowing_config.expiring_shadows
         if stop and plan.speeds[-1] < STOPPED:  # the stop check
-            lasting = dataclasses.replace(self.shadowing_config, expiring_shadows=True)
+            lasting = dataclasses.replace(
+                self.shadowing_config,
+                expiring_shadows=True,
+                horizon=STOP_HORIZON_FACTOR * self.shadowing_config.horizon,
+            )
             result, check = self._filter(ego, others, starts, lasting)
             checks.append(result)
             if not check <= relevant:

@@ -142,7 +142,7 @@ def test_shadowing_never_collides_in_traffic_that_reacts_to_the_ego(scenario: st
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario", ["crossing", "following", "turning"])
+@pytest.mark.parametrize("scenario", ["truck_obstruction", "crossing", "following", "turning"])
 def test_shadowing_never_collides_even_when_nobody_yields(scenario: str) -> None:
     for seed in range(1000, 1010):
         assert not episode("intersection", scenario, SHADOWING, seed, randomize=True).collided
@@ -154,12 +154,13 @@ def test_truck_obstruction_seed_1003_baseline_waits_for_the_queued_car() -> None
     assert not episode("intersection", "truck_obstruction", BASELINE, 1003, True).collided
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="when no one yields to it, the shadowing ego stops for the turning truck inside the"
-    " way of the car queued behind that truck: the car is filtered (its area ends at the"
-    " truck, which is still in its way at the 8 s horizon, so even the stop check's expiring"
-    " shadows keep it), and once the truck has gone the car pulls away into the waiting ego",
-)
-def test_truck_obstruction_regression_seed_1003_when_nobody_yields() -> None:
-    assert not episode("intersection", "truck_obstruction", SHADOWING, 1003, True).collided
+# Strict truck_obstruction seeds on which the shadowing ego collided before the stop check looked
+# two horizons ahead (README, Results): it stopped for the turning truck inside the way of the
+# car queued behind it; the car was filtered (the truck stays in its way beyond the 8 s
+# horizon) and pulled away into the waiting ego once the truck had gone.
+REGRESSION_SEEDS = (1003, 1010, 1022, 1028, 1037, 1038, 1059, 1076, 1086, 1098)
+
+
+@pytest.mark.parametrize("seed", REGRESSION_SEEDS)
+def test_truck_obstruction_regression_when_nobody_yields(seed: int) -> None:
+    assert not episode("intersection", "truck_obstruction", SHADOWING, seed, True).collided
