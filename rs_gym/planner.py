@@ -7,9 +7,10 @@ the lowest cost ``C = R - U + O``:
 - **Candidates**: from the current speed, hold an acceleration ``a_h`` for ``T_h`` seconds, then
   keep the speed reached; speeds are clipped to ``[0, v_max]`` (``v_max`` is the desired, top
   speed; an ego already faster than ``v_max`` is not made to jump down: its ceiling is its
-  current speed; an optional ``speed_margin`` raises the ceiling). Candidate 0 is "keep the
-  current speed", so exact ties go to it: at ``v_max`` every accelerating candidate is
-  clipped to the same profile and "keep speed" wins exactly.
+  current speed; an optional ``speed_margin`` raises the ceiling, and an optional
+  ``return_deceleration`` brings a candidate above ``v_max`` back to it after its hold).
+  Candidate 0 is "keep the current speed", so exact ties go to it: at ``v_max`` every
+  accelerating candidate is clipped to the same profile and "keep speed" wins exactly.
 - **Risk R** (survival analysis, :mod:`rs_gym.risk`): every other agent is predicted at
   constant speed along its own path (:func:`rs_gym.prediction.predict_poses`, shared with the
   filter). Its collision rate ``collision_rate * exp(-beta * (gap - d_min))`` grows
@@ -137,6 +138,11 @@ class PlannerConfig:
             avoid a risk and then return to ``v_max`` (the paper's baseline in Fig. 5).
         overspeed_weight: Cost per unit of the integral of ``(v - v_max)^2`` above ``v_max``
             [m per m^2/s]; only matters with a ``speed_margin`` or an ego faster than ``v_max``.
+        return_deceleration: With a ``speed_margin``: after its hold, a candidate above
+            ``v_max`` comes back down to ``v_max`` at this rate [m/s^2] instead of keeping its
+            speed, so "speed up to pass first, then return to the desired speed" (the paper's
+            Fig. 5 baseline) is one candidate; 0 (default): candidates keep the speed reached.
+            Candidate 0 ("keep speed") always keeps it.
 
     Raises:
         ValueError: If a value is NaN/inf or out of range (naming the field), the horizon is
@@ -163,6 +169,7 @@ class PlannerConfig:
     speed_uncertainty: float = 0.2
     speed_margin: float = 0.0
     overspeed_weight: float = 1.0
+    return_deceleration: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("v_max", "horizon", "dt", "collision_rate", "curve_rate"):
@@ -180,6 +187,7 @@ class PlannerConfig:
             "speed_uncertainty",
             "speed_margin",
             "overspeed_weight",
+            "return_deceleration",
         ):
             value = check_non_negative(f"{_OWNER}.{name}", getattr(self, name))
             object.__setattr__(self, name, value)
@@ -327,10 +335,19 @@ class RiskMapsPlanner:
         """Return the candidate speed profiles ``(n_candidates, T)`` from ``speed`` [m/s].
 
         Each holds its acceleration for its hold time and then keeps the speed reached,
-        clipped to ``[0, max(v_max + speed_margin, speed)]``.
+        clipped to ``[0, max(v_max + speed_margin, speed)]``; with a ``return_deceleration``,
+        one above ``v_max`` after its hold comes back down to ``v_max`` at that rate.
         """
-        ceiling = max(self._config.v_max + self._config.speed_margin, speed)
-        return np.clip(speed + self._candidates[:, :1] * self._held, 0.0, ceiling)
+        cfg = self._config
+        ceiling = max(cfg.v_max + cfg.speed_margin, speed)
+        profiles = np.clip(speed + self._candidates[:, :1] * self._held, 0.0, ceiling)
+        if cfg.return_deceleration > 0.0:
+            # after its hold, a candidate above v_max comes back down to it (row 0 keeps speed)
+            after = np.maximum(self._times[None, :] - self._candidates[1:, 1:], 0.0)
+            above = profiles[1:] > cfg.v_max
+            back = np.maximum(profiles[1:] - cfg.return_deceleration * after, cfg.v_max)
+            profiles[1:] = np.where(above, back, profiles[1:])
+        return profiles
 
     def plan(self, ego: Agent, others: Sequence[Agent], *, acceleration: float = 0.0) -> Plan:
         """Plan the ego's velocity along its path.

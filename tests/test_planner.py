@@ -168,6 +168,40 @@ def test_speed_margin_lets_candidates_exceed_v_max_but_keep_speed_still_wins() -
     assert np.all(plan.utility[faster] <= plan.utility[0] + 1e-9)
 
 
+def test_return_deceleration_brings_fast_candidates_back_to_v_max() -> None:
+    cfg = PlannerConfig(speed_margin=3.0, return_deceleration=1.0)
+    planner = RiskMapsPlanner(cfg)
+    plain = RiskMapsPlanner(PlannerConfig(speed_margin=3.0)).profiles(CFG.v_max)
+    profiles = planner.profiles(CFG.v_max)
+    np.testing.assert_array_equal(profiles[0], plain[0])  # "keep speed" keeps it
+    times, (a_h, t_h) = planner.times, planner.candidates.T
+    for k in np.nonzero(a_h > 0.0)[0]:
+        hold = times <= t_h[k] + 1e-9
+        np.testing.assert_allclose(profiles[k, hold], plain[k, hold])  # the hold is unchanged
+        peak = plain[k, hold][-1]
+        expected = np.maximum(peak - 1.0 * np.maximum(times - t_h[k], 0.0), cfg.v_max)
+        np.testing.assert_allclose(profiles[k, ~hold], expected[~hold])
+    slower = a_h < 0.0
+    np.testing.assert_array_equal(profiles[slower], plain[slower])  # below v_max: unchanged
+    assert profiles.min() >= 0.0 and profiles.max() <= cfg.v_max + 3.0
+    assert planner.plan(Agent("ego", ROAD, 0.0, CFG.v_max), []).index == 0
+
+
+def test_speeding_up_to_pass_first_is_one_candidate_with_return_deceleration() -> None:
+    # A car will cross 25 m ahead just as the ego, at 8 m/s, gets there. Held to v_max = 8 it
+    # can only brake; with a margin alone the speed gained would be kept (and its overspeed
+    # paid) to the horizon, so it still brakes; with a return to v_max, "accelerate, pass
+    # first, come back to 8 m/s" is one candidate and wins (the paper's Fig. 5 baseline).
+    ego = Agent("ego", Path([[0.0, -45.0], [0.0, 200.0]]), 20.0, 8.0)
+    car = Agent("car", Path([[-60.0, 0.0], [200.0, 0.0]]), 6.0, 14.0)
+    for cfg in (PlannerConfig(v_max=8.0), PlannerConfig(v_max=8.0, speed_margin=3.0)):
+        assert RiskMapsPlanner(cfg).plan(ego, [car]).acceleration < 0.0
+    cfg = PlannerConfig(v_max=8.0, speed_margin=3.0, return_deceleration=1.0)
+    plan = RiskMapsPlanner(cfg).plan(ego, [car])
+    assert plan.acceleration > 0.0
+    assert plan.speeds.max() > 8.0 and plan.speeds[-1] == pytest.approx(8.0)
+
+
 # --------------------------------------------------------------------------- free road
 
 
