@@ -9,7 +9,8 @@ it is recorded for both agents of the pair.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +19,12 @@ from numpy.typing import NDArray
 
 from rs_gym.agent import Agent
 from rs_gym.config import ShadowingConfig
-from rs_gym.footprint import footprint_corners, half_diagonal, separation_lower_bound
+from rs_gym.footprint import (
+    footprint_corners,
+    footprint_polygons,
+    half_diagonal,
+    separation_lower_bound,
+)
 from rs_gym.prediction import predict_poses
 
 __all__ = ["CollisionPoint", "Encounter", "closest_encounter", "collision_encounters"]
@@ -148,6 +154,27 @@ def closest_encounter(a: Agent, b: Agent, config: ShadowingConfig | None = None)
     return _encounter(a, b, dist, times, arclength, xy, config.d_thr)
 
 
+_SMALL_SCENE = 12  # up to this many agents, test the box pairs in numpy instead of an STRtree
+_OVERLAP = 1e-9  # [m] a separating-axis gap below -_OVERLAP marks a (surely) overlapping entry
+
+
+@functools.lru_cache(maxsize=16)
+def _times(config: ShadowingConfig) -> NDArray[np.float64]:
+    """Return ``config.times``, built once per (hashable, frozen) config; read-only."""
+    times = config.times
+    times.setflags(write=False)
+    return times
+
+
+@functools.lru_cache(maxsize=_SMALL_SCENE + 1)
+def _all_pairs(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Return ``np.triu_indices(n, 1)``: every pair ``(i < j)`` ordered by (i, j); read-only."""
+    left, right = np.triu_indices(n, 1)
+    left.setflags(write=False)
+    right.setflags(write=False)
+    return left, right
+
+
 def _candidate_pairs(
     xy: NDArray[np.float64], radius: NDArray[np.float64], d_thr: float
 ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -156,16 +183,126 @@ def _candidate_pairs(
     Every footprint at a prediction time lies in the axis-aligned box of the agent's predicted
     centres padded by its half diagonal; two agents whose boxes, padded by ``d_thr / 2`` more,
     do not intersect cannot come within ``d_thr``. The box pairs come from a shapely
-    ``STRtree`` (envelope queries only, no exact geometry), so this scales to large scenes.
+    ``STRtree`` (envelope queries only, no exact geometry), so this scales to large scenes; in
+    small scenes the same closed-box test runs on every pair in numpy (same boxes, same pairs).
     """
     pad = (radius + 0.5 * d_thr)[:, None]
     lo, hi = xy.min(axis=1) - pad, xy.max(axis=1) + pad
+    if len(xy) <= _SMALL_SCENE:
+        # STRtree.query returns the pairs whose envelopes intersect, touching included:
+        # lo_i <= hi_j and lo_j <= hi_i on both axes.
+        left, right = _all_pairs(len(xy))
+        meet = np.all((lo[left] <= hi[right]) & (lo[right] <= hi[left]), axis=1)
+        return left[meet], right[meet]
     boxes = shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1])
     left, right = shapely.STRtree(boxes).query(boxes)
     keep = left < right
     left, right = left[keep], right[keep]
     order = np.lexsort((right, left))
     return left[order], right[order]
+
+
+def _footprint_distances(
+    xy: NDArray[np.float64],
+    direction: NDArray[np.float64],
+    size: NDArray[np.float64],
+    a: NDArray[np.intp],
+    b: NDArray[np.intp],
+    cols: NDArray[np.intp],
+) -> NDArray[np.float64]:
+    """Return the shapely distances between the footprints of ``a`` and ``b`` at ``cols``.
+
+    Few entries get one polygon each; many get one polygon per distinct (agent, time)
+    footprint. The corners are the same numbers either way (elementwise arithmetic).
+    """
+    m = len(cols)
+    if m == 0:
+        return np.empty(0)
+    agent = np.concatenate([a, b])
+    time = np.concatenate([cols, cols])
+    inverse = None
+    if m > 32:
+        keys, inverse = np.unique(agent * xy.shape[1] + time, return_inverse=True)
+        agent, time = keys // xy.shape[1], keys % xy.shape[1]
+    polygons = footprint_polygons(
+        xy[agent, time], direction[agent, time], size[agent, 0], size[agent, 1]
+    )
+    if inverse is not None:
+        polygons = polygons[inverse]
+    return shapely.distance(polygons[:m], polygons[m:])
+
+
+def _entry_distances(
+    n_pairs: int,
+    n_times: int,
+    rows: NDArray[np.intp],
+    cols: NDArray[np.intp],
+    bound: NDArray[np.float64],
+    footprint_distances: Callable[[NDArray[np.bool_]], NDArray[np.float64]],
+) -> NDArray[np.float64]:
+    """Return ``(n_pairs, n_times)`` footprint distances, enough for every pair's min and argmin.
+
+    ``rows, cols`` (sorted by row, then column) are the entries left after culling, ``bound``
+    their separating-axis lower bounds, and ``footprint_distances(mask)`` the shapely
+    distances of the selected entries. Culled entries are ``inf`` (>= ``d_thr``).
+
+    Exactness: distances are >= 0, so once a pair's distance is exactly 0 at some entry, that
+    entry or an earlier zero is its first minimum and later entries need not be computed. The
+    first entry whose bound is clearly negative (the footprints overlap) is such a zero, so
+    for each pair only entries up to it are computed; where shapely does not confirm the 0
+    there (never seen; rounding at a touching contact), the pair's remaining entries are
+    computed as well, so the minimum and its first position are always the exhaustive ones.
+    """
+    dist = np.full((n_pairs, n_times), np.inf)
+    overlap = bound < -_OVERLAP
+    first = np.full(n_pairs, n_times)
+    r_over, c_over = rows[overlap], cols[overlap]
+    is_first = np.ones(len(r_over), dtype=bool)
+    is_first[1:] = r_over[1:] != r_over[:-1]
+    first[r_over[is_first]] = c_over[is_first]
+    todo = cols <= first[rows]
+    dist[rows[todo], cols[todo]] = footprint_distances(todo)
+    stop = first < n_times
+    unconfirmed = np.zeros(n_pairs, dtype=bool)
+    unconfirmed[stop] = dist[stop, first[stop]] != 0.0
+    if np.any(unconfirmed):
+        rest = ~todo & unconfirmed[rows]
+        dist[rows[rest], cols[rest]] = footprint_distances(rest)
+    return dist
+
+
+def _colliding_encounters(
+    agents: Sequence[Agent],
+    i: NDArray[np.intp],
+    j: NDArray[np.intp],
+    dist: NDArray[np.float64],
+    times: NDArray[np.float64],
+    arclength: NDArray[np.float64],
+    xy: NDArray[np.float64],
+    d_thr: float,
+) -> list[Encounter]:
+    """Build the :class:`Encounter` of pairs ``(i, j)`` from their ``d(t)`` rows ``dist``.
+
+    The same numbers as :func:`_encounter` on each pair, gathered for all pairs at once.
+    """
+    k = np.argmin(dist, axis=1)  # argmin returns the FIRST minimum per row: TCE
+    dce = dist[np.arange(len(k)), k]
+    fields = zip(
+        i.tolist(),
+        j.tolist(),
+        dce.tolist(),
+        times[k].tolist(),
+        arclength[i, k].tolist(),
+        arclength[j, k].tolist(),
+        xy[i, k].tolist(),
+        xy[j, k].tolist(),
+        (dce < d_thr).tolist(),
+        strict=True,
+    )
+    return [
+        Encounter(agents[a].id, agents[b].id, d, t, la, lb, tuple(pa), tuple(pb), hit)
+        for a, b, d, t, la, lb, pa, pb, hit in fields
+    ]
 
 
 def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> list[Encounter]:
@@ -183,7 +320,9 @@ def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> li
 
     Every culled entry is at least ``d_thr`` away, so the shapely footprint distance is needed
     only at the remaining entries: if their minimum is below ``d_thr`` it is the true DCE, and
-    the first entry attaining it is the true TCE.
+    the first entry attaining it is the true TCE. Of a pair whose footprints surely overlap at
+    some entry, only the entries up to the first such one are measured
+    (:func:`_entry_distances`).
 
     Args:
         agents: All agents of the scene (ego included), unique ids.
@@ -194,13 +333,15 @@ def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> li
     """
     if len(agents) < 2:
         return []
-    times = config.times
+    times = _times(config)
     d_thr = config.d_thr
     arclength, xy, direction = predict_poses(agents, times)
     size = np.array([[a.length, a.width] for a in agents])
     radius = half_diagonal(size[:, 0], size[:, 1])
 
     pi, pj = _candidate_pairs(xy, radius, d_thr)
+    if len(pi) == 0:
+        return []
     centre = np.linalg.norm(xy[pi] - xy[pj], axis=-1)  # (pairs, T)
     rows, cols = np.nonzero(centre - (radius[pi] + radius[pj])[:, None] < d_thr)
     a, b = pi[rows], pj[rows]
@@ -208,36 +349,15 @@ def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> li
         xy[a, cols], direction[a, cols], size[a], xy[b, cols], direction[b, cols], size[b]
     )
     near = bound < d_thr
-    rows, cols, a, b = rows[near], cols[near], a[near], b[near]
-    if len(rows) == 0:
+    if not np.any(near):
         return []
+    rows, cols, a, b, bound = rows[near], cols[near], a[near], b[near], bound[near]
 
-    # One polygon per distinct (agent, time) footprint needed.
-    n_times = len(times)
-    keys, inverse = np.unique(
-        np.concatenate([a * n_times + cols, b * n_times + cols]), return_inverse=True
-    )
-    corners = footprint_corners(
-        xy.reshape(-1, 2)[keys],
-        direction.reshape(-1, 2)[keys],
-        size[keys // n_times, 0],
-        size[keys // n_times, 1],
-    )
-    polygons = shapely.polygons(corners)
-    dist = np.full((len(pi), n_times), np.inf)
-    dist[rows, cols] = shapely.distance(
-        polygons[inverse[: len(rows)]], polygons[inverse[len(rows) :]]
-    )
+    def footprint_distances(mask: NDArray[np.bool_]) -> NDArray[np.float64]:
+        return _footprint_distances(xy, direction, size, a[mask], b[mask], cols[mask])
+
+    dist = _entry_distances(len(pi), len(times), rows, cols, bound, footprint_distances)
     colliding = np.nonzero(dist.min(axis=1) < d_thr)[0]
-    return [
-        _encounter(
-            agents[pi[p]],
-            agents[pj[p]],
-            dist[p],
-            times,
-            arclength[[pi[p], pj[p]]],
-            xy[[pi[p], pj[p]]],
-            d_thr,
-        )
-        for p in colliding
-    ]
+    return _colliding_encounters(
+        agents, pi[colliding], pj[colliding], dist[colliding], times, arclength, xy, d_thr
+    )

@@ -21,9 +21,11 @@ __all__ = [
     "separation_lower_bound",
     "swept_areas",
     "swept_footprints",
+    "swept_footprints_batch",
 ]
 
 CURVE_SPACING = 0.5  # [m] spacing of the footprints added to a swept area along a curve
+_RAGGED_MIN = 16  # from this many footprints on, build them with shapely.from_ragged_array
 
 
 def footprint_corners(
@@ -51,7 +53,15 @@ def footprint_polygons(
     xy: ArrayLike, direction: ArrayLike, length: ArrayLike, width: ArrayLike
 ) -> NDArray[np.object_]:
     """Return shapely footprint polygons, an object array of shape ``xy.shape[:-1]``."""
-    return shapely.polygons(footprint_corners(xy, direction, length, width))
+    corners = footprint_corners(xy, direction, length, width)
+    count = int(np.prod(corners.shape[:-2]))
+    if count < _RAGGED_MIN:
+        return shapely.polygons(corners)
+    # The same polygons (closed rings of the same coordinates), built faster in bulk.
+    rings = np.concatenate([corners, corners[..., :1, :]], axis=-2).reshape(-1, 2)
+    offsets = (np.arange(0, 5 * count + 1, 5), np.arange(count + 1))
+    polygons = shapely.from_ragged_array(shapely.GeometryType.POLYGON, rings, offsets=offsets)
+    return polygons.reshape(corners.shape[:-2])
 
 
 def half_diagonal(length: ArrayLike, width: ArrayLike) -> NDArray[np.float64]:
@@ -155,14 +165,56 @@ def swept_footprints(
     Returns:
         Object array of shapely polygons (empty on straight stretches).
     """
+    return swept_footprints_batch([agent], [lo], [hi], margin, spacing)[0]
+
+
+def _curve_centres(
+    agent: Agent, lo: float, hi: float, spacing: float
+) -> NDArray[np.float64] | None:
+    """Return the centres [m] of :func:`swept_footprints`, or None on a straight stretch."""
     half = 0.5 * agent.length
     span = agent.path.turning_span(lo - half, hi + half)
     if span is None:
-        return np.empty(0, dtype=object)
+        return None
     start, end = max(lo, span[0] - half), min(hi, span[1] + half)
     count = max(2, int(np.ceil((end - start) / spacing)) + 1)
-    centres = np.unique(np.concatenate([np.linspace(start, end, count), [lo, hi]]))
-    xy, direction = agent.path.pose(centres)
-    return footprint_polygons(
-        xy, direction, agent.length + 2.0 * margin, agent.width + 2.0 * margin
+    return np.unique(np.concatenate([np.linspace(start, end, count), [lo, hi]]))
+
+
+def swept_footprints_batch(
+    agents: Sequence[Agent],
+    lo: ArrayLike,
+    hi: ArrayLike,
+    margin: float = 0.0,
+    spacing: float = CURVE_SPACING,
+) -> list[NDArray[np.object_]]:
+    """Return :func:`swept_footprints` of every agent, with one shapely call for all of them.
+
+    The centres, poses and corners are the same numbers as agent by agent (elementwise
+    arithmetic), so the polygons are the same.
+    """
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    empty = np.empty(0, dtype=object)
+    xy, direction, size, counts = [], [], [], []
+    for k, agent in enumerate(agents):
+        centres = _curve_centres(agent, lo[k], hi[k], spacing)
+        count = 0 if centres is None else len(centres)
+        counts.append(count)
+        if count:
+            pos, heading = agent.path.pose(centres)
+            xy.append(pos)
+            direction.append(heading)
+            size.append(
+                np.full((count, 2), (agent.length + 2.0 * margin, agent.width + 2.0 * margin))
+            )
+    if not xy:
+        return [empty] * len(agents)
+    size_all = np.concatenate(size)
+    polygons = footprint_polygons(
+        np.concatenate(xy), np.concatenate(direction), size_all[:, 0], size_all[:, 1]
     )
+    return [
+        polygons[end - count : end] if count else empty
+        for count, end in zip(counts, np.cumsum(counts), strict=True)
+    ]

@@ -98,9 +98,21 @@ class Path:
             turn[1:-1] = dtheta / mean_len
         return turn
 
+    @cached_property
+    def _inner_stations(self) -> NDArray[np.float64]:
+        # Arc lengths of the inner vertices (all but the first and last), built once.
+        return self._stations[1:-1]
+
+    @cached_property
+    def _turning_stations(self) -> NDArray[np.float64]:
+        # Arc lengths of the turning vertices (see turning_span), built once.
+        return self._stations[np.abs(self._vertex_curvature) > _STRAIGHT_TOL]
+
     def _segment(self, l_arr: NDArray[np.float64]) -> NDArray[np.intp]:
-        idx = np.searchsorted(self._stations, l_arr, side="right") - 1
-        return np.clip(idx, 0, len(self._seg_len) - 1)
+        # The segment containing l, clamped to the end segments beyond the ends: the number of
+        # inner vertices at or before l. Equal to clip(searchsorted(stations, l, "right") - 1,
+        # 0, n_segments - 1) (the stations increase strictly), without np.clip's overhead.
+        return np.searchsorted(self._inner_stations, l_arr, side="right")
 
     def position(self, l: ArrayLike) -> NDArray[np.float64]:  # noqa: E741
         """Return the point at arc length ``l``.
@@ -165,7 +177,7 @@ class Path:
         when the path is straight over ``[start, end]`` (then a footprint moving along it stays
         inside a band of the footprint's width).
         """
-        turning = self._stations[np.abs(self._vertex_curvature) > _STRAIGHT_TOL]
+        turning = self._turning_stations
         inside = turning[(turning >= start) & (turning <= end)]
         return (float(inside[0]), float(inside[-1])) if inside.size else None
 

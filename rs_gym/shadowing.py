@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cache, cached_property
 
 import numpy as np
 import shapely
@@ -21,7 +21,7 @@ import shapely
 from rs_gym.agent import Agent, check_agents
 from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import CollisionPoint, collision_encounters
-from rs_gym.footprint import half_diagonal, swept_areas, swept_footprints
+from rs_gym.footprint import half_diagonal, swept_areas, swept_footprints_batch
 from rs_gym.reachability import (
     collision_points_by_agent,
     expire_shadows,
@@ -145,7 +145,7 @@ def risk_shadowing(
         >>> risk_shadowing(ego, [middle, front]).filtered
         ('front',)
     """
-    config = ShadowingConfig() if config is None else config
+    config = _default_config() if config is None else config
     if not isinstance(config, ShadowingConfig):
         raise ValueError(f"config must be a ShadowingConfig, got {type(config).__name__}")
     others = check_agents(ego, others)
@@ -172,14 +172,19 @@ def risk_shadowing(
     )
 
 
+@cache
+def _default_config() -> ShadowingConfig:
+    """Return ``ShadowingConfig()``, built (and validated) once: it is frozen, so it is shared."""
+    return ShadowingConfig()
+
+
 def _area_parts(
     agents: Sequence[Agent], lo: np.ndarray, hi: np.ndarray, margin: float
 ) -> list[tuple[shapely.Polygon, ...]]:
     """Return each agent's area pieces: its swept band, then any curve footprints."""
     bands = swept_areas(agents, lo, hi, margin)
-    return [
-        (bands[k], *swept_footprints(agent, lo[k], hi[k], margin)) for k, agent in enumerate(agents)
-    ]
+    curves = swept_footprints_batch(agents, lo, hi, margin)
+    return [(band, *curve) for band, curve in zip(bands, curves, strict=True)]
 
 
 def _area_gaps(
@@ -196,20 +201,34 @@ def _area_gaps(
     if len(agents) < 2:
         return np.empty(0)
     margin = config.margin
-    bands = np.array([p[0] for p in parts], dtype=object)
-    gaps = shapely.distance(bands[0], bands[1:])
+    gaps = shapely.distance(parts[0][0], [p[0] for p in parts[1:]])
     curved = np.array([len(p) > 1 for p in parts])
-    overhang = np.where(
-        curved,
-        half_diagonal(
-            [a.length + 2 * margin for a in agents], [a.width + 2 * margin for a in agents]
-        )
-        - np.array([0.5 * a.width + margin for a in agents]),
-        0.0,
-    )
+    if not np.any(curved):
+        return gaps
+    size = np.array([(a.length + 2 * margin, a.width + 2 * margin) for a in agents])
+    half_width = np.array([0.5 * a.width + margin for a in agents])
+    overhang = np.where(curved, half_diagonal(size[:, 0], size[:, 1]) - half_width, 0.0)
     refine = (curved[0] | curved[1:]) & (gaps < config.d_thr + overhang[0] + overhang[1:])
-    if np.any(refine):
-        ego = shapely.geometrycollections(list(parts[0]))
-        others = [shapely.geometrycollections(list(parts[k + 1])) for k in np.nonzero(refine)[0]]
-        gaps[refine] = shapely.distance(ego, others)
+    for k in np.nonzero(refine)[0].tolist():
+        gaps[k] = _parts_distance(parts[0], parts[k + 1])
     return gaps
+
+
+def _parts_distance(
+    first: tuple[shapely.Polygon, ...], second: tuple[shapely.Polygon, ...]
+) -> float:
+    """Return the distance between the unions of two collections of pieces.
+
+    With a single piece on one side this is the minimum of the distances to the pieces on the
+    other: GEOS measures the distance to a collection as exactly that minimum (a vertex of a
+    piece inside a polygon gives 0, else the least segment-to-segment distance over all
+    pieces), so the value is the same as with collections, without building them.
+    """
+    if len(first) == 1 or len(second) == 1:
+        single, many = (first[0], second) if len(first) == 1 else (second[0], first)
+        return float(np.min(shapely.distance(single, list(many))))
+    return float(
+        shapely.distance(
+            shapely.geometrycollections(list(first)), shapely.geometrycollections(list(second))
+        )
+    )

@@ -229,6 +229,7 @@ configs = st.builds(
 )
 
 PROPERTY = settings(max_examples=60, deadline=None)
+SAMPLING_TOLERANCE = 0.1  # [m] how much curve footprints sampled every 0.5 m may miss
 
 
 @PROPERTY
@@ -268,13 +269,18 @@ def test_margin_never_filters_more(scene: tuple[Agent, list[Agent]], margin: flo
 
 @PROPERTY
 @given(scene=scenes(), config=configs)
-def test_expiring_shadows_only_lengthen_areas_and_never_filter_more(
+def test_expiring_shadows_only_lengthen_areas(
     scene: tuple[Agent, list[Agent]], config: ShadowingConfig
 ) -> None:
     ego, others = scene
     plain = risk_shadowing(ego, others, config)
     lifted = risk_shadowing(ego, others, dataclasses.replace(config, expiring_shadows=True))
-    assert set(lifted.filtered) <= set(plain.filtered)
+    # Longer areas come only closer, up to the sampling of the footprints added on curves
+    # (every 0.5 m, anchored at the interval's ends, so a longer interval samples elsewhere).
+    for key, gap in lifted.distances.items():
+        assert gap <= plain.distances[key] + SAMPLING_TOLERANCE
+        if key in lifted.filtered and key not in plain.filtered:
+            assert plain.distances[key] > config.d_thr - SAMPLING_TOLERANCE
     for key, (lo, hi) in plain.reachability.items():
         assert lifted.reachability[key][0] == lo
         assert lifted.reachability[key][1] >= hi - 1e-9
