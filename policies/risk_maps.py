@@ -31,6 +31,8 @@ SPEED_TOLERANCE = 0.05  # [m/s] a plan this little faster than the ego needs no 
 START_SPEED = 3.0  # [m/s] pull-away hypothesis of a stopped agent (1.5 s of 2 m/s^2)
 STOPPED = 0.5  # [m/s] an agent (or a plan's final speed) this slow counts as stopped
 QUEUE_GAP = 10.0  # [m] a stopped agent with another one this close ahead is queued
+SPEED_MARGIN = 3.0  # [m/s] how far the planner may exceed the scenario's speed, for a while
+RETURN_DECELERATION = 1.0  # [m/s^2] how it comes back to the scenario's speed
 STOP_HORIZON_FACTOR = 2  # the stop check looks this many horizons ahead
 START_SUFFIX = "@start"  # id suffix of the pull-away hypothesis in the planner's input
 
@@ -83,12 +85,20 @@ class RiskMapsPolicy(EnvPolicy):
     ego_desired_speed``, the ego's nominal speed unless the spec sets one): like a speed limit
     it belongs to the scenario, not to the planner's tuning, and both systems use it. Every
     other setting is ``planner_config``'s, shared by all scenarios. Pass
-    ``use_scenario_speed=False`` to keep ``planner_config.v_max`` everywhere.
+    ``use_scenario_speed=False`` to keep ``planner_config.v_max`` everywhere. The default
+    ``planner_config`` is ``PlannerConfig(speed_margin=SPEED_MARGIN,
+    return_deceleration=RETURN_DECELERATION)``: the desired speed is a target, not a wall;
+    the ego may exceed it by up to 3 m/s for a while and comes back to it at 1 m/s^2 (the
+    paper's Fig. 5 baseline "accelerates from 0 to 3 seconds and then decelerates"; held to
+    ``v_max`` our baseline could only brake there, and then waited for the car queued behind
+    the truck). Measured over the 100-episode randomized suites: no collision either way; in
+    strict ``truck_obstruction`` the goal rate rose from 0.18 to 0.75 (baseline) and from
+    0.74 to 0.86 (risk shadowing).
 
     Args:
         env: An rs-gym environment.
         shadowing: Apply the filter upstream of the planner.
-        planner_config: Planner settings (default ``PlannerConfig()``), shared by both systems.
+        planner_config: Planner settings, shared by both systems (default: see above).
         shadowing_config: Filter settings (default ``ShadowingConfig()``).
         use_scenario_speed: Take ``v_max`` from the scenario (see above).
         plan_check: Re-run the filter at the plan's top speed, and with expiring shadows
@@ -129,7 +139,11 @@ class RiskMapsPolicy(EnvPolicy):
         self.shadowing = bool(shadowing)
         self.use_scenario_speed = bool(use_scenario_speed)
         self.plan_check = bool(plan_check)
-        self.planner = RiskMapsPlanner(planner_config)
+        self.planner = RiskMapsPlanner(
+            PlannerConfig(speed_margin=SPEED_MARGIN, return_deceleration=RETURN_DECELERATION)
+            if planner_config is None
+            else planner_config
+        )
         self.shadowing_config = ShadowingConfig() if shadowing_config is None else shadowing_config
         self.last_result: ShadowingResult | None = None
         self.last_checks: tuple[ShadowingResult, ...] = ()

@@ -75,7 +75,7 @@ def test_truck_obstruction_filters_the_car_while_the_truck_blocks_it() -> None:
 def test_truck_obstruction_with_shadowing_keeps_its_speed_and_crosses_first() -> None:
     record = episode("intersection", "truck_obstruction", SHADOWING)
     assert record.goal_reached and not record.collided
-    assert np.max(np.abs(_acceleration(record))) <= 0.5
+    assert np.max(np.abs(_acceleration(record))) <= 0.5 + 1e-6  # float32 actions
     ego_cleared, car_reached = _passage_times(record, "car")
     assert ego_cleared < car_reached
 
@@ -85,10 +85,22 @@ def test_truck_obstruction_baseline_changes_its_behavior_for_the_car() -> None:
     assert np.max(np.abs(_acceleration(baseline))) >= 1.0
 
 
+def test_truck_obstruction_baseline_accelerates_then_brakes_back_to_its_speed() -> None:
+    record = episode("intersection", "truck_obstruction", BASELINE)
+    a, speed = _acceleration(record), record.series("speed")
+    peak = int(np.argmax(a))
+    assert a[peak] >= 1.0
+    assert np.min(a[peak:]) < 0.0
+    assert record.goal_reached and speed[-1] == pytest.approx(speed[0], abs=0.5)
+    ego_cleared, car_reached = _passage_times(record, "car")
+    assert ego_cleared < car_reached  # it crossed ahead of the car
+
+
 @pytest.mark.xfail(
     strict=True,
-    reason="our Risk Maps baseline brakes for the car (and the truck turning ahead) instead of"
-    " accelerating ahead of them as in the paper's Fig. 5",
+    reason="our baseline first brakes (-2 m/s^2 for 0.2 s), then accelerates (+2 m/s^2) ahead of"
+    " the car and brakes back to its speed (-0.5 m/s^2 from 2.7 s), crossing first; the paper's"
+    " baseline accelerates from the start",
 )
 def test_truck_obstruction_baseline_accelerates_then_brakes_back() -> None:
     a = _acceleration(episode("intersection", "truck_obstruction", BASELINE))
