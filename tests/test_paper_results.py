@@ -99,7 +99,7 @@ def test_truck_obstruction_baseline_accelerates_then_brakes_back_to_its_speed() 
 @pytest.mark.xfail(
     strict=True,
     reason="our baseline first brakes (-2 m/s^2 for 0.2 s), then accelerates (+2 m/s^2) ahead of"
-    " the car and brakes back to its speed (-0.5 m/s^2 from 2.7 s), crossing first; the paper's"
+    " the car and brakes back toward its speed (-0.5 m/s^2 from 2.7 s), crossing first; the paper's"
     " baseline accelerates from the start",
 )
 def test_truck_obstruction_baseline_accelerates_then_brakes_back() -> None:
