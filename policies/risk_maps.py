@@ -20,9 +20,12 @@ from rs_gym.shadowing import ShadowingResult, risk_shadowing
 __all__ = [
     "MAX_PLAN_CHECKS",
     "QUEUE_GAP",
+    "RETURN_DECELERATION",
+    "SPEED_MARGIN",
     "START_SPEED",
     "START_SUFFIX",
     "STOPPED",
+    "STOP_HORIZON_FACTOR",
     "RiskMapsPolicy",
 ]
 

@@ -142,6 +142,7 @@ def test_stop_check_sees_an_agent_whose_blocker_leaves_before_the_horizon() -> N
     assert checked.last_result.filtered == ("car", "truck")  # the paper's filter alone
     stop_check = checked.last_checks[-1]
     assert stop_check.config.expiring_shadows and stop_check.cleared["car"][0] == "truck"
+    assert stop_check.config.horizon == 2 * checked.shadowing_config.horizon
     assert checked.last_filtered == ("truck",)
     assert "car" in checked.last_plan.agent_ids
     assert checked.last_plan.acceleration < paper.last_plan.acceleration  # stops earlier
@@ -193,3 +194,15 @@ def test_moving_agents_get_no_pull_away_hypothesis() -> None:
 def test_start_speed_must_be_a_positive_speed(bad: object) -> None:
     with pytest.raises(ValueError, match="start_speed"):
         RiskMapsPolicy(make(), start_speed=bad)  # type: ignore[arg-type]
+
+
+def test_the_scenario_speed_is_a_target_the_planner_may_exceed_and_return_to() -> None:
+    from policies.risk_maps import RETURN_DECELERATION, SPEED_MARGIN
+
+    policy = RiskMapsPolicy(make())
+    policy.predict(None)
+    config = policy.planner.config
+    assert config.v_max == policy.env.unwrapped.ego_desired_speed
+    assert (config.speed_margin, config.return_deceleration) == (SPEED_MARGIN, RETURN_DECELERATION)
+    own = rs_gym.PlannerConfig(speed_margin=0.0)
+    assert RiskMapsPolicy(make(), planner_config=own).planner.config.speed_margin == 0.0
