@@ -12,7 +12,7 @@ import shapely
 from policies.base import EnvPolicy
 from rs_gym.agent import Agent
 from rs_gym.config import ShadowingConfig
-from rs_gym.footprint import footprint_polygons, swept_areas
+from rs_gym.footprint import footprint_polygons
 from rs_gym.multipath import risk_shadowing_multipath
 from rs_gym.planner import Plan, PlannerConfig, RiskMapsPlanner
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
@@ -213,7 +213,8 @@ class RiskMapsPolicy(EnvPolicy):
         """Return the pull-away hypothesis of every queued agent, by id.
 
         Queued: stopped (slower than ``STOPPED``) with another agent, the ego not counted,
-        within ``d_thr`` of the way it would cover in the next ``QUEUE_GAP`` metres.
+        within ``d_thr`` of its way ahead: the ``QUEUE_GAP`` metres of its path in front of its
+        front bumper, as wide as the agent.
         """
         if self.start_speed is None:
             return {}
@@ -225,7 +226,14 @@ class RiskMapsPolicy(EnvPolicy):
         bodies = footprint_polygons(
             xy, direction, [a.length for a in others], [a.width for a in others]
         )
-        ways = swept_areas(stopped, [a.s for a in stopped], [a.s + QUEUE_GAP for a in stopped])
+        fronts = [a.s + 0.5 * a.length for a in stopped]
+        pieces = [a.path.piece(f, f + QUEUE_GAP) for a, f in zip(stopped, fronts, strict=True)]
+        ways = shapely.buffer(
+            [shapely.LineString(piece) for piece in pieces],
+            [0.5 * a.width for a in stopped],
+            cap_style="flat",
+            join_style="mitre",
+        )
         starts = {}
         for agent, way in zip(stopped, ways, strict=True):
             ahead = [body for other, body in zip(others, bodies, strict=True) if other is not agent]

@@ -206,3 +206,17 @@ def test_the_scenario_speed_is_a_target_the_planner_may_exceed_and_return_to() -
     assert (config.speed_margin, config.return_deceleration) == (SPEED_MARGIN, RETURN_DECELERATION)
     own = rs_gym.PlannerConfig(speed_margin=0.0)
     assert RiskMapsPolicy(make(), planner_config=own).planner.config.speed_margin == 0.0
+
+
+def test_only_the_agent_behind_in_a_queue_is_queued() -> None:
+    from rs_gym.examples import straight_path
+
+    # Two cars stand one behind the other: the one behind waits for the one in front, which
+    # has a free way ahead (it may wait for a reason the ego cannot see).
+    road = straight_path((-60.0, 0.0), (60.0, 0.0))
+    ego = rs_gym.Agent("ego", straight_path((0.0, -60.0), (0.0, 60.0)), s=40.0, speed=8.0)
+    front = rs_gym.Agent("front", road, s=52.0, speed=0.0)
+    behind = rs_gym.Agent("behind", road, s=46.5, speed=0.0)
+    policy = RiskMapsPolicy(_Scene(ego, [front, behind]), shadowing=False)  # type: ignore[arg-type]
+    policy.predict(None)
+    assert policy.last_plan.agent_ids == ("front", "behind", "behind@start")
