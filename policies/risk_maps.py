@@ -12,7 +12,7 @@ import shapely
 from policies.base import EnvPolicy
 from rs_gym.agent import Agent
 from rs_gym.config import ShadowingConfig
-from rs_gym.footprint import footprint_polygons
+from rs_gym.footprint import agent_footprints, path_bands
 from rs_gym.multipath import risk_shadowing_multipath
 from rs_gym.planner import Plan, PlannerConfig, RiskMapsPlanner
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
@@ -221,19 +221,9 @@ class RiskMapsPolicy(EnvPolicy):
         stopped = [a for a in others if a.speed < STOPPED]
         if not stopped or len(others) < 2:
             return {}
-        xy = np.array([a.position for a in others])
-        direction = np.array([a.path.direction(a.s) for a in others])
-        bodies = footprint_polygons(
-            xy, direction, [a.length for a in others], [a.width for a in others]
-        )
-        fronts = [a.s + 0.5 * a.length for a in stopped]
-        pieces = [a.path.piece(f, f + QUEUE_GAP) for a, f in zip(stopped, fronts, strict=True)]
-        ways = shapely.buffer(
-            [shapely.LineString(piece) for piece in pieces],
-            [0.5 * a.width for a in stopped],
-            cap_style="flat",
-            join_style="mitre",
-        )
+        bodies = agent_footprints(others)
+        fronts = np.array([a.s + 0.5 * a.length for a in stopped])
+        ways = path_bands(stopped, fronts, fronts + QUEUE_GAP, [0.5 * a.width for a in stopped])
         starts = {}
         for agent, way in zip(stopped, ways, strict=True):
             ahead = [body for other, body in zip(others, bodies, strict=True) if other is not agent]

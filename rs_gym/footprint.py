@@ -15,9 +15,11 @@ from numpy.typing import ArrayLike, NDArray
 from rs_gym.agent import Agent
 
 __all__ = [
+    "agent_footprints",
     "footprint_corners",
     "footprint_polygons",
     "half_diagonal",
+    "path_bands",
     "separation_lower_bound",
     "swept_areas",
     "swept_footprints",
@@ -133,14 +135,42 @@ def swept_areas(
     """
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
-    lines = [
-        shapely.LineString(
-            a.path.piece(lo[k] - 0.5 * a.length - margin, hi[k] + 0.5 * a.length + margin)
-        )
-        for k, a in enumerate(agents)
-    ]
-    half_width = np.array([0.5 * a.width + margin for a in agents], dtype=float)
+    start = [lo[k] - 0.5 * a.length - margin for k, a in enumerate(agents)]
+    end = [hi[k] + 0.5 * a.length + margin for k, a in enumerate(agents)]
+    return path_bands(agents, start, end, [0.5 * a.width + margin for a in agents])
+
+
+def path_bands(
+    agents: Sequence[Agent], start: ArrayLike, end: ArrayLike, half_width: ArrayLike
+) -> NDArray[np.object_]:
+    """Return each agent's path piece ``[start, end]`` widened by ``half_width`` on each side.
+
+    Flat ends, mitred joins (``shapely.buffer``). :func:`swept_areas` is the band of a moving
+    footprint; this is the band itself, e.g. the way just ahead of a vehicle.
+
+    Args:
+        agents: The agents (their paths).
+        start: ``(n,)`` start of each piece [m] along the agent's own path.
+        end: ``(n,)`` end of each piece [m], ``end > start``.
+        half_width: ``(n,)`` half widths [m], > 0.
+
+    Returns:
+        ``(n,)`` object array of shapely polygons.
+    """
+    start = np.asarray(start, dtype=float)
+    end = np.asarray(end, dtype=float)
+    lines = [shapely.LineString(a.path.piece(start[k], end[k])) for k, a in enumerate(agents)]
+    half_width = np.asarray(half_width, dtype=float)
     return shapely.buffer(lines, half_width, cap_style="flat", join_style="mitre")
+
+
+def agent_footprints(agents: Sequence[Agent]) -> NDArray[np.object_]:
+    """Return the footprint polygon of every agent where it is now, ``(n,)``."""
+    xy = np.array([a.position for a in agents])
+    direction = np.array([a.path.direction(a.s) for a in agents])
+    return footprint_polygons(
+        xy, direction, np.array([a.length for a in agents]), np.array([a.width for a in agents])
+    )
 
 
 def swept_footprints(

@@ -11,7 +11,7 @@ import shapely
 from numpy.typing import NDArray
 
 from rs_gym.agent import Agent
-from rs_gym.footprint import footprint_polygons
+from rs_gym.footprint import agent_footprints
 from rs_gym.metrics import EpisodeMetrics, episode_metrics
 from rs_gym.shadowing import ShadowingResult
 
@@ -25,12 +25,7 @@ def footprint_gap(ego: Agent, others: Sequence[Agent]) -> float:
     """
     if not others:
         return math.inf
-    agents = (ego, *others)
-    xy = np.array([a.position for a in agents])
-    direction = np.array([a.path.direction(a.s) for a in agents])
-    polygons = footprint_polygons(
-        xy, direction, np.array([a.length for a in agents]), np.array([a.width for a in agents])
-    )
+    polygons = agent_footprints((ego, *others))
     return float(np.min(shapely.distance(polygons[0], polygons[1:])))
 
 
