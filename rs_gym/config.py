@@ -10,7 +10,9 @@ from numpy.typing import NDArray
 from rs_gym._validation import check_non_negative, check_positive
 from rs_gym.prediction import time_grid
 
-__all__ = ["ShadowingConfig"]
+__all__ = ["REAR_END_RULES", "ShadowingConfig"]
+
+REAR_END_RULES = ("follower", "both")  # values of ShadowingConfig.rear_end
 
 
 @dataclass(frozen=True)
@@ -24,6 +26,13 @@ class ShadowingConfig:
             collision point; two reachability areas closer than this overlap.
         margin: Extra safety margin [m] added around every reachability area (the paper's
             discussion); larger margins filter fewer agents.
+        rear_end: Who gets the collision point of a rear-end encounter (one agent would run
+            into the back of the other, :attr:`rs_gym.Encounter.follower`): ``"follower"``
+            (default) only the follower, whose area ends there; the leader does not stop for
+            an agent behind it. ``"both"``: both agents, the paper's literal rule (every
+            collision point is recorded for both agents of the pair). Under ``"both"`` a
+            truck turning in front of a fast car has its area cut at the point where the car
+            would hit its back, and may be filtered while it stands in the ego's way.
         expiring_shadows: Beyond the paper: a blocker that leaves an agent's way within the
             horizon ends that agent's area only until then; the agent drives on at its speed
             for the rest of the horizon (:func:`rs_gym.reachability.expire_shadows`). False
@@ -31,13 +40,14 @@ class ShadowingConfig:
 
     Raises:
         ValueError: If a value is NaN/inf, not positive (``margin``: negative), or ``horizon``
-            is not a multiple of ``dt``.
+            is not a multiple of ``dt``, or ``rear_end`` is not a known rule.
     """
 
     horizon: float = 8.0
     dt: float = 0.1
     d_thr: float = 1.0
     margin: float = 0.0
+    rear_end: str = "follower"
     expiring_shadows: bool = False
 
     def __post_init__(self) -> None:
@@ -47,6 +57,11 @@ class ShadowingConfig:
         object.__setattr__(
             self, "margin", check_non_negative("ShadowingConfig.margin", self.margin)
         )
+        if self.rear_end not in REAR_END_RULES:
+            raise ValueError(
+                f"ShadowingConfig.rear_end must be one of {', '.join(map(repr, REAR_END_RULES))},"
+                f" got {self.rear_end!r}"
+            )
         if not isinstance(self.expiring_shadows, bool):
             raise ValueError(
                 "ShadowingConfig.expiring_shadows must be True or False, got"

@@ -2,9 +2,22 @@
 
 Both agents of a pair are predicted at constant speed along their own paths over
 ``t = 0, dt, ..., horizon``. ``d(t)`` is the Euclidean distance between their footprints
-(0 when they touch or overlap). ``DCE = min_t d(t)``, ``TCE`` is the first ``t`` attaining it,
-and ``PCE_a = l_a(TCE)``, ``PCE_b = l_b(TCE)``. A collision point exists iff ``DCE < d_thr``;
-it is recorded for both agents of the pair.
+(0 when they touch or overlap). ``DCE = min_t d(t)``, ``TCE`` is the first ``t`` with
+``d(t) <= DCE + TCE_TOLERANCE`` (1e-6 m), and ``PCE_a = l_a(TCE)``, ``PCE_b = l_b(TCE)``.
+A collision point exists iff ``DCE < d_thr``.
+
+Why a tolerance: where ``d(t)`` is flat over a stretch (equal-speed following, two agents side
+by side, passing a stopped vehicle), the plain argmin picks whichever step float rounding makes
+a few ulps smaller, so shifting a start by 1 mm or rotating the scene moved an equal-speed
+follower's TCE anywhere between 1.3 and 7.8 s. The first step within 1e-6 m of the minimum is
+the start of the flat stretch: the first time the pair is (nearly) that close, and invariant
+under a rigid motion of the whole scene.
+
+Rear ends: an encounter is a *rear end* when, at TCE, both agents head the same way (headings
+within ``REAR_END_ANGLE`` = 45 degrees) and one, the follower, has its centre behind the
+other's rear bumper line (its contact is on the leader's rear). :attr:`Encounter.follower`
+names it. Whether the leader gets a collision point too is a rule of the reachability step
+(``ShadowingConfig.rear_end``, :func:`rs_gym.reachability.collision_points_by_agent`).
 """
 
 from __future__ import annotations
@@ -27,7 +40,18 @@ from rs_gym.footprint import (
 )
 from rs_gym.prediction import predict_poses
 
-__all__ = ["CollisionPoint", "Encounter", "closest_encounter", "collision_encounters"]
+__all__ = [
+    "REAR_END_ANGLE",
+    "TCE_TOLERANCE",
+    "CollisionPoint",
+    "Encounter",
+    "closest_encounter",
+    "collision_encounters",
+]
+
+TCE_TOLERANCE = 1e-6  # [m] TCE: the first step with d(t) <= DCE + TCE_TOLERANCE
+REAR_END_ANGLE = 45.0  # [deg] headings this close at TCE count as the same direction of travel
+_SAME_DIRECTION = float(np.cos(np.radians(REAR_END_ANGLE)))
 
 
 @dataclass(frozen=True)
@@ -58,12 +82,15 @@ class Encounter:
         a: Id of the first agent.
         b: Id of the second agent.
         dce: Distance of closest encounter between the footprints [m].
-        tce: Time of closest encounter [s], the first time attaining ``dce``.
+        tce: Time of closest encounter [s], the first time with ``d(t) <= dce + 1e-6 m``.
         l_a: ``a``'s arc length at ``tce`` (PCE along its path) [m].
         l_b: ``b``'s arc length at ``tce`` [m].
         xy_a: ``a``'s centre at ``tce``.
         xy_b: ``b``'s centre at ``tce``.
         collision: Whether ``dce < d_thr``: the pair has a collision point.
+        follower: For a rear end (same direction of travel at TCE, one agent's centre behind
+            the other's rear bumper), the id of the agent that runs into the other's back;
+            None otherwise (a crossing, a head-on or a side contact).
     """
 
     a: str
@@ -75,6 +102,7 @@ class Encounter:
     xy_a: tuple[float, float]
     xy_b: tuple[float, float]
     collision: bool
+    follower: str | None = None
 
     def points(self) -> tuple[CollisionPoint, CollisionPoint]:
         """Return the collision points of ``a`` and of ``b`` (in that order).
@@ -93,28 +121,38 @@ class Encounter:
         )
 
 
-def _encounter(
-    a: Agent,
-    b: Agent,
-    dist: NDArray[np.float64],
-    times: NDArray[np.float64],
-    arclength: NDArray[np.float64],
-    xy: NDArray[np.float64],
-    d_thr: float,
-) -> Encounter:
-    """Build an :class:`Encounter` from ``d(t)`` (``arclength``/``xy`` stacked for a and b)."""
-    k = int(np.argmin(dist))  # argmin returns the FIRST minimum: TCE
-    return Encounter(
-        a=a.id,
-        b=b.id,
-        dce=float(dist[k]),
-        tce=float(times[k]),
-        l_a=float(arclength[0, k]),
-        l_b=float(arclength[1, k]),
-        xy_a=(float(xy[0, k, 0]), float(xy[0, k, 1])),
-        xy_b=(float(xy[1, k, 0]), float(xy[1, k, 1])),
-        collision=bool(dist[k] < d_thr),
-    )
+def _tce_index(dist: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+    """Return per row of ``dist`` (pairs x times) the TCE step and the DCE.
+
+    TCE is the first step with ``d(t) <= DCE + TCE_TOLERANCE`` (module docstring).
+    """
+    dce = dist.min(axis=-1)
+    k = np.argmax(dist <= (dce + TCE_TOLERANCE)[..., None], axis=-1)
+    return k, dce
+
+
+def _followers(
+    xy_a: NDArray[np.float64],
+    dir_a: NDArray[np.float64],
+    length_a: NDArray[np.float64],
+    xy_b: NDArray[np.float64],
+    dir_b: NDArray[np.float64],
+    length_b: NDArray[np.float64],
+) -> NDArray[np.int8]:
+    """Classify encounters at TCE: 1 if ``a`` rear-ends ``b``, -1 if ``b`` rear-ends ``a``, else 0.
+
+    Rear end: headings within ``REAR_END_ANGLE`` and the follower's centre behind the leader's
+    rear bumper line (more than half the leader's length behind its centre, along its heading).
+    """
+    same = np.einsum("...i,...i->...", dir_a, dir_b) >= _SAME_DIRECTION
+    offset = xy_a - xy_b
+    a_behind = np.einsum("...i,...i->...", offset, dir_b) < -0.5 * length_b
+    b_behind = np.einsum("...i,...i->...", -offset, dir_a) < -0.5 * length_a
+    return np.where(same & a_behind, 1, np.where(same & b_behind, -1, 0)).astype(np.int8)
+
+
+def _follower_id(a: str, b: str, code: int) -> str | None:
+    return a if code == 1 else b if code == -1 else None
 
 
 def closest_encounter(a: Agent, b: Agent, config: ShadowingConfig | None = None) -> Encounter:
@@ -151,7 +189,20 @@ def closest_encounter(a: Agent, b: Agent, config: ShadowingConfig | None = None)
     corners = footprint_corners(xy, direction, size[:, 0, None], size[:, 1, None])
     polygons = shapely.polygons(corners)
     dist = shapely.distance(polygons[0], polygons[1])
-    return _encounter(a, b, dist, times, arclength, xy, config.d_thr)
+    k, dce = _tce_index(dist)
+    code = _followers(xy[0, k], direction[0, k], size[0, 0], xy[1, k], direction[1, k], size[1, 0])
+    return Encounter(
+        a=a.id,
+        b=b.id,
+        dce=float(dce),
+        tce=float(times[k]),
+        l_a=float(arclength[0, k]),
+        l_b=float(arclength[1, k]),
+        xy_a=(float(xy[0, k, 0]), float(xy[0, k, 1])),
+        xy_b=(float(xy[1, k, 0]), float(xy[1, k, 1])),
+        collision=bool(dce < config.d_thr),
+        follower=_follower_id(a.id, b.id, int(code)),
+    )
 
 
 _SMALL_SCENE = 12  # up to this many agents, test the box pairs in numpy instead of an STRtree
@@ -240,14 +291,15 @@ def _entry_distances(
     bound: NDArray[np.float64],
     footprint_distances: Callable[[NDArray[np.bool_]], NDArray[np.float64]],
 ) -> NDArray[np.float64]:
-    """Return ``(n_pairs, n_times)`` footprint distances, enough for every pair's min and argmin.
+    """Return ``(n_pairs, n_times)`` footprint distances, enough for every pair's DCE and TCE.
 
     ``rows, cols`` (sorted by row, then column) are the entries left after culling, ``bound``
     their separating-axis lower bounds, and ``footprint_distances(mask)`` the shapely
-    distances of the selected entries. Culled entries are ``inf`` (>= ``d_thr``).
+    distances of the selected entries. Culled entries are ``inf`` (>= ``d_thr`` + tolerance).
 
-    Exactness: distances are >= 0, so once a pair's distance is exactly 0 at some entry, that
-    entry or an earlier zero is its first minimum and later entries need not be computed. The
+    Exactness: distances are >= 0, so once a pair's distance is exactly 0 at some entry, its
+    DCE is 0 and its TCE (the first entry within ``TCE_TOLERANCE`` of 0) is that entry or an
+    earlier one, so later entries need not be computed. The
     first entry whose bound is clearly negative (the footprints overlap) is such a zero, so
     for each pair only entries up to it are computed; where shapely does not confirm the 0
     there (never seen; rounding at a touching contact), the pair's remaining entries are
@@ -279,14 +331,16 @@ def _colliding_encounters(
     times: NDArray[np.float64],
     arclength: NDArray[np.float64],
     xy: NDArray[np.float64],
+    direction: NDArray[np.float64],
+    size: NDArray[np.float64],
     d_thr: float,
 ) -> list[Encounter]:
     """Build the :class:`Encounter` of pairs ``(i, j)`` from their ``d(t)`` rows ``dist``.
 
-    The same numbers as :func:`_encounter` on each pair, gathered for all pairs at once.
+    The same numbers as :func:`closest_encounter` on each pair, gathered for all pairs at once.
     """
-    k = np.argmin(dist, axis=1)  # argmin returns the FIRST minimum per row: TCE
-    dce = dist[np.arange(len(k)), k]
+    k, dce = _tce_index(dist)
+    code = _followers(xy[i, k], direction[i, k], size[i, 0], xy[j, k], direction[j, k], size[j, 0])
     fields = zip(
         i.tolist(),
         j.tolist(),
@@ -297,11 +351,23 @@ def _colliding_encounters(
         xy[i, k].tolist(),
         xy[j, k].tolist(),
         (dce < d_thr).tolist(),
+        code.tolist(),
         strict=True,
     )
     return [
-        Encounter(agents[a].id, agents[b].id, d, t, la, lb, tuple(pa), tuple(pb), hit)
-        for a, b, d, t, la, lb, pa, pb, hit in fields
+        Encounter(
+            agents[a].id,
+            agents[b].id,
+            d,
+            t,
+            la,
+            lb,
+            tuple(pa),
+            tuple(pb),
+            hit,
+            _follower_id(agents[a].id, agents[b].id, rear),
+        )
+        for a, b, d, t, la, lb, pa, pb, hit, rear in fields
     ]
 
 
@@ -318,11 +384,12 @@ def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> li
     3. entries whose separating-axis gap (:func:`rs_gym.footprint.separation_lower_bound`) is
        at least ``d_thr``.
 
-    Every culled entry is at least ``d_thr`` away, so the shapely footprint distance is needed
-    only at the remaining entries: if their minimum is below ``d_thr`` it is the true DCE, and
-    the first entry attaining it is the true TCE. Of a pair whose footprints surely overlap at
-    some entry, only the entries up to the first such one are measured
-    (:func:`_entry_distances`).
+    Culling uses ``d_thr + TCE_TOLERANCE``: every culled entry is at least that far, so the
+    shapely footprint distance is needed only at the remaining entries: if their minimum is
+    below ``d_thr`` it is the true DCE, and no culled entry is within ``TCE_TOLERANCE`` of it,
+    so the first remaining entry within the tolerance is the true TCE. Of a pair whose
+    footprints surely overlap at some entry, only the entries up to the first such one are
+    measured (:func:`_entry_distances`).
 
     Args:
         agents: All agents of the scene (ego included), unique ids.
@@ -335,20 +402,21 @@ def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> li
         return []
     times = _times(config)
     d_thr = config.d_thr
+    reach = d_thr + TCE_TOLERANCE  # culled entries are at least this far: never the TCE
     arclength, xy, direction = predict_poses(agents, times)
     size = np.array([[a.length, a.width] for a in agents])
     radius = half_diagonal(size[:, 0], size[:, 1])
 
-    pi, pj = _candidate_pairs(xy, radius, d_thr)
+    pi, pj = _candidate_pairs(xy, radius, reach)
     if len(pi) == 0:
         return []
     centre = np.linalg.norm(xy[pi] - xy[pj], axis=-1)  # (pairs, T)
-    rows, cols = np.nonzero(centre - (radius[pi] + radius[pj])[:, None] < d_thr)
+    rows, cols = np.nonzero(centre - (radius[pi] + radius[pj])[:, None] < reach)
     a, b = pi[rows], pj[rows]
     bound = separation_lower_bound(
         xy[a, cols], direction[a, cols], size[a], xy[b, cols], direction[b, cols], size[b]
     )
-    near = bound < d_thr
+    near = bound < reach
     if not np.any(near):
         return []
     rows, cols, a, b, bound = rows[near], cols[near], a[near], b[near], bound[near]
@@ -359,5 +427,14 @@ def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> li
     dist = _entry_distances(len(pi), len(times), rows, cols, bound, footprint_distances)
     colliding = np.nonzero(dist.min(axis=1) < d_thr)[0]
     return _colliding_encounters(
-        agents, pi[colliding], pj[colliding], dist[colliding], times, arclength, xy, d_thr
+        agents,
+        pi[colliding],
+        pj[colliding],
+        dist[colliding],
+        times,
+        arclength,
+        xy,
+        direction,
+        size,
+        d_thr,
     )

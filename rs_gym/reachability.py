@@ -28,13 +28,16 @@ __all__ = ["collision_points_by_agent", "expire_shadows", "reachability_interval
 
 
 def collision_points_by_agent(
-    agents: Sequence[Agent], encounters: Sequence[Encounter]
+    agents: Sequence[Agent], encounters: Sequence[Encounter], rear_end: str = "follower"
 ) -> dict[str, tuple[CollisionPoint, ...]]:
     """Return every agent's collision points, sorted along its path (then by time).
 
     Args:
         agents: All agents of the scene.
         encounters: The colliding encounters (from the closest encounter model).
+        rear_end: ``ShadowingConfig.rear_end``: with ``"follower"`` a rear-end encounter
+            (:attr:`rs_gym.Encounter.follower` set) gives its point to the follower only;
+            with ``"both"`` (the paper's literal rule) every encounter gives one to both.
 
     Returns:
         ``{agent id: collision points}``; agents without any map to an empty tuple.
@@ -42,8 +45,11 @@ def collision_points_by_agent(
     points: dict[str, list[CollisionPoint]] = {a.id: [] for a in agents}
     for encounter in encounters:
         point_a, point_b = encounter.points()
-        points[encounter.a].append(point_a)
-        points[encounter.b].append(point_b)
+        follower = encounter.follower if rear_end == "follower" else None
+        if follower != encounter.b:
+            points[encounter.a].append(point_a)
+        if follower != encounter.a:
+            points[encounter.b].append(point_b)
     return {
         key: tuple(sorted(value, key=lambda p: (p.l, p.tce, p.other)))
         for key, value in points.items()

@@ -7,6 +7,19 @@ Three steps, recomputed from scratch at every call (no memory):
 2. reachability areas ending at each agent's first collision point: :mod:`rs_gym.reachability`;
 3. overlap check: another agent is *filtered* iff its area does not come within ``d_thr`` of
    the ego's area. The ego is never filtered.
+
+Every other agent gets a reason (:attr:`ShadowingResult.reason`):
+
+- ``"relevant"``: kept;
+- ``"shadowed"``: filtered, but it would be relevant if it were alone with the ego: a third
+  agent's collision point ends its area (or the ego's), the paper's group interaction;
+- ``"out_of_reach"``: filtered even alone with the ego (too far, too slow, driving away): any
+  single-agent reach filter would drop it too.
+
+The reasons reuse the pair encounters already computed: alone with the ego, an agent's and the
+ego's areas end at their mutual collision point or the horizon. Where neither area is cut by a
+third agent the areas are the same as in the scene, so no geometry is built; otherwise the two
+alone areas are measured once.
 """
 
 from __future__ import annotations
@@ -20,7 +33,7 @@ import shapely
 
 from rs_gym.agent import Agent, check_agents
 from rs_gym.config import ShadowingConfig
-from rs_gym.encounter import CollisionPoint, collision_encounters
+from rs_gym.encounter import CollisionPoint, Encounter, collision_encounters
 from rs_gym.footprint import half_diagonal, swept_areas, swept_footprints_batch
 from rs_gym.reachability import (
     collision_points_by_agent,
@@ -28,7 +41,9 @@ from rs_gym.reachability import (
     reachability_intervals,
 )
 
-__all__ = ["ShadowingResult", "risk_shadowing"]
+__all__ = ["REASONS", "ShadowingResult", "risk_shadowing"]
+
+REASONS = ("relevant", "shadowed", "out_of_reach")  # values of ShadowingResult.reason
 
 
 @dataclass(frozen=True)
@@ -53,6 +68,9 @@ class ShadowingResult:
         cleared: With ``config.expiring_shadows``: ``{agent id: (blocker id, t_clear)}`` for
             every agent whose first collision point did not end its area because the blocker
             leaves its way at ``t_clear`` [s] (:func:`rs_gym.reachability.expire_shadows`).
+        reason: Per other agent, in input order: ``"relevant"``, ``"shadowed"`` (filtered,
+            but relevant if it were alone with the ego) or ``"out_of_reach"`` (filtered even
+            alone with the ego); see the module docstring.
     """
 
     ego: str
@@ -65,6 +83,17 @@ class ShadowingResult:
     area_parts: dict[str, tuple[shapely.Polygon, ...]] = field(repr=False, compare=False)
     config: ShadowingConfig = field(default_factory=ShadowingConfig)
     cleared: dict[str, tuple[str, float]] = field(default_factory=dict)
+    reason: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def shadowed(self) -> tuple[str, ...]:
+        """Ids filtered because a third agent blocks the way (reason ``"shadowed"``)."""
+        return tuple(key for key, why in self.reason.items() if why == "shadowed")
+
+    @property
+    def out_of_reach(self) -> tuple[str, ...]:
+        """Ids filtered even alone with the ego (reason ``"out_of_reach"``)."""
+        return tuple(key for key, why in self.reason.items() if why == "out_of_reach")
 
     @cached_property
     def areas(self) -> dict[str, shapely.Geometry]:
@@ -107,8 +136,13 @@ class ShadowingResult:
         if agent_id == self.ego:
             return f"{agent_id}: the ego (never filtered); reachability area {ends}"
         gap = self.distances[agent_id]
-        verdict = "filtered" if agent_id in self.filtered else "relevant"
-        relation = ">=" if verdict == "filtered" else "<"
+        why = self.reason[agent_id]
+        verdict = {
+            "relevant": "relevant",
+            "shadowed": "filtered, shadowed (relevant if alone with the ego)",
+            "out_of_reach": "filtered, out of reach (even alone with the ego)",
+        }[why]
+        relation = "<" if why == "relevant" else ">="
         return (
             f"{agent_id}: {verdict}; reachability area {ends}; {gap:.2f} m from the ego's area"
             f" ({relation} d_thr {self.config.d_thr:g} m)"
@@ -150,14 +184,12 @@ def risk_shadowing(
         raise ValueError(f"config must be a ShadowingConfig, got {type(config).__name__}")
     others = check_agents(ego, others)
     agents = (ego, *others)
-    points = collision_points_by_agent(agents, collision_encounters(agents, config))
-    lo, hi, blocked_by = reachability_intervals(agents, points, config.horizon)
-    cleared: dict[str, tuple[str, float]] = {}
-    if config.expiring_shadows:
-        hi, blocked_by, cleared = expire_shadows(agents, points, hi, blocked_by, config)
+    encounters = collision_encounters(agents, config)
+    lo, hi, blocked_by, cleared, points = _intervals(agents, encounters, config)
     parts = _area_parts(agents, lo, hi, config.margin)
     gaps = _area_gaps(agents, parts, config)
     far = gaps >= config.d_thr
+    reason = _reasons(agents, encounters, hi, far, config)
     return ShadowingResult(
         ego=ego.id,
         filtered=tuple(a.id for a, out in zip(others, far, strict=True) if out),
@@ -169,7 +201,58 @@ def risk_shadowing(
         area_parts={a.id: parts[k] for k, a in enumerate(agents)},
         config=config,
         cleared=cleared,
+        reason=reason,
     )
+
+
+def _intervals(
+    agents: Sequence[Agent], encounters: Sequence[Encounter], config: ShadowingConfig
+) -> tuple[
+    np.ndarray,
+    np.ndarray,
+    list[str | None],
+    dict[str, tuple[str, float]],
+    dict[str, tuple[CollisionPoint, ...]],
+]:
+    """Return ``(lo, hi, blocked_by, cleared, points)``: the reachability step on ``agents``."""
+    points = collision_points_by_agent(agents, encounters, config.rear_end)
+    lo, hi, blocked_by = reachability_intervals(agents, points, config.horizon)
+    cleared: dict[str, tuple[str, float]] = {}
+    if config.expiring_shadows:
+        hi, blocked_by, cleared = expire_shadows(agents, points, hi, blocked_by, config)
+    return lo, hi, blocked_by, cleared, points
+
+
+def _reasons(
+    agents: Sequence[Agent],
+    encounters: Sequence[Encounter],
+    hi: np.ndarray,
+    far: np.ndarray,
+    config: ShadowingConfig,
+) -> dict[str, str]:
+    """Return every other agent's reason: relevant, shadowed or out of reach.
+
+    A filtered agent is shadowed iff, alone with the ego (only their mutual encounter, the
+    same rules), the two areas come within ``d_thr``. Alone, areas only get longer; where
+    both alone intervals equal the scene's, the areas are the same and the agent is out of
+    reach without any geometry.
+    """
+    ego = agents[0]
+    with_ego = {e.b if e.a == ego.id else e.a: e for e in encounters if ego.id in (e.a, e.b)}
+    reason: dict[str, str] = {}
+    for k, agent in enumerate(agents[1:], start=1):
+        if not far[k - 1]:
+            reason[agent.id] = "relevant"
+            continue
+        pair = (ego, agent)
+        mutual = [with_ego[agent.id]] if agent.id in with_ego else []
+        lo2, hi2, *_ = _intervals(pair, mutual, config)
+        if hi2[0] == hi[0] and hi2[1] == hi[k]:
+            reason[agent.id] = "out_of_reach"
+            continue
+        gap = _area_gaps(pair, _area_parts(pair, lo2, hi2, config.margin), config)[0]
+        reason[agent.id] = "shadowed" if gap < config.d_thr else "out_of_reach"
+    return reason
 
 
 @cache

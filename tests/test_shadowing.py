@@ -226,6 +226,7 @@ configs = st.builds(
     horizon=st.sampled_from([4.0, 8.0]),
     dt=st.sampled_from([0.1, 0.2]),
     d_thr=st.floats(0.2, 2.0),
+    rear_end=st.sampled_from(["follower", "both"]),
 )
 
 PROPERTY = settings(max_examples=60, deadline=None)
@@ -330,7 +331,9 @@ def test_culled_encounters_equal_the_exhaustive_pairwise_model(
         for b in agents_[i + 1 :]:
             enc = closest_encounter(a, b, config)
             found = [p for p in result.collision_points[a.id] if p.other == b.id]
-            assert bool(found) == enc.collision
+            # Under rear_end="follower" the leader of a rear end gets no collision point.
+            led = config.rear_end == "follower" and enc.follower == b.id
+            assert bool(found) == (enc.collision and not led)
             if found:
                 assert found[0].dce == pytest.approx(enc.dce, abs=1e-12)
                 assert found[0].tce == pytest.approx(enc.tce)
