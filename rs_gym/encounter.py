@@ -15,7 +15,8 @@ under a rigid motion of the whole scene.
 
 Rear ends: an encounter is a *rear end* when, at TCE, both agents head the same way (headings
 within ``REAR_END_ANGLE`` = 45 degrees) and one, the follower, has its centre behind the
-other's rear bumper line (its contact is on the leader's rear). :attr:`Encounter.follower`
+other's rear bumper line and within their two half widths sideways (its contact is on the
+leader's rear, not its side). :attr:`Encounter.follower`
 names it. Whether the leader gets a collision point too is a rule of the reachability step
 (``ShadowingConfig.rear_end``, :func:`rs_gym.reachability.collision_points_by_agent`).
 """
@@ -134,20 +135,32 @@ def _tce_index(dist: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.
 def _followers(
     xy_a: NDArray[np.float64],
     dir_a: NDArray[np.float64],
-    length_a: NDArray[np.float64],
+    size_a: NDArray[np.float64],
     xy_b: NDArray[np.float64],
     dir_b: NDArray[np.float64],
-    length_b: NDArray[np.float64],
+    size_b: NDArray[np.float64],
 ) -> NDArray[np.int8]:
     """Classify encounters at TCE: 1 if ``a`` rear-ends ``b``, -1 if ``b`` rear-ends ``a``, else 0.
 
-    Rear end: headings within ``REAR_END_ANGLE`` and the follower's centre behind the leader's
-    rear bumper line (more than half the leader's length behind its centre, along its heading).
+    Rear end: headings within ``REAR_END_ANGLE``, and in the leader's frame the follower's
+    centre lies behind the leader's rear bumper line (more than half the leader's length behind
+    its centre) and within the two half widths sideways (the contact is on the leader's rear,
+    not its side: a car passing a stopped truck in the next lane is no rear end). ``size_*``
+    are ``(..., 2)`` lengths and widths.
     """
     same = np.einsum("...i,...i->...", dir_a, dir_b) >= _SAME_DIRECTION
+    reach = 0.5 * (size_a[..., 1] + size_b[..., 1])
+
+    def behind(
+        offset: NDArray[np.float64], heading: NDArray[np.float64], length: NDArray[np.float64]
+    ) -> NDArray[np.bool_]:
+        along = np.einsum("...i,...i->...", offset, heading)
+        across = offset[..., 0] * heading[..., 1] - offset[..., 1] * heading[..., 0]
+        return (along < -0.5 * length) & (np.abs(across) < reach)
+
     offset = xy_a - xy_b
-    a_behind = np.einsum("...i,...i->...", offset, dir_b) < -0.5 * length_b
-    b_behind = np.einsum("...i,...i->...", -offset, dir_a) < -0.5 * length_a
+    a_behind = behind(offset, dir_b, size_b[..., 0])
+    b_behind = behind(-offset, dir_a, size_a[..., 0])
     return np.where(same & a_behind, 1, np.where(same & b_behind, -1, 0)).astype(np.int8)
 
 
@@ -190,7 +203,7 @@ def closest_encounter(a: Agent, b: Agent, config: ShadowingConfig | None = None)
     polygons = shapely.polygons(corners)
     dist = shapely.distance(polygons[0], polygons[1])
     k, dce = _tce_index(dist)
-    code = _followers(xy[0, k], direction[0, k], size[0, 0], xy[1, k], direction[1, k], size[1, 0])
+    code = _followers(xy[0, k], direction[0, k], size[0], xy[1, k], direction[1, k], size[1])
     return Encounter(
         a=a.id,
         b=b.id,
@@ -340,7 +353,7 @@ def _colliding_encounters(
     The same numbers as :func:`closest_encounter` on each pair, gathered for all pairs at once.
     """
     k, dce = _tce_index(dist)
-    code = _followers(xy[i, k], direction[i, k], size[i, 0], xy[j, k], direction[j, k], size[j, 0])
+    code = _followers(xy[i, k], direction[i, k], size[i], xy[j, k], direction[j, k], size[j])
     fields = zip(
         i.tolist(),
         j.tolist(),

@@ -12,11 +12,14 @@ from rs_gym.agent import TRUCK_LENGTH, TRUCK_WIDTH, Agent
 from rs_gym.path import Path
 
 __all__ = [
+    "crossing_example",
     "following_example",
     "grid_paths",
+    "paper_examples",
     "random_scene",
     "straight_path",
     "truck_example",
+    "turning_example",
 ]
 
 
@@ -74,6 +77,95 @@ def following_example(*, middle_speed: float) -> tuple[Agent, list[Agent]]:
     middle = Agent("middle", road, s=45.0, speed=middle_speed)
     front = Agent("front", road, s=70.0, speed=12.0)
     return ego, [middle, front]
+
+
+def crossing_example(*, truck_late: bool = False) -> tuple[Agent, list[Agent]]:
+    """Return a crossing scene (paper Fig. 6 and 7, crossing): ``(ego, [car, truck])``.
+
+    Lanes 4 m apart around a crossing at the origin, right-hand traffic. The ego drives east
+    (8 m/s) on ``y = -2``. A fast car (12 m/s) comes from the north on ``x = -2``. A slow truck
+    (2 m/s) drives west on ``y = +2``, the lane beside the ego's: it crosses the car's lane now,
+    so the car runs into it before the car can reach the ego's lane (the car is shadowed); the
+    truck itself never comes within ``d_thr`` of the ego's lane (out of reach).
+
+    Args:
+        truck_late: Put the truck 18 m further back: the car passes in front of it, nothing
+            blocks the car's way to the ego, and the areas overlap (the car is kept).
+
+    Returns:
+        The ego and the other agents.
+    """
+    ego = Agent("ego", straight_path((-60.0, -2.0), (60.0, -2.0)), s=45.0, speed=8.0)
+    car = Agent("car", straight_path((-2.0, 60.0), (-2.0, -60.0)), s=35.0, speed=12.0)
+    truck = Agent(
+        "truck",
+        straight_path((60.0, 2.0), (-60.0, 2.0)),
+        s=40.0 if truck_late else 58.0,
+        speed=2.0,
+        length=TRUCK_LENGTH,
+        width=TRUCK_WIDTH,
+        kind="truck",
+    )
+    return ego, [car, truck]
+
+
+def turning_example() -> tuple[Agent, list[Agent]]:
+    """Return a turning scene (paper Fig. 6, turning): ``(ego, [car, truck])``.
+
+    The ego (6 m/s) turns left from the south (``x = +2``, northbound) into the west
+    (``y = +2``, westbound) on a 13 m arc, across the oncoming lane ``x = -2``. A truck stands
+    in the oncoming lane at the stop line (waiting to turn); a fast oncoming car (13 m/s) comes
+    up behind it. The car runs into the truck's back before it can reach the ego's arc
+    (shadowed); the standing truck's area is its footprint, clear of the ego's (out of reach).
+
+    Returns:
+        The ego and the other agents.
+    """
+    theta = np.linspace(0.0, np.pi / 2, 40)
+    arc = np.c_[-11.0 + 13.0 * np.cos(theta), -11.0 + 13.0 * np.sin(theta)]
+    ego_path = Path(np.vstack([[[2.0, -60.0]], arc, [[-60.0, 2.0]]]))
+    ego = Agent("ego", ego_path, s=40.0, speed=6.0)
+    oncoming = straight_path((-2.0, 60.0), (-2.0, -60.0))
+    truck = Agent(
+        "truck",
+        oncoming,
+        s=41.0,  # front bumper at y = 13: the stop line, 2 m before the crossing lane
+        speed=0.0,
+        length=TRUCK_LENGTH,
+        width=TRUCK_WIDTH,
+        kind="truck",
+    )
+    car = Agent("car", oncoming, s=20.0, speed=13.0)
+    return ego, [car, truck]
+
+
+def paper_examples() -> dict[str, tuple[bool, tuple[Agent, list[Agent]]]]:
+    """Return the paper's reachability examples (Fig. 7): name -> (filter example?, scene).
+
+    Four filter examples, where a third vehicle obstructs the way of another agent, which is
+    then filtered (``"shadowed"``), and four non-filter examples, where the areas overlap or
+    the agents have already passed each other; two of each are longitudinal following:
+
+    - ``intro``: :func:`truck_example`, the truck stands in the fast car's way;
+    - ``crossing``: :func:`crossing_example`, a crossing truck blocks the car;
+    - ``following_strong_brake``: the middle car brakes strongly (2 m/s), the ego cannot reach
+      the front car;
+    - ``following_stopped``: the middle car stands;
+    - ``intro_passed``: the truck has already passed the car's road;
+    - ``crossing_free``: the truck is still too far back to block the car;
+    - ``following_similar``: all three at 12 m/s;
+    - ``following_slower_middle``: the middle car slightly slower (11 m/s).
+    """
+    return {
+        "intro": (True, truck_example()),
+        "crossing": (True, crossing_example()),
+        "following_strong_brake": (True, following_example(middle_speed=2.0)),
+        "following_stopped": (True, following_example(middle_speed=0.0)),
+        "intro_passed": (False, truck_example(truck_passed=True)),
+        "crossing_free": (False, crossing_example(truck_late=True)),
+        "following_similar": (False, following_example(middle_speed=12.0)),
+        "following_slower_middle": (False, following_example(middle_speed=11.0)),
+    }
 
 
 def grid_paths(blocks: int = 3, spacing: float = 80.0, lane: float = 2.0) -> list[Path]:
