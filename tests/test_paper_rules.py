@@ -295,3 +295,12 @@ def test_turning_example_shadows_the_oncoming_car_behind_the_waiting_truck() -> 
     assert result.blocked_by["car"] == "truck"
     enc = closest_encounter(others[0], others[1])
     assert enc.follower == "car"  # the car runs into the waiting truck's back
+
+
+def test_demo_prints_the_reasons(capsys: pytest.CaptureFixture[str]) -> None:
+    from rs_gym.demo import main
+
+    main()
+    out = capsys.readouterr().out
+    assert "== intro (filter example)\n   shadowed: car\n" in out
+    assert "out of reach (even alone with the ego)" in out
