@@ -1,0 +1,168 @@
+"""rs_gym.pipeline: the decision (filter + planner + checks) on plain Agents, no env."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from rs_gym import Agent, PlannerConfig, ShadowingConfig
+from rs_gym.examples import straight_path, truck_example
+from rs_gym.pipeline import Decision, PipelineConfig, PullAway, ShadowedPlanner
+
+
+def test_the_paper_preset_is_exactly_the_papers_system() -> None:
+    paper = PipelineConfig.paper()
+    assert paper.planner == PlannerConfig()
+    assert paper.filter == ShadowingConfig(rear_end="both")
+    assert not paper.filter.expiring_shadows
+    assert (paper.plan_check, paper.stop_check, paper.pull_away) == (False, False, None)
+    assert PipelineConfig.paper(shadowing=False).filter is None
+    assert dataclasses.replace(PipelineConfig.paper(shadowing=False), filter=paper.filter) == paper
+
+
+def test_the_default_preset_goes_beyond_the_paper_in_named_fields() -> None:
+    default = PipelineConfig.default()
+    assert default == PipelineConfig()
+    assert default.filter == ShadowingConfig()  # rear_end="follower"
+    assert (default.planner.speed_margin, default.planner.return_deceleration) == (3.0, 1.0)
+    assert default.plan_check and default.stop_check
+    assert default.pull_away == PullAway(start_speed=3.0, stopped=0.5, queue_gap=10.0)
+    assert PipelineConfig.default(shadowing=False).filter is None
+
+
+def test_a_decision_names_the_filtered_agents_and_why() -> None:
+    ego, others = truck_example()
+    decision = ShadowedPlanner(PipelineConfig.paper()).decide(ego, others)
+    assert isinstance(decision, Decision)
+    assert decision.filtered == ("car",) and decision.reasons == {"car": "shadowed"}
+    assert decision.result is not None and decision.result.blocked_by["car"] == "truck"
+    assert decision.plan.agent_ids == ("truck",)
+    assert decision.acceleration == decision.plan.acceleration
+
+
+def test_the_baseline_plans_with_everyone() -> None:
+    ego, others = truck_example()
+    decision = ShadowedPlanner(PipelineConfig.paper(shadowing=False)).decide(ego, others)
+    assert decision.result is None and decision.filtered == () and decision.checks == ()
+    assert decision.plan.agent_ids == ("car", "truck")
+
+
+def test_v_max_per_decision_overrides_the_planners() -> None:
+    road = straight_path((0.0, 0.0), (500.0, 0.0))
+    ego = Agent("ego", road, s=0.0, speed=8.0)
+    pipeline = ShadowedPlanner(PipelineConfig.paper())
+    assert pipeline.decide(ego, [], v_max=8.0).acceleration == 0.0  # at its desired speed
+    assert pipeline.decide(ego, []).acceleration > 0.0  # PlannerConfig().v_max = 12
+
+
+def test_plan_check_adds_agents_the_plan_would_meet() -> None:
+    # The ego stands 10 m before a crossing; a car will pass the crossing in 3 s. Standing,
+    # the ego's reachability area is its footprint, so the car is filtered; but the planner,
+    # not seeing it, would pull away into the car's way.
+    ego = Agent("ego", straight_path((0.0, -60.0), (0.0, 60.0)), s=50.0, speed=0.0)
+    car = Agent("car", straight_path((-60.0, 0.0), (60.0, 0.0)), s=30.0, speed=10.0)
+    unchecked = dataclasses.replace(PipelineConfig(), plan_check=False, stop_check=False)
+    paper = ShadowedPlanner(unchecked).decide(ego, [car], v_max=10.0)
+    assert paper.result.filtered == ("car",) and paper.filtered == ("car",)
+    assert paper.plan.acceleration > 0.0
+    checked = ShadowedPlanner().decide(ego, [car], v_max=10.0)
+    assert checked.result.filtered == ("car",)  # the paper's filter alone
+    assert checked.checks and "car" in checked.checks[0].relevant
+    assert checked.filtered == () and checked.reasons == {}
+    assert checked.plan.agent_ids == ("car",)
+
+
+def test_stop_check_sees_an_agent_whose_blocker_leaves_before_the_horizon() -> None:
+    # The ego must stop behind a van standing just beyond a road; on that road a car is held
+    # up by a slow truck crossing ahead of it, which leaves the car's way in about 4 s. The
+    # paper's filter ends the car's area at the truck; the stop check sees that the stopped
+    # ego will still stand in the car's way when the truck has gone.
+    lane = straight_path((30.0, -40.0), (30.0, 100.0))
+    ego = Agent("ego", lane, s=30.0, speed=5.0)
+    van = Agent("van", lane, s=46.0, speed=0.0)
+    car = Agent("car", straight_path((-60.0, 0.0), (120.0, 0.0)), s=30.0, speed=10.0)
+    truck = Agent(
+        "truck", straight_path((0.0, 20.0), (0.0, -200.0)), s=20.0, speed=2.0, length=12.0
+    )
+    others = [van, car, truck]
+    unchecked = dataclasses.replace(PipelineConfig(), stop_check=False)
+    paper = ShadowedPlanner(unchecked).decide(ego, others, v_max=10.0)
+    assert paper.filtered == ("car", "truck")
+    assert paper.plan.speeds[-1] == 0.0  # it stops behind the van
+    config = PipelineConfig()
+    checked = ShadowedPlanner(config).decide(ego, others, v_max=10.0)
+    assert checked.result.filtered == ("car", "truck")
+    stop_check = checked.checks[-1]
+    assert stop_check.config.expiring_shadows and stop_check.cleared["car"][0] == "truck"
+    assert stop_check.config.horizon == config.stop_horizon_factor * config.filter.horizon
+    assert checked.filtered == ("truck",)
+    assert "car" in checked.plan.agent_ids
+    assert checked.plan.acceleration < paper.plan.acceleration  # stops earlier
+
+
+def _queue(van_ahead: bool) -> tuple[Agent, list[Agent]]:
+    # A car stands 8 m before the crossing the ego reaches in 2.5 s. With a van just turning
+    # away in front of it, it is queued: it waits for the van and will pull away.
+    ego = Agent("ego", straight_path((0.0, -60.0), (0.0, 60.0)), s=40.0, speed=8.0)
+    car = Agent("car", straight_path((-60.0, 0.0), (60.0, 0.0)), s=52.0, speed=0.0)
+    van = Agent("van", straight_path((-3.0, 0.0), (-3.0, -100.0)), s=2.0, speed=5.0)
+    return ego, [car, van] if van_ahead else [car]
+
+
+@pytest.mark.parametrize("shadowing", [False, True])
+def test_a_queued_agent_may_pull_away(shadowing: bool) -> None:
+    ego, others = _queue(van_ahead=True)
+    plain = dataclasses.replace(PipelineConfig.default(shadowing), pull_away=None)
+    assert ShadowedPlanner(plain).decide(ego, others, v_max=10.0).acceleration >= 0.0
+    cautious = ShadowedPlanner(PipelineConfig.default(shadowing)).decide(ego, others, v_max=10.0)
+    assert "car" not in cautious.filtered
+    assert set(cautious.hypotheses) == {"car"}
+    assert "car@start" in cautious.plan.agent_ids
+    assert "van@start" not in cautious.plan.agent_ids  # it moves
+    assert cautious.acceleration < 0.0
+
+
+def test_an_agent_standing_with_a_free_way_keeps_the_constant_speed_prediction() -> None:
+    ego, others = _queue(van_ahead=False)
+    decision = ShadowedPlanner(PipelineConfig.default(False)).decide(ego, others, v_max=10.0)
+    assert decision.plan.agent_ids == ("car",) and decision.hypotheses == {}
+    assert decision.acceleration >= 0.0
+
+
+def test_only_the_agent_behind_in_a_queue_is_queued() -> None:
+    road = straight_path((-60.0, 0.0), (60.0, 0.0))
+    ego = Agent("ego", straight_path((0.0, -60.0), (0.0, 60.0)), s=40.0, speed=8.0)
+    front = Agent("front", road, s=52.0, speed=0.0)
+    behind = Agent("behind", road, s=46.5, speed=0.0)
+    decision = ShadowedPlanner(PipelineConfig.default(False)).decide(ego, [front, behind])
+    assert decision.plan.agent_ids == ("front", "behind", "behind@start")
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"planner": None}, "planner"),
+        ({"filter": "paper"}, "filter"),
+        ({"pull_away": 3.0}, "pull_away"),
+        ({"plan_check": 1}, "plan_check"),
+        ({"max_plan_checks": 0}, "max_plan_checks"),
+        ({"stop_horizon_factor": 1.5}, "stop_horizon_factor"),
+        ({"speed_tolerance": float("nan")}, "speed_tolerance"),
+        ({"stop_speed": -1.0}, "stop_speed"),
+    ],
+)
+def test_bad_pipeline_settings_name_the_field(change: dict, field: str) -> None:
+    with pytest.raises(ValueError, match=rf"PipelineConfig\.{field}"):
+        PipelineConfig(**change)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), "3"])
+def test_pull_away_speed_must_be_a_positive_speed(bad: object) -> None:
+    with pytest.raises(ValueError, match=r"PullAway\.start_speed"):
+        PullAway(start_speed=bad)  # type: ignore[arg-type]
+
+
+def test_config_must_be_a_pipeline_config() -> None:
+    with pytest.raises(ValueError, match="PipelineConfig"):
+        ShadowedPlanner(ShadowingConfig())  # type: ignore[arg-type]
