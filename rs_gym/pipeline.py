@@ -9,9 +9,11 @@ is a field of :class:`PipelineConfig`; two presets name the systems that are com
   prediction, one filter call per decision, the planner with ``PlannerConfig()``;
 - :meth:`PipelineConfig.default`: the default system, which goes beyond the paper in four
   documented ways, each a field here: the follower-only rear-end rule
-  (``ShadowingConfig.rear_end``), a speed target rather than a wall (``PlannerConfig.
-  speed_margin`` and ``return_deceleration``), the pull-away hypothesis for queued agents
-  (:class:`PullAway`), and the plan and stop checks (``plan_check``, ``stop_check``).
+  (``ShadowingConfig.rear_end``), a planner that treats the scenario's speed as a target
+  rather than a wall and expects followers to brake for the ego (``PlannerConfig.
+  speed_margin``, ``return_deceleration``, ``followers_yield``), the pull-away hypothesis for
+  queued agents (:class:`PullAway`), and the plan and stop checks (``plan_check``,
+  ``stop_check``).
 
 Either preset with ``shadowing=False`` is its baseline: the same planner with the same
 settings, fed every agent (``PipelineConfig.filter`` is None).
@@ -100,7 +102,7 @@ class PullAway:
 
 
 def _default_planner() -> PlannerConfig:
-    return PlannerConfig(speed_margin=3.0, return_deceleration=1.0)
+    return PlannerConfig(speed_margin=3.0, return_deceleration=1.0, followers_yield=True)
 
 
 @dataclass(frozen=True)
@@ -110,8 +112,11 @@ class PipelineConfig:
     Attributes:
         planner: The planner's settings, the same for the baseline and risk shadowing. Its
             ``v_max`` may be overridden per decision (:meth:`ShadowedPlanner.decide`).
-            Default: ``PlannerConfig(speed_margin=3.0, return_deceleration=1.0)``: the desired
-            speed is a target the ego may exceed by 3 m/s and return to at 1 m/s^2.
+            Default: ``PlannerConfig(speed_margin=3.0, return_deceleration=1.0,
+            followers_yield=True)``: the desired speed is a target the ego may exceed by 3 m/s
+            and return to at 1 m/s^2, and an agent following the ego in its lane is predicted
+            to brake for it (it adds no risk, so the ego never creeps into a car ahead to
+            escape a constant-speed follower).
         filter: The filter's settings, or None for the baseline (every agent planned with).
         plan_check: Re-run the filter at the plan's top speed (module docstring).
         max_plan_checks: At most this many plan-check filter runs per decision.

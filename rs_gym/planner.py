@@ -77,9 +77,11 @@ from rs_gym.risk import (
     survival_risk,
 )
 
-__all__ = ["Plan", "PlannerConfig", "RiskMapsPlanner"]
+__all__ = ["FOLLOWER_ANGLE", "Plan", "PlannerConfig", "RiskMapsPlanner", "followers"]
 
 _OWNER = "PlannerConfig"
+FOLLOWER_ANGLE = 45.0  # [deg] a follower heads within this angle of the ego's path
+_FOLLOWER_COS = math.cos(math.radians(FOLLOWER_ANGLE))
 _RATE_EXPONENT = 36.0  # exact gaps only where the collision rate exceeds exp(-36) of its peak
 
 
@@ -143,6 +145,13 @@ class PlannerConfig:
             speed, so "speed up to pass first, then return to the desired speed" (the paper's
             Fig. 5 baseline) is one candidate; 0 (default): candidates keep the speed reached.
             Candidate 0 ("keep speed") always keeps it.
+        followers_yield: Beyond the paper: an agent following the ego in its lane (behind
+            it, heading the same way, within the two half widths of the ego's path) is
+            predicted to brake for the ego, as the follower of a rear end must
+            (:func:`followers`): it adds no collision risk, so the planner never trades a
+            collision ahead for a predicted rear end from behind (a constant-speed follower
+            made creeping into a car ahead look cheaper than waiting). False (default): every
+            agent at constant speed, the paper's prediction.
 
     Raises:
         ValueError: If a value is NaN/inf or out of range (naming the field), the horizon is
@@ -170,8 +179,13 @@ class PlannerConfig:
     speed_margin: float = 0.0
     overspeed_weight: float = 1.0
     return_deceleration: float = 0.0
+    followers_yield: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.followers_yield, bool):
+            raise ValueError(
+                f"{_OWNER}.followers_yield must be True or False, got {self.followers_yield!r}"
+            )
         for name in ("v_max", "horizon", "dt", "collision_rate", "curve_rate"):
             object.__setattr__(self, name, check_positive(f"{_OWNER}.{name}", getattr(self, name)))
         for name in (
@@ -374,9 +388,21 @@ class RiskMapsPlanner:
         # Sorted by id, so the sums (hence the argmin) are bitwise independent of input order.
         order = np.array(sorted(range(len(others)), key=lambda k: others[k].id), dtype=int)
         ranked = [others[k] for k in order]
+        yielding = followers(ego, ranked) if cfg.followers_yield else np.zeros(len(ranked), bool)
         agent_risk, curve_risk, no_event, min_gap = self._risk(
-            ego, ranked, profiles, ego.s + travelled
+            ego,
+            [a for a, y in zip(ranked, yielding, strict=True) if not y],
+            profiles,
+            ego.s + travelled,
         )
+        if np.any(yielding):  # followers brake for the ego: no risk, their gap now
+            full_risk = np.zeros((len(profiles), len(ranked)))
+            full_risk[:, ~yielding] = agent_risk
+            full_gap = np.empty((len(profiles), len(ranked)))
+            full_gap[:, ~yielding] = min_gap
+            behind = [a for a, y in zip(ranked, yielding, strict=True) if y]
+            full_gap[:, yielding] = _initial_gap(ego, behind)
+            agent_risk, min_gap = full_risk, full_gap
         utility = cfg.utility_weight * _progress(ego, profiles, no_event, cfg)
         risk = agent_risk.sum(axis=1) + curve_risk
         cost = risk - utility + comfort
@@ -436,6 +462,25 @@ class RiskMapsPlanner:
             rates, sev, c_rate, c_sev, escape_rate=cfg.escape_rate, dt=cfg.dt
         )
         return agent_risk, curve_risk, no_event, min_gap
+
+
+def followers(ego: Agent, others: Sequence[Agent]) -> NDArray[np.bool_]:
+    """Return which of ``others`` follow the ego in its lane (``(N,)`` booleans).
+
+    A follower's centre projects onto the ego's path behind the ego's rear bumper, within the
+    two half widths of the path sideways, and it heads within ``FOLLOWER_ANGLE`` of the path
+    there: it drives behind the ego in its lane, and a rear end would be its to avoid.
+    """
+    if not others:
+        return np.zeros(0, dtype=bool)
+    xy = np.array([a.position for a in others])
+    heading = np.array([a.path.direction(a.s) for a in others])
+    along = np.atleast_1d(ego.path.project(xy))
+    lateral = np.hypot(*(xy - ego.path.position(along)).T)
+    aligned = np.einsum("ij,ij->i", heading, ego.path.direction(along)) >= _FOLLOWER_COS
+    width = np.array([a.width for a in others])
+    behind = along < ego.s - 0.5 * ego.length
+    return behind & (lateral < 0.5 * (ego.width + width)) & aligned
 
 
 def _cumulative_distance(profiles: NDArray[np.float64], dt: float) -> NDArray[np.float64]:

@@ -26,6 +26,7 @@ def test_the_default_preset_goes_beyond_the_paper_in_named_fields() -> None:
     assert default == PipelineConfig()
     assert default.filter == ShadowingConfig()  # rear_end="follower"
     assert (default.planner.speed_margin, default.planner.return_deceleration) == (3.0, 1.0)
+    assert default.planner.followers_yield
     assert default.plan_check and default.stop_check
     assert default.pull_away == PullAway(start_speed=3.0, stopped=0.5, queue_gap=10.0)
     assert PipelineConfig.default(shadowing=False).filter is None

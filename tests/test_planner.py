@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import FrozenInstanceError
@@ -13,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rs_gym.agent import Agent
+from rs_gym.examples import straight_path
 from rs_gym.footprint import footprint_polygons
 from rs_gym.path import Path
 from rs_gym.planner import Plan, PlannerConfig, RiskMapsPlanner
@@ -487,3 +489,54 @@ def test_custom_config_is_used() -> None:
     plan = slow.plan(Agent("ego", ROAD, 0.0, 5.0), [])
     assert plan.profiles.shape[1] == 21
     assert plan.profiles.max() == 5.0 and plan.acceleration == 0.0
+
+
+# --- followers brake for the ego (PlannerConfig.followers_yield) --------------------------------
+
+
+def test_followers_are_the_agents_behind_the_ego_in_its_lane() -> None:
+    from rs_gym.planner import followers
+
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=100.0, speed=5.0)
+    others = [
+        Agent("behind", road, s=80.0, speed=8.0),
+        Agent("ahead", road, s=120.0, speed=8.0),
+        Agent("next_lane", straight_path((0.0, 3.5), (300.0, 3.5)), s=80.0, speed=8.0),
+        Agent("oncoming", straight_path((300.0, 0.5), (0.0, 0.5)), s=220.0, speed=8.0),
+        Agent("crossing", straight_path((90.0, -50.0), (90.0, 50.0)), s=50.0, speed=8.0),
+    ]
+    assert followers(ego, others).tolist() == [True, False, False, False, False]
+
+
+@pytest.mark.parametrize("behind", [6.0, 10.0, 15.0, 20.0, 30.0])
+@pytest.mark.parametrize("gap_ahead", [0.3, 0.5, 1.0])
+def test_a_follower_never_pushes_the_ego_into_the_car_ahead(
+    behind: float, gap_ahead: float
+) -> None:
+    # The ego stands just behind a stopped car; a car comes up from behind at 8 m/s.
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=100.0, speed=0.0)
+    ahead = Agent("ahead", road, s=100.0 + 4.5 + gap_ahead, speed=0.0)
+    follower = Agent("follower", road, s=100.0 - behind, speed=8.0)
+    config = PlannerConfig(v_max=10.0, speed_margin=3.0, return_deceleration=1.0)
+    yielding = RiskMapsPlanner(dataclasses.replace(config, followers_yield=True))
+    plan = yielding.plan(ego, [ahead, follower])
+    assert plan.acceleration <= 0.0
+    assert np.all(plan.speeds == 0.0)
+    assert np.all(plan.agent_risk[:, 1] == 0.0)  # the follower adds no risk
+    assert plan.min_gap[plan.index, 1] == pytest.approx(behind - 4.5)
+
+
+def test_the_constant_speed_follower_made_the_paper_planner_creep_forward() -> None:
+    # The failure followers_yield removes (issue: boxed in, the ego crept into the car ahead).
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=100.0, speed=0.0)
+    ahead = Agent("ahead", road, s=105.0, speed=0.0)
+    follower = Agent("follower", road, s=90.0, speed=8.0)
+    assert RiskMapsPlanner(PlannerConfig(v_max=10.0)).plan(ego, [ahead, follower]).acceleration > 0
+
+
+def test_followers_yield_must_be_a_bool() -> None:
+    with pytest.raises(ValueError, match="followers_yield"):
+        PlannerConfig(followers_yield=1)  # type: ignore[arg-type]
