@@ -2,13 +2,23 @@
 
 The default run (no arguments) is the paper's experiment: every scenario of both environments
 from its nominal start, Risk Maps without ("risk-maps", the baseline) and with risk shadowing
-("risk-maps-shadowing"), one episode each, written to ``results/``.
+("risk-maps-shadowing"), one episode each, written to ``results/``. The paper's system itself
+(the filter and planner exactly as published, no additions) is the preset pair
+``--policies risk-maps-paper risk-maps-shadowing-paper``.
+
+The filtering columns ``shadowed`` and ``out of reach`` are fractions of (decision, other agent)
+entries, over every other agent seen in the episode, in which the planner did not see the agent
+and the filter's result of that decision gave it that reason
+(:attr:`rs_gym.ShadowingResult.reason`); an agent the filter dropped but the policy's plan check
+kept counts in neither. Their sum is the fraction of entries the planner did not see; a system
+without the filter has 0 in both (see :mod:`rs_gym.records`).
 
 Examples:
     python evaluate.py
     python evaluate.py --randomize --episodes 100 --workers 2 --out results/randomized
     python evaluate.py --randomize --episodes 100 --others-yield --out results/yielding
     python evaluate.py --scenarios truck_obstruction --policies risk-maps-shadowing --video
+    python evaluate.py --policies risk-maps-paper risk-maps-shadowing-paper --out results/paper
 """
 
 from __future__ import annotations
@@ -45,7 +55,8 @@ TABLE_COLUMNS = (
     ("accel_sign_changes", "sign chg"),
     ("time_to_goal", "t goal"),
     ("min_gap", "min gap"),
-    ("filtered_fraction", "filtered"),
+    ("shadowed_fraction", "shadowed"),
+    ("out_of_reach_fraction", "out of reach"),
 )
 
 

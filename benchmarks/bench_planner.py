@@ -7,7 +7,9 @@
    computed almost everywhere: the worst case).
 2. The paper's claim that the filter makes planning cheaper: dense scenes of 50 agents on the
    sparse grid, of which few are relevant, timing ``risk_shadowing + plan(relevant)``
-   against ``plan(all)`` (the baseline).
+   against ``plan(all)`` (the baseline), and why the filtered agents were filtered (mean per
+   scene): *shadowed* (a third agent's collision point hides them) or *out of reach* (filtered
+   even alone with the ego), from ``ShadowingResult.reason``.
 
 Each figure is the median of ``--repeats`` scenes x ``--inner`` calls per scene
 (``time.perf_counter`` around each call). Pinned to one core where the OS allows it.
@@ -74,6 +76,7 @@ def filter_table(planner: RiskMapsPlanner, paths: list[Path], args: argparse.Nam
     """Print baseline plan(all) against risk_shadowing + plan(relevant) on 50-agent scenes."""
     batch = scenes(49, paths, args.repeats, args.seed + 1)
     baseline, shadowing, filter_only, relevant = [], [], [], []
+    shadowed, out_of_reach = [], []
 
     def filtered_plan(ego: Agent, others: list[Agent]) -> None:
         planner.plan(ego, risk_shadowing(ego, others).select(others))
@@ -82,12 +85,20 @@ def filter_table(planner: RiskMapsPlanner, paths: list[Path], args: argparse.Nam
         baseline += timed_ms(lambda e=ego, o=others: planner.plan(e, o), args.inner)
         shadowing += timed_ms(lambda e=ego, o=others: filtered_plan(e, o), args.inner)
         filter_only += timed_ms(lambda e=ego, o=others: risk_shadowing(e, o), args.inner)
-        relevant.append(len(risk_shadowing(ego, others).relevant))
+        result = risk_shadowing(ego, others)
+        relevant.append(len(result.relevant))
+        shadowed.append(len(result.shadowed))
+        out_of_reach.append(len(result.out_of_reach))
     base, shad = statistics.median(baseline), statistics.median(shadowing)
     print()
     print("Dense scene: 50 agents (ego + 49) on the 3x3-block grid, median over all calls")
     print(f"  relevant others after the filter: median {statistics.median(relevant):.0f}")
     print(f"  (range {min(relevant)}-{max(relevant)})")
+    print(
+        f"  filtered others per scene: mean {statistics.mean(shadowed):.1f} shadowed"
+        f" + {statistics.mean(out_of_reach):.1f} out of reach"
+        f" (shadowed range {min(shadowed)}-{max(shadowed)})"
+    )
     print(f"{'system':<36} {'median ms':>10}")
     print(f"{'baseline: plan(all 49)':<36} {base:>10.2f}")
     print(f"{'risk_shadowing alone':<36} {statistics.median(filter_only):>10.2f}")

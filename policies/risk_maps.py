@@ -19,6 +19,7 @@ from rs_gym.shadowing import ShadowingResult, risk_shadowing
 
 __all__ = [
     "MAX_PLAN_CHECKS",
+    "PAPER",
     "QUEUE_GAP",
     "RETURN_DECELERATION",
     "SPEED_MARGIN",
@@ -38,6 +39,7 @@ SPEED_MARGIN = 3.0  # [m/s] how far the planner may exceed the scenario's speed,
 RETURN_DECELERATION = 1.0  # [m/s^2] how it comes back to the scenario's speed
 STOP_HORIZON_FACTOR = 2  # the stop check looks this many horizons ahead
 START_SUFFIX = "@start"  # id suffix of the pull-away hypothesis in the planner's input
+PAPER = "paper"  # preset name of the paper's system (RiskMapsPolicy.paper)
 
 
 class RiskMapsPolicy(EnvPolicy):
@@ -98,6 +100,9 @@ class RiskMapsPolicy(EnvPolicy):
     strict ``truck_obstruction`` the goal rate rose from 0.18 to 0.75 (baseline) and from
     0.74 to 0.86 (risk shadowing).
 
+    **The paper's system** is the preset :meth:`paper` (policies ``risk-maps-paper`` and
+    ``risk-maps-shadowing-paper``): none of the additions above, see there.
+
     Args:
         env: An rs-gym environment.
         shadowing: Apply the filter upstream of the planner.
@@ -115,6 +120,7 @@ class RiskMapsPolicy(EnvPolicy):
             top speed, then the stop check), in order; empty when no check ran.
         last_filtered: Ids the planner did not see in the last decision.
         last_plan: The planner's last :class:`rs_gym.Plan`.
+        preset: ``"paper"`` when built by :meth:`paper`, else None (the default system).
     """
 
     def __init__(
@@ -152,11 +158,50 @@ class RiskMapsPolicy(EnvPolicy):
         self.last_checks: tuple[ShadowingResult, ...] = ()
         self.last_filtered: tuple[str, ...] = ()
         self.last_plan: Plan | None = None
+        self.preset: str | None = None
+
+    @classmethod
+    def paper(cls, env: gym.Env, shadowing: bool = True) -> RiskMapsPolicy:
+        """Return the paper's system: the preset ``"paper"`` (DESIGN, section 2, "Presets").
+
+        - the filter: ``ShadowingConfig(rear_end="both")``, the paper's literal rule (every
+          collision point is recorded for both agents of the pair), every agent predicted at
+          constant velocity (no pull-away hypothesis: ``start_speed=None``);
+        - one filter call per decision: no plan check, no stop check (``plan_check=False``);
+        - the planner: ``PlannerConfig()`` (no speed margin, no return deceleration: speeds
+          are clipped to ``[0, v_max]``), except ``v_max``, which is the scenario's desired
+          speed as in the default system (``use_scenario_speed=True``): like a speed limit it
+          belongs to the scenario, not to the planner's tuning, and it keeps the paper preset
+          and the default system comparable on the same scenario.
+
+        As in the default system, "baseline" and "risk shadowing" differ only in the filter.
+
+        Args:
+            env: An rs-gym environment.
+            shadowing: Apply the filter upstream of the planner (``risk-maps-shadowing-paper``),
+                or not (``risk-maps-paper``).
+
+        Returns:
+            The policy; its :attr:`preset` is ``"paper"`` and its :attr:`name` ends in
+            ``-paper``.
+        """
+        policy = cls(
+            env,
+            shadowing,
+            PlannerConfig(),
+            ShadowingConfig(rear_end="both"),
+            use_scenario_speed=True,
+            plan_check=False,
+            start_speed=None,
+        )
+        policy.preset = PAPER
+        return policy
 
     @property
     def name(self) -> str:  # type: ignore[override]
-        """``"risk-maps-shadowing"`` or ``"risk-maps"``."""
-        return "risk-maps-shadowing" if self.shadowing else "risk-maps"
+        """The policy name: ``"risk-maps[-shadowing]"``, with ``-paper`` for the paper preset."""
+        base = "risk-maps-shadowing" if self.shadowing else "risk-maps"
+        return base if self.preset is None else f"{base}-{self.preset}"
 
     def acceleration(self) -> float:
         """Filter (if enabled), plan, and return the planned acceleration [m/s^2]."""

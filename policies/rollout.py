@@ -41,9 +41,13 @@ class Predictor(Protocol):
         """Return ``(action, state)``."""
 
 
+#: The hand-written policies by name: the default system (``risk-maps``, ``risk-maps-shadowing``),
+#: the paper's system (``...-paper``, :meth:`RiskMapsPolicy.paper`) and a reference.
 POLICIES: dict[str, Callable[[gym.Env], Predictor]] = {
     "risk-maps": lambda env: RiskMapsPolicy(env, shadowing=False),
     "risk-maps-shadowing": lambda env: RiskMapsPolicy(env, shadowing=True),
+    "risk-maps-paper": lambda env: RiskMapsPolicy.paper(env, shadowing=False),
+    "risk-maps-shadowing-paper": lambda env: RiskMapsPolicy.paper(env, shadowing=True),
     "constant-speed": ConstantSpeedPolicy,
 }
 

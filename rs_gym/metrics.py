@@ -31,7 +31,14 @@ class EpisodeMetrics:
             accelerations within the deadband (:func:`sign_changes`).
         min_gap: Smallest footprint distance to any other agent over the episode [m].
         mean_speed: Time average of the speed [m/s] (trapezoidal).
-        filtered_fraction: Fraction of (step, other agent) entries that were filtered.
+        shadowed_fraction: Fraction of (step, other agent) entries in which the agent was
+            filtered as *shadowed* (a third agent's collision point hid it; it would be relevant
+            alone with the ego). Entries: every step times every other agent seen in the
+            episode (an agent absent at a step is an entry that is not filtered). 0 for a
+            system without the filter (it sees every agent); NaN without other agents.
+        out_of_reach_fraction: The same for agents filtered as *out of reach* (filtered even
+            alone with the ego). ``shadowed_fraction + out_of_reach_fraction`` is the fraction
+            of entries the planner did not see.
         duration: Time from the first to the last sample [s].
     """
 
@@ -45,7 +52,8 @@ class EpisodeMetrics:
     accel_sign_changes: int
     min_gap: float
     mean_speed: float
-    filtered_fraction: float
+    shadowed_fraction: float
+    out_of_reach_fraction: float
     duration: float
 
     def as_dict(self) -> dict[str, float | int | bool]:
@@ -76,6 +84,21 @@ def _series(name: str, values: ArrayLike | None, length: int) -> NDArray[np.floa
     return arr
 
 
+def _flags(name: str, values: ArrayLike | None, length: int) -> NDArray[np.bool_] | None:
+    if values is None:
+        return None
+    arr = np.asarray(values)
+    if arr.shape[:1] != (length,):
+        raise ValueError(f"{name} must have one row per time sample ({length}), got {arr.shape}")
+    if arr.dtype != bool:
+        raise ValueError(f"{name} must hold booleans, got dtype {arr.dtype}")
+    return arr
+
+
+def _fraction(flags: NDArray[np.bool_] | None) -> float:
+    return float(np.mean(flags)) if flags is not None and flags.size else math.nan
+
+
 def _rms(values: NDArray[np.float64]) -> float:
     return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
 
@@ -93,7 +116,8 @@ def episode_metrics(
     goal_reached: bool,
     jerk: ArrayLike | None = None,
     gap: ArrayLike | None = None,
-    filtered: ArrayLike | None = None,
+    shadowed: ArrayLike | None = None,
+    out_of_reach: ArrayLike | None = None,
     deadband: float = ACCEL_DEADBAND,
 ) -> EpisodeMetrics:
     """Compute the metrics of one episode.
@@ -108,16 +132,19 @@ def episode_metrics(
             ``acceleration`` over ``time`` (T - 1 values).
         gap: ``(T,)`` footprint distance to the nearest other agent [m]; NaN ``min_gap`` if
             omitted.
-        filtered: ``(T, n_others)`` booleans, True where an agent was filtered (``(T,)`` for
-            one other agent); NaN ``filtered_fraction`` if omitted.
+        shadowed: ``(T, n_others)`` booleans, True where an agent was filtered as shadowed
+            (``(T,)`` for one other agent); NaN ``shadowed_fraction`` if omitted.
+        out_of_reach: ``(T, n_others)`` booleans, True where an agent was filtered as out of
+            reach; NaN ``out_of_reach_fraction`` if omitted. Where both are given they have
+            the same shape and no entry is True in both.
         deadband: Deadband of ``accel_sign_changes`` [m/s^2].
 
     Returns:
         The :class:`EpisodeMetrics`.
 
     Raises:
-        ValueError: If a series has the wrong length, holds NaN/inf, or ``time`` does not
-            increase strictly.
+        ValueError: If a series has the wrong length, holds NaN/inf, ``time`` does not
+            increase strictly, or an entry is both shadowed and out of reach.
     """
     t = np.asarray(time, dtype=float)
     if t.ndim != 1 or t.size == 0:
@@ -133,11 +160,16 @@ def episode_metrics(
     else:
         j = _series("jerk", jerk, len(t))
     gaps = _series("gap", gap, len(t))
-    flags = None if filtered is None else np.asarray(filtered, dtype=bool)
-    if flags is not None and flags.shape[:1] != (len(t),):
-        raise ValueError(
-            f"filtered must have one row per time sample ({len(t)}), got {flags.shape}"
-        )
+    hidden = _flags("shadowed", shadowed, len(t))
+    far = _flags("out_of_reach", out_of_reach, len(t))
+    if hidden is not None and far is not None:
+        if hidden.shape != far.shape:
+            raise ValueError(
+                f"shadowed and out_of_reach must have the same shape, got {hidden.shape} and"
+                f" {far.shape}"
+            )
+        if np.any(hidden & far):
+            raise ValueError("shadowed and out_of_reach must not both be True for an entry")
     duration = float(t[-1] - t[0])
     mean_speed = float(np.trapezoid(v, t) / duration) if duration > 0 else float(v[0])
     return EpisodeMetrics(
@@ -151,6 +183,7 @@ def episode_metrics(
         accel_sign_changes=sign_changes(a, deadband),
         min_gap=float(np.min(gaps)) if gaps is not None else math.nan,
         mean_speed=mean_speed,
-        filtered_fraction=float(np.mean(flags)) if flags is not None and flags.size else math.nan,
+        shadowed_fraction=_fraction(hidden),
+        out_of_reach_fraction=_fraction(far),
         duration=duration,
     )

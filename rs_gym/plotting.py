@@ -14,17 +14,23 @@ import numpy as np
 import shapely
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch as PatchArtist
 from matplotlib.patches import Polygon as PolygonPatch
 
 from rs_gym.agent import Agent
 from rs_gym.footprint import footprint_corners
 from rs_gym.records import EpisodeRecord, StepRecord
 
-__all__ = ["comparison_figure", "draw_behavior", "draw_filtering", "draw_scene"]
+__all__ = ["REASON_STYLE", "comparison_figure", "draw_behavior", "draw_filtering", "draw_scene"]
 
 EGO_COLOR = "#2ca02c"
 OTHER_COLOR = "#d62728"
 AREA_COLOR = (0.84, 0.15, 0.16, 0.25)
+# Why the planner did not see an agent (rs_gym.records.FILTER_REASONS): colour and label.
+REASON_STYLE = {
+    "shadowed": ("#5e3c99", "shadowed"),
+    "out_of_reach": ("#f4a259", "out of reach"),
+}
 
 
 def _footprint(agent: Agent) -> np.ndarray:
@@ -53,6 +59,9 @@ def draw_scene(
 ) -> None:
     """Draw one step from above: paths, reachability areas, footprints, filtered marks.
 
+    An agent the planner did not see is crossed out in the colour of its reason
+    (``REASON_STYLE``: shadowed or out of reach, as in :func:`draw_filtering`).
+
     Args:
         ax: Target axes.
         step: The recorded step.
@@ -67,15 +76,17 @@ def draw_scene(
     if step.result is not None:
         for geometry in step.result.areas.values():
             _draw_area(ax, geometry)
-    filtered = set(step.filtered)
+    reasons = step.reasons
     for agent in agents:
         color = EGO_COLOR if agent is step.ego else OTHER_COLOR
         ax.add_patch(
             PolygonPatch(_footprint(agent), closed=True, fc=color, ec="k", lw=0.6, zorder=3)
         )
         x, y = agent.position
-        if agent.id in filtered:
-            ax.plot(x, y, marker="x", color="k", ms=10, mew=2.5, zorder=4)
+        if agent.id in reasons:
+            color = REASON_STYLE[reasons[agent.id]][0]
+            ax.plot(x, y, marker="x", color="k", ms=11, mew=3.5, zorder=4)
+            ax.plot(x, y, marker="x", color=color, ms=10, mew=2.0, zorder=4)
         ax.annotate(
             agent.id, (x, y), xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=5
         )
@@ -102,20 +113,32 @@ def draw_behavior(ax_speed: Axes, ax_accel: Axes, records: Mapping[str, EpisodeR
 
 
 def draw_filtering(ax: Axes, record: EpisodeRecord) -> None:
-    """Draw which other agent is filtered when (a bar per agent where filtered)."""
+    """Draw the filtering graph (the paper's Fig. 5): which agent the planner did not see when.
+
+    One row per other agent, a bar over every decision at which it was filtered, coloured by
+    the reason (``REASON_STYLE``): *shadowed* (a third agent hid it) or *out of reach*
+    (filtered even alone with the ego); a legend names the reasons that occur.
+    """
     ids = record.other_ids
     t = record.series("time")
-    flags = record.filtered_matrix()
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.1
-    for k in range(len(ids)):
-        on = np.nonzero(flags[:, k])[0]
-        ax.broken_barh([(t[i], dt) for i in on], (k - 0.35, 0.7), color=OTHER_COLOR)
+    handles = []
+    for reason, (color, label) in REASON_STYLE.items():
+        flags = record.filtered_matrix(reason)
+        for k in range(len(ids)):
+            on = np.nonzero(flags[:, k])[0]
+            if on.size:
+                ax.broken_barh([(t[i], dt) for i in on], (k - 0.35, 0.7), color=color)
+        if flags.any():
+            handles.append(PatchArtist(color=color, label=label))
     ax.set_yticks(range(len(ids)), ids)
-    ax.set_ylim(-0.6, len(ids) - 0.4)
+    ax.set_ylim(-0.6, len(ids) + 0.2)  # a free band on top holds the legend
     if len(t):
         ax.set_xlim(t[0], t[-1] + dt)
     ax.set_xlabel("time [s]")
-    ax.set_title("filtered (bars)", fontsize=9)
+    ax.set_title("filtered (not seen by the planner)", fontsize=9)
+    if handles:
+        ax.legend(handles=handles, fontsize=7, loc="upper center", ncol=len(handles), frameon=False)
 
 
 def comparison_figure(

@@ -1,4 +1,13 @@
-"""Recording an episode step by step, for metrics, figures and explanations."""
+"""Recording an episode step by step, for metrics, figures and explanations.
+
+**What counts as filtered, and why.** A step's ``filtered`` are the ids the planner did not
+see at that decision. That can be fewer than the filter's ``result.filtered``: a policy may
+look again (``RiskMapsPolicy``'s plan check, its pull-away hypothesis) and keep agents the
+filter dropped, never the reverse. So every id in ``filtered`` is filtered in ``result`` as
+well, and its reason (:attr:`rs_gym.ShadowingResult.reason`: ``"shadowed"`` or
+``"out_of_reach"``) is the one of the filter's result of that decision. An agent the filter
+dropped but the planner saw anyway counts as seen (neither shadowed nor out of reach).
+"""
 
 from __future__ import annotations
 
@@ -15,7 +24,9 @@ from rs_gym.footprint import agent_footprints
 from rs_gym.metrics import EpisodeMetrics, episode_metrics
 from rs_gym.shadowing import ShadowingResult
 
-__all__ = ["EpisodeRecord", "StepRecord", "footprint_gap"]
+__all__ = ["FILTER_REASONS", "EpisodeRecord", "StepRecord", "footprint_gap"]
+
+FILTER_REASONS = ("shadowed", "out_of_reach")  # why an agent the planner did not see was filtered
 
 
 def footprint_gap(ego: Agent, others: Sequence[Agent]) -> float:
@@ -40,7 +51,8 @@ class StepRecord:
         jerk: Ego jerk [m/s^3].
         ego: The ego as the filter saw it.
         others: The other agents.
-        filtered: Ids the planner did not see at this step (empty without the filter).
+        filtered: Ids the planner did not see at this step (empty without the filter); each
+            is filtered in ``result`` too (see the module docstring).
         result: The filter's result, when the policy ran it.
         gap: Footprint distance from the ego to the nearest other agent [m].
     """
@@ -54,6 +66,16 @@ class StepRecord:
     filtered: tuple[str, ...] = ()
     result: ShadowingResult | None = None
     gap: float = math.inf
+
+    @property
+    def reasons(self) -> dict[str, str]:
+        """Why each id of ``filtered`` was filtered: ``"shadowed"`` or ``"out_of_reach"``.
+
+        Taken from ``result.reason`` (:meth:`EpisodeRecord.add` checks that it has one).
+        """
+        if self.result is None:
+            return {}
+        return {key: self.result.reason[key] for key in self.filtered}
 
 
 @dataclass
@@ -91,7 +113,24 @@ class EpisodeRecord:
         """Record one step (the gap to the nearest other agent is computed here).
 
         ``filtered`` are the ids the planner did not see; default: ``result.filtered``.
+
+        Raises:
+            ValueError: If ``filtered`` is not empty without a ``result``, or names an id that
+                ``result`` did not filter (it has no reason ``"shadowed"`` or
+                ``"out_of_reach"`` there).
         """
+        reason = {} if result is None else result.reason
+        if filtered is not None:
+            ids = tuple(filtered)
+        else:
+            ids = result.filtered if result is not None else ()
+        wrong = [key for key in ids if reason.get(key) not in FILTER_REASONS]
+        if wrong:
+            where = "no result was given" if result is None else "result gives no such reason"
+            raise ValueError(
+                f"filtered names {wrong!r}, but {where}: every id the planner did not see needs"
+                " the filter's reason, shadowed or out_of_reach (result.reason)"
+            )
         step = StepRecord(
             time=float(time),
             speed=float(speed),
@@ -99,9 +138,7 @@ class EpisodeRecord:
             jerk=float(jerk),
             ego=ego,
             others=tuple(others),
-            filtered=tuple(filtered)
-            if filtered is not None
-            else (result.filtered if result is not None else ()),
+            filtered=ids,
             result=result,
             gap=footprint_gap(ego, others),
         )
@@ -120,18 +157,39 @@ class EpisodeRecord:
             ids.update(dict.fromkeys(a.id for a in step.others))
         return list(ids)
 
-    def filtered_matrix(self) -> NDArray[np.bool_]:
-        """Return ``(T, n_others)`` booleans: was agent k filtered at step t."""
+    def filtered_matrix(self, reason: str | None = None) -> NDArray[np.bool_]:
+        """Return ``(T, n_others)`` booleans: did the planner not see agent k at step t.
+
+        Columns follow :attr:`other_ids`.
+
+        Args:
+            reason: Only the agents filtered for this reason (``"shadowed"`` or
+                ``"out_of_reach"``, see :attr:`StepRecord.reasons`); None: all of them.
+
+        Raises:
+            ValueError: If ``reason`` is not one of those.
+        """
+        if reason is not None and reason not in FILTER_REASONS:
+            raise ValueError(
+                f"reason must be one of {', '.join(map(repr, FILTER_REASONS))} or None,"
+                f" got {reason!r}"
+            )
         ids = self.other_ids
         column = {key: k for k, key in enumerate(ids)}
         flags = np.zeros((len(self.steps), len(ids)), dtype=bool)
         for t, step in enumerate(self.steps):
+            why = step.reasons if reason is not None else {}
             for key in step.filtered:
-                flags[t, column[key]] = True
+                if reason is None or why[key] == reason:
+                    flags[t, column[key]] = True
         return flags
 
     def metrics(self) -> EpisodeMetrics:
         """Return the :class:`rs_gym.metrics.EpisodeMetrics` of the recorded episode.
+
+        The shadowed and out-of-reach fractions count (step, other agent) entries over every
+        other agent seen in the episode (:attr:`other_ids`): 0 for a system without the filter,
+        NaN for an episode without other agents.
 
         Raises:
             ValueError: If nothing was recorded.
@@ -145,7 +203,8 @@ class EpisodeRecord:
             self.series("acceleration"),
             jerk=self.series("jerk"),
             gap=gap if np.all(np.isfinite(gap)) else None,
-            filtered=self.filtered_matrix() if self.other_ids else None,
+            shadowed=self.filtered_matrix("shadowed") if self.other_ids else None,
+            out_of_reach=self.filtered_matrix("out_of_reach") if self.other_ids else None,
             collided=self.collided,
             goal_reached=self.goal_reached,
         )

@@ -20,7 +20,8 @@ def test_constant_speed_episode() -> None:
     assert m.mean_speed == pytest.approx(10.0)
     assert m.time_to_goal == pytest.approx(10.0)
     assert m.duration == pytest.approx(10.0)
-    assert math.isnan(m.min_gap) and math.isnan(m.filtered_fraction)
+    assert math.isnan(m.min_gap) and math.isnan(m.shadowed_fraction)
+    assert math.isnan(m.out_of_reach_fraction)
 
 
 def test_accelerate_then_brake() -> None:
@@ -47,14 +48,16 @@ def test_given_jerk_gap_and_filtering() -> None:
         [0.0, 0.0, 0.0, 0.0],
         jerk=[0.0, 3.0, -4.0, 0.0],
         gap=[8.0, 3.5, 2.25, 6.0],
-        filtered=[[True, False], [True, False], [False, False], [False, False]],
+        shadowed=[[True, False], [True, False], [False, False], [False, False]],
+        out_of_reach=[[False, True], [False, False], [False, False], [False, False]],
         collided=False,
         goal_reached=False,
     )
     assert m.max_abs_jerk == 4.0
     assert m.rms_jerk == pytest.approx(math.sqrt(25.0 / 4.0))
     assert m.min_gap == 2.25
-    assert m.filtered_fraction == pytest.approx(2.0 / 8.0)
+    assert m.shadowed_fraction == pytest.approx(2.0 / 8.0)
+    assert m.out_of_reach_fraction == pytest.approx(1.0 / 8.0)
 
 
 def test_sign_changes_respect_the_deadband() -> None:
@@ -78,7 +81,17 @@ def test_single_sample() -> None:
         ({"speed": [1.0]}, "speed must have one entry per time sample"),
         ({"acceleration": [0.0, math.nan]}, "acceleration must be finite"),
         ({"gap": [1.0, 2.0, 3.0]}, "gap must have one entry per time sample"),
-        ({"filtered": [[True]]}, "filtered must have one row per time sample"),
+        ({"shadowed": [[True]]}, "shadowed must have one row per time sample"),
+        ({"out_of_reach": [[True]]}, "out_of_reach must have one row per time sample"),
+        ({"shadowed": [[1], [0]]}, "shadowed must hold booleans"),
+        (
+            {"shadowed": [[True], [False]], "out_of_reach": [[False, False], [False, False]]},
+            "shadowed and out_of_reach must have the same shape",
+        ),
+        (
+            {"shadowed": [[True], [False]], "out_of_reach": [[True], [False]]},
+            "must not both be True",
+        ),
         ({"deadband": -0.1}, "deadband must be >= 0"),
     ],
 )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import gymnasium as gym
@@ -69,8 +70,9 @@ def test_run_episode_records_the_whole_episode() -> None:
     assert times[0] == 0.0 and np.all(np.diff(times) > 0)
     assert record.collided or record.goal_reached or times[-1] >= 19.9
     assert record.steps[0].result is not None and "car" in record.steps[0].filtered
+    assert record.steps[0].reasons["car"] == "shadowed"  # the truck hides the car
     metrics = record.metrics()
-    assert 0.0 < metrics.filtered_fraction <= 1.0
+    assert 0.0 < metrics.shadowed_fraction + metrics.out_of_reach_fraction <= 1.0
     assert np.isfinite(metrics.min_gap)
 
 
@@ -220,3 +222,39 @@ def test_only_the_agent_behind_in_a_queue_is_queued() -> None:
     policy = RiskMapsPolicy(_Scene(ego, [front, behind]), shadowing=False)  # type: ignore[arg-type]
     policy.predict(None)
     assert policy.last_plan.agent_ids == ("front", "behind", "behind@start")
+
+
+@pytest.mark.parametrize("shadowing", [False, True])
+def test_the_paper_preset_is_the_paper_system(shadowing: bool) -> None:
+    from policies.rollout import POLICIES
+
+    env = make()
+    env.reset(seed=0)
+    policy = RiskMapsPolicy.paper(env, shadowing=shadowing)
+    name = "risk-maps-shadowing-paper" if shadowing else "risk-maps-paper"
+    assert policy.preset == "paper" and policy.name == name
+    assert name in POLICIES and make_policy(name, env).name == name
+    # The filter with the paper's rear-end rule and constant velocity, called once.
+    assert policy.shadowing_config == rs_gym.ShadowingConfig(rear_end="both")
+    assert not policy.plan_check and policy.start_speed is None
+    policy.predict(None)
+    assert policy.last_checks == ()
+    if shadowing:
+        assert policy.last_filtered == policy.last_result.filtered
+        assert not any(key.endswith("@start") for key in policy.last_plan.agent_ids)
+    # The planner: PlannerConfig() but for the scenario's desired speed.
+    config = policy.planner.config
+    assert config.v_max == env.unwrapped.ego_desired_speed
+    assert dataclasses.replace(config, v_max=rs_gym.PlannerConfig().v_max) == rs_gym.PlannerConfig()
+    assert RiskMapsPolicy(env, shadowing).preset is None
+    assert RiskMapsPolicy(env, shadowing).name == name.removesuffix("-paper")
+
+
+def test_the_paper_preset_runs_an_episode() -> None:
+    spec = EpisodeSpec("intersection", "truck_obstruction", "risk-maps-shadowing-paper", 0)
+    record = run_episode(spec)
+    assert record.policy == "risk-maps-shadowing-paper"
+    assert record.steps[0].result.config.rear_end == "both"
+    assert "car" in record.steps[0].filtered
+    assert len(record.steps) > 10
+    assert record.collided or record.goal_reached or record.series("time")[-1] >= 19.9

@@ -53,10 +53,80 @@ def test_record_metrics_and_filtering_matrix() -> None:
     assert flags.shape == (30, 2)
     assert flags[0].tolist() == [True, False]  # the car is filtered at the start
     metrics = record.metrics()
-    assert metrics.filtered_fraction == pytest.approx(flags.mean())
+    assert metrics.shadowed_fraction + metrics.out_of_reach_fraction == pytest.approx(flags.mean())
     assert metrics.mean_speed == pytest.approx(8.0)
     assert metrics.min_gap == pytest.approx(record.series("gap").min())
-    assert _record(shadowing=False).metrics().filtered_fraction == 0.0
+    baseline = _record(shadowing=False).metrics()
+    assert baseline.shadowed_fraction == 0.0 and baseline.out_of_reach_fraction == 0.0
+
+
+def _far_car() -> Agent:
+    # Far north-east of the ego and driving away from it: out of reach even alone with it.
+    return Agent("far", straight_path((60.0, 60.0), (200.0, 60.0)), s=10.0, speed=5.0)
+
+
+def test_filtering_is_split_by_reason() -> None:
+    ego, others = truck_example()
+    others = [*others, _far_car()]
+    result = risk_shadowing(ego, others)
+    assert result.reason == {"car": "shadowed", "truck": "relevant", "far": "out_of_reach"}
+    record = EpisodeRecord("rs", "truck_example", 0)
+    for k in range(4):
+        record.add(
+            time=0.1 * k,
+            speed=8.0,
+            acceleration=0.0,
+            jerk=0.0,
+            ego=ego,
+            others=others,
+            result=result,
+        )
+    assert record.steps[0].reasons == {"car": "shadowed", "far": "out_of_reach"}
+    shadowed = record.filtered_matrix("shadowed")
+    out_of_reach = record.filtered_matrix("out_of_reach")
+    assert shadowed[0].tolist() == [True, False, False]
+    assert out_of_reach[0].tolist() == [False, False, True]
+    np.testing.assert_array_equal(shadowed | out_of_reach, record.filtered_matrix())
+    metrics = record.metrics()
+    # Normalised over every (step, other agent) entry: 4 steps x 3 others.
+    assert metrics.shadowed_fraction == pytest.approx(4 / 12)
+    assert metrics.out_of_reach_fraction == pytest.approx(4 / 12)
+    with pytest.raises(ValueError, match="reason must be one of"):
+        record.filtered_matrix("relevant")
+
+
+def test_an_agent_the_planner_saw_counts_in_no_reason() -> None:
+    ego, others = truck_example()
+    others = [*others, _far_car()]
+    result = risk_shadowing(ego, others)
+    record = EpisodeRecord("rs", "truck_example", 0)
+    # A plan check kept the shadowed car: the planner did not see only the far car.
+    record.add(
+        time=0.0,
+        speed=8.0,
+        acceleration=0.0,
+        jerk=0.0,
+        ego=ego,
+        others=others,
+        result=result,
+        filtered=("far",),
+    )
+    metrics = record.metrics()
+    assert metrics.shadowed_fraction == 0.0 and metrics.out_of_reach_fraction == pytest.approx(
+        1 / 3
+    )
+
+
+def test_filtered_ids_need_the_filters_reason() -> None:
+    ego, others = truck_example()
+    result = risk_shadowing(ego, others)
+    record = EpisodeRecord("rs", "truck_example", 0)
+    step = {"time": 0.0, "speed": 8.0, "acceleration": 0.0, "jerk": 0.0, "ego": ego}
+    with pytest.raises(ValueError, match="filtered names \\['truck'\\], but result gives"):
+        record.add(**step, others=others, result=result, filtered=("truck",))
+    with pytest.raises(ValueError, match="filtered names \\['car'\\], but no result"):
+        record.add(**step, others=others, filtered=("car",))
+    assert not record.steps
 
 
 def test_empty_record_has_no_metrics() -> None:
@@ -77,6 +147,10 @@ def test_comparison_figure(tmp_path: FilePath) -> None:
     assert len(snapshot.patches) > len(fig.axes[0].patches)
     np.testing.assert_allclose(fig.axes[0].get_xlim()[1] - fig.axes[0].get_xlim()[0], 90.0)
     assert fig.get_suptitle() == "truck"
+    # The filtering graph names the reason that occurs (the car is shadowed).
+    legend = fig.axes[7].get_legend()
+    assert [text.get_text() for text in legend.get_texts()] == ["shadowed"]
+    assert fig.axes[3].get_legend() is None  # the baseline filters nothing
     flipped = comparison_figure({"rs": _record(True)}, y_down=True)
     low, high = flipped.axes[0].get_ylim()
     assert low > high
