@@ -2,7 +2,8 @@
 
 The package holds the method itself (pure numpy/shapely): the path and agent model, the
 closest encounter model, reachability areas and the overlap check, and the Risk Maps
-behavior planner that the filter feeds. Importing it registers the
+behavior planner that the filter feeds, and the decision that composes them
+(:mod:`rs_gym.pipeline`). Importing it registers the
 environments ``rs_gym/intersection-v0`` and ``rs_gym/following-v0`` with gymnasium.
 """
 
@@ -11,6 +12,7 @@ from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import CollisionPoint, Encounter, closest_encounter
 from rs_gym.multipath import MultiPathResult, risk_shadowing_multipath
 from rs_gym.path import Path
+from rs_gym.pipeline import Decision, PipelineConfig, PullAway, ShadowedPlanner
 from rs_gym.planner import Plan, PlannerConfig, RiskMapsPlanner
 from rs_gym.registration import register_envs
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
@@ -18,12 +20,16 @@ from rs_gym.shadowing import ShadowingResult, risk_shadowing
 __all__ = [
     "Agent",
     "CollisionPoint",
+    "Decision",
     "Encounter",
     "MultiPathResult",
     "Path",
+    "PipelineConfig",
     "Plan",
     "PlannerConfig",
+    "PullAway",
     "RiskMapsPlanner",
+    "ShadowedPlanner",
     "ShadowingConfig",
     "ShadowingResult",
     "closest_encounter",

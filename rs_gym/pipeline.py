@@ -232,6 +232,11 @@ class ShadowedPlanner:
         self.config = config
         self._planner = RiskMapsPlanner(config.planner)
 
+    @property
+    def planner(self) -> RiskMapsPlanner:
+        """The planner of the last decision (its ``v_max`` that decision's)."""
+        return self._planner
+
     def _planner_for(self, v_max: float | None) -> RiskMapsPlanner:
         """The planner at ``v_max`` (None: ``config.planner``'s); rebuilt only when it changes."""
         target = self.config.planner.v_max if v_max is None else v_max

@@ -11,6 +11,7 @@ defaults, and counts per scenario the collisions, the shadowed fraction and the 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from concurrent.futures import ProcessPoolExecutor
 
 from envs.intersection import IntersectionEnv
@@ -18,13 +19,15 @@ from policies.risk_maps import RiskMapsPolicy
 from policies.rollout import EpisodeSpec, make_env, run_episode
 from rs_gym.audit import count_by_reason, false_filters
 from rs_gym.config import ShadowingConfig
+from rs_gym.pipeline import PipelineConfig
 
 
 def _one(job: tuple[str, str, int, bool]) -> tuple[str, str, bool, int, int, int, int]:
     scenario, rule, seed, others_yield = job
     spec = EpisodeSpec("intersection", scenario, "risk-maps-shadowing", seed, True, others_yield)
     env = make_env(spec)
-    policy = RiskMapsPolicy(env, shadowing=True, shadowing_config=ShadowingConfig(rear_end=rule))
+    config = dataclasses.replace(PipelineConfig(), filter=ShadowingConfig(rear_end=rule))
+    policy = RiskMapsPolicy(env, shadowing=True, config=config)
     record = run_episode(spec, policy=policy, env=env)
     found = false_filters(record)
     counts = count_by_reason(found)
