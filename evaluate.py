@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
 import re
@@ -38,6 +39,7 @@ from tqdm import tqdm
 from envs.following import FollowingEnv
 from envs.intersection import IntersectionEnv
 from policies.rollout import POLICIES, SB3_PREFIX, EpisodeSpec, run_episode
+from rs_gym.audit import false_filters
 from rs_gym.plotting import comparison_figure
 from rs_gym.records import EpisodeRecord
 from rs_gym.stats import summarize
@@ -126,7 +128,24 @@ def episode_specs(args: argparse.Namespace) -> list[EpisodeSpec]:
     ]
 
 
-def _run(job: tuple[EpisodeSpec, bool, Path | None]) -> tuple[dict, EpisodeRecord | None]:
+AUDIT_FIELDS = (
+    "env",
+    "scenario",
+    "policy",
+    "seed",
+    "time",
+    "agent",
+    "reason",
+    "blocker",
+    "when",
+    "gap",
+)
+AUDIT_LISTED = 3  # false filters listed per suite in the printed audit
+
+
+def _run(
+    job: tuple[EpisodeSpec, bool, Path | None],
+) -> tuple[dict, EpisodeRecord | None, list[dict]]:
     spec, keep, video_dir = job
     frames: list | None = [] if video_dir is not None else None
     record = run_episode(spec, frames=frames)
@@ -142,7 +161,13 @@ def _run(job: tuple[EpisodeSpec, bool, Path | None]) -> tuple[dict, EpisodeRecor
         "others_yield": spec.others_yield_to_ego,
         **record.metrics().as_dict(),
     }
-    return row, record if keep else None
+    found = false_filters(record)
+    row["false_filters"] = len(found)
+    audit = [
+        {key: row[key] for key in ("env", "scenario", "policy", "seed")} | dataclasses.asdict(f)
+        for f in found
+    ]
+    return row, record if keep else None, audit
 
 
 def _write_gif(frames: list, path: Path, fps: int = 10) -> None:
@@ -152,8 +177,14 @@ def _write_gif(frames: list, path: Path, fps: int = 10) -> None:
     images[0].save(path, save_all=True, append_images=images[1:], duration=1000 // fps, loop=0)
 
 
-def run(args: argparse.Namespace) -> tuple[list[dict], dict[tuple[str, str], dict]]:
-    """Run every episode (in parallel with ``--workers``; results equal the serial run)."""
+def run(args: argparse.Namespace) -> tuple[list[dict], dict[tuple[str, str], dict], list[dict]]:
+    """Run every episode (in parallel with ``--workers``; results equal the serial run).
+
+    Returns:
+        ``(rows, figures, audit)``: one metrics row per episode, the records of each
+        scenario's first episode by policy, and every false filter
+        (:func:`rs_gym.audit.false_filters`) as a row of ``AUDIT_FIELDS``.
+    """
     specs = episode_specs(args)
     video_dir = args.out / "videos" if args.video else None
     if video_dir is not None:
@@ -172,12 +203,41 @@ def run(args: argparse.Namespace) -> tuple[list[dict], dict[tuple[str, str], dic
                 outcomes.append(outcome)
                 bar.update()
     bar.close()
-    rows = [row for row, _ in outcomes]
+    rows = [row for row, _, _ in outcomes]
+    audit = [entry for _, _, found in outcomes for entry in found]
     figures: dict[tuple[str, str], dict] = {}
-    for (_, record), spec in zip(outcomes, specs, strict=True):
+    for (_, record, _), spec in zip(outcomes, specs, strict=True):
         if record is not None:
             figures.setdefault((spec.env, spec.scenario), {})[spec.policy] = record
-    return rows, figures
+    return rows, figures, audit
+
+
+def format_audit(rows: list[dict], audit: list[dict]) -> str:
+    """Return the false-filter audit: per suite with a filter, the count and the first few.
+
+    A *false filter* is an agent the planner did not see at a decision that came within
+    ``d_thr`` of the ego within the filter's horizon (:mod:`rs_gym.audit`). Suites whose
+    policy never filtered anything (the baselines) are left out.
+    """
+    lines = ["false filters (agent filtered at a decision, within d_thr of the ego later):"]
+    suites: dict[tuple[str, str, str], list[dict]] = {}
+    for row in rows:
+        if row["shadowed_fraction"] > 0 or row["out_of_reach_fraction"] > 0:
+            suites.setdefault((row["env"], row["scenario"], row["policy"]), [])
+    for entry in audit:
+        suites.setdefault((entry["env"], entry["scenario"], entry["policy"]), []).append(entry)
+    for (env, scenario, policy), found in suites.items():
+        episodes = len({entry["seed"] for entry in found})
+        lines.append(f"  {env} {scenario} {policy}: {len(found)} in {episodes} episode(s)")
+        for entry in found[:AUDIT_LISTED]:
+            lines.append(
+                f"    seed {entry['seed']} t={entry['time']:.1f} s: {entry['agent']}"
+                f" ({entry['reason']}, blocked by {entry['blocker']}) came within"
+                f" {entry['gap']:.2f} m at t={entry['when']:.1f} s"
+            )
+    if len(lines) == 1:
+        lines.append("  (no policy filtered any agent)")
+    return "\n".join(lines)
 
 
 def summary_rows(rows: list[dict]) -> list[dict]:
@@ -234,10 +294,18 @@ def format_table(entries: list[dict], *, markdown: bool = False) -> str:
 
 
 def write_outputs(
-    out: Path, rows: list[dict], entries: list[dict], figures: dict[tuple[str, str], dict]
+    out: Path,
+    rows: list[dict],
+    entries: list[dict],
+    figures: dict[tuple[str, str], dict],
+    audit: Sequence[dict] = (),
 ) -> None:
-    """Write episodes.csv, summary.csv, summary.json, summary.md and a figure per scenario."""
+    """Write episodes.csv, summary.csv/json/md, false_filters.csv and a figure per scenario."""
     out.mkdir(parents=True, exist_ok=True)
+    with open(out / "false_filters.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(AUDIT_FIELDS))
+        writer.writeheader()
+        writer.writerows(audit)
     for name, table in (("episodes.csv", rows), ("summary.csv", entries)):
         with open(out / name, "w", newline="") as handle:
             writer = csv.DictWriter(handle, fieldnames=list(table[0]))
@@ -255,11 +323,16 @@ def write_outputs(
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the evaluation and print the summary table."""
     args = parse_args(argv)
-    rows, figures = run(args)
+    rows, figures, audit = run(args)
     entries = summary_rows(rows)
-    write_outputs(args.out, rows, entries, figures)
+    write_outputs(args.out, rows, entries, figures, audit)
     print(format_table(entries))
-    print(f"\nwrote {args.out}/episodes.csv, summary.csv, summary.json, summary.md and figures")
+    print()
+    print(format_audit(rows, audit))
+    print(
+        f"\nwrote {args.out}/episodes.csv, summary.csv, summary.json, summary.md,"
+        " false_filters.csv and figures"
+    )
     return 0
 
 

@@ -66,8 +66,37 @@ def test_small_run_writes_every_output(tmp_path: Path) -> None:
     table = (out / "summary.md").read_text().splitlines()
     assert len(table) == 2 + 2 and table[0].startswith("| env | scenario | policy")
     assert "risk-maps-shadowing" in result.stdout
+    # The false-filter audit: a CSV with a header, a count per episode, a printed section.
+    audit = list(csv.DictReader(open(out / "false_filters.csv")))
+    assert all(entry["reason"] in ("shadowed", "out_of_reach") for entry in audit)
+    assert sum(int(r["false_filters"]) for r in rows) == len(audit)
+    assert "false filters" in result.stdout
     # Parallel episodes give the serial results.
     serial = tmp_path / "serial"
     result = run_cli(*SMALL_RUN, "--out", str(serial))
     assert result.returncode == 0, result.stderr
     assert (serial / "episodes.csv").read_text() == (out / "episodes.csv").read_text()
+
+
+def test_the_audit_lists_the_first_false_filters_of_each_suite() -> None:
+    from evaluate import format_audit
+
+    row = {"env": "intersection", "scenario": "s", "policy": "p", "seed": 3}
+    rows = [row | {"shadowed_fraction": 0.2, "out_of_reach_fraction": 0.0}]
+    audit = [
+        row
+        | {
+            "time": 0.1 * k,
+            "agent": "car",
+            "reason": "shadowed",
+            "blocker": "truck",
+            "when": 2.0,
+            "gap": 0.5,
+        }
+        for k in range(5)
+    ]
+    text = format_audit(rows, audit)
+    assert "intersection s p: 5 in 1 episode(s)" in text
+    assert text.count("blocked by truck") == 3
+    quiet = [row | {"shadowed_fraction": 0.0, "out_of_reach_fraction": 0.0}]
+    assert "no policy filtered" in format_audit(quiet, [])
