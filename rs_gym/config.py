@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rs_gym._validation import check_non_negative, check_positive
+from rs_gym.behaviour import BehaviourModel
 from rs_gym.prediction import time_grid
 
 __all__ = ["REAR_END_RULES", "ShadowingConfig"]
@@ -33,6 +34,12 @@ class ShadowingConfig:
             collision point is recorded for both agents of the pair). Under ``"both"`` a
             truck turning in front of a fast car has its area cut at the point where the car
             would hit its back, and may be filtered while it stands in the ego's way.
+        behaviour: Beyond the paper: the other agents' behaviour model
+            (:class:`rs_gym.behaviour.BehaviourModel`, a few constant-acceleration hypotheses
+            each): an agent is kept if any of its hypotheses reaches the ego's area, and a
+            blocker's collision point ends an area only if every hypothesis of the blocker
+            gives it one. None (default): constant speed, the paper's prediction; so is a model
+            with every interval zero (same result, computed per hypothesis).
         expiring_shadows: Beyond the paper: a blocker that leaves an agent's way within the
             horizon ends that agent's area only until then; the agent drives on at its speed
             for the rest of the horizon (:func:`rs_gym.reachability.expire_shadows`). False
@@ -48,6 +55,7 @@ class ShadowingConfig:
     d_thr: float = 1.0
     margin: float = 0.0
     rear_end: str = "follower"
+    behaviour: BehaviourModel | None = None
     expiring_shadows: bool = False
 
     def __post_init__(self) -> None:
@@ -66,6 +74,16 @@ class ShadowingConfig:
             raise ValueError(
                 "ShadowingConfig.expiring_shadows must be True or False, got"
                 f" {self.expiring_shadows!r}"
+            )
+        if self.behaviour is not None and not isinstance(self.behaviour, BehaviourModel):
+            raise ValueError(
+                "ShadowingConfig.behaviour must be a BehaviourModel or None, got"
+                f" {type(self.behaviour).__name__}"
+            )
+        if self.behaviour is not None and self.expiring_shadows:
+            raise ValueError(
+                "ShadowingConfig.behaviour and expiring_shadows cannot be combined: a blocker"
+                " that may leave the way is what the behaviour model's hypotheses express"
             )
         time_grid(self.horizon, self.dt, owner="ShadowingConfig")
 

@@ -384,7 +384,13 @@ def _colliding_encounters(
     ]
 
 
-def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> list[Encounter]:
+def collision_encounters(
+    agents: Sequence[Agent],
+    config: ShadowingConfig,
+    *,
+    arclength: NDArray[np.float64] | None = None,
+    groups: NDArray[np.intp] | None = None,
+) -> list[Encounter]:
     """Return the encounters of every pair of ``agents`` that has a collision point.
 
     Gives the same encounters as :func:`closest_encounter` on every pair (i < j, in input
@@ -407,6 +413,10 @@ def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> li
     Args:
         agents: All agents of the scene (ego included), unique ids.
         config: Horizon, time step and ``d_thr``.
+        arclength: ``(n, T)`` predicted arc lengths at ``config.times`` to use instead of the
+            constant-speed prediction (behaviour hypotheses, :mod:`rs_gym.behaviour`).
+        groups: ``(n,)`` group of every entry; pairs within one group (hypotheses of one
+            agent) are skipped.
 
     Returns:
         The colliding pairs' encounters, ordered by (i, j).
@@ -416,11 +426,14 @@ def collision_encounters(agents: Sequence[Agent], config: ShadowingConfig) -> li
     times = _times(config)
     d_thr = config.d_thr
     reach = d_thr + TCE_TOLERANCE  # culled entries are at least this far: never the TCE
-    arclength, xy, direction = predict_poses(agents, times)
+    arclength, xy, direction = predict_poses(agents, times, arclength)
     size = np.array([[a.length, a.width] for a in agents])
     radius = half_diagonal(size[:, 0], size[:, 1])
 
     pi, pj = _candidate_pairs(xy, radius, reach)
+    if groups is not None:
+        other = groups[pi] != groups[pj]
+        pi, pj = pi[other], pj[other]
     if len(pi) == 0:
         return []
     centre = np.linalg.norm(xy[pi] - xy[pj], axis=-1)  # (pairs, T)

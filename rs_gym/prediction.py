@@ -56,19 +56,24 @@ def predict_arclength(agents: Sequence[Agent], times: ArrayLike) -> NDArray[np.f
 
 
 def predict_poses(
-    agents: Sequence[Agent], times: ArrayLike
+    agents: Sequence[Agent], times: ArrayLike, arclength: ArrayLike | None = None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Predict every agent at constant speed along its own path.
 
     Args:
         agents: The agents to predict.
         times: ``(T,)`` prediction times [s].
+        arclength: ``(n, T)`` arc lengths to use instead of the constant-speed ones (e.g. a
+            behaviour hypothesis, :func:`rs_gym.behaviour.hypothesis_arclength`).
 
     Returns:
         ``(l, xy, direction)``: arc lengths ``(n, T)``, centre positions ``(n, T, 2)`` and unit
         heading vectors ``(n, T, 2)``.
     """
-    arclength = predict_arclength(agents, times)
+    if arclength is None:
+        arclength = predict_arclength(agents, times)
+    else:
+        arclength = np.asarray(arclength, dtype=float)
     xy = np.empty((*arclength.shape, 2))
     direction = np.empty((*arclength.shape, 2))
     for k, agent in enumerate(agents):

@@ -12,6 +12,7 @@ only until then (``ShadowingConfig.expiring_shadows``).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
@@ -19,12 +20,18 @@ import shapely
 from numpy.typing import NDArray
 
 from rs_gym.agent import Agent
+from rs_gym.behaviour import HypothesisRows
 from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import CollisionPoint, Encounter
 from rs_gym.footprint import footprint_polygons, swept_areas
 from rs_gym.prediction import predict_poses
 
-__all__ = ["collision_points_by_agent", "expire_shadows", "reachability_intervals"]
+__all__ = [
+    "collision_points_by_agent",
+    "expire_shadows",
+    "hypothesis_intervals",
+    "reachability_intervals",
+]
 
 
 def collision_points_by_agent(
@@ -151,3 +158,76 @@ def expire_shadows(
         blocked_by[k] = None
         cleared[agent.id] = (blocker_id, t_clear)
     return hi, blocked_by, cleared
+
+
+def hypothesis_intervals(
+    agents: Sequence[Agent],
+    rows: HypothesisRows,
+    encounters: Sequence[Encounter],
+    horizon: float,
+    rear_end: str = "follower",
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    list[str | None],
+    dict[str, tuple[CollisionPoint, ...]],
+]:
+    """Return the reachability intervals under behaviour hypotheses (beyond the paper).
+
+    A hypothesis (row) of agent i gets a *sure* collision point with agent j when every
+    hypothesis of j gives it one (the rear-end rule applied per pair of rows); it lies at the
+    furthest of those points along i's path (where j stops i at the latest). The row's area
+    ends at its first sure point (ties: the earlier, then the smaller id), else at its free
+    end. The agent's interval is its furthest-reaching row's: it is kept if any hypothesis
+    reaches the ego. With one (constant-speed) row per agent this is exactly
+    :func:`collision_points_by_agent` and :func:`reachability_intervals`.
+
+    Args:
+        agents: All agents of the scene.
+        rows: Their hypotheses as rows.
+        encounters: The colliding encounters between rows (row ids).
+        horizon: The prediction horizon [s]: a row with no sure point ends where it is then.
+        rear_end: ``ShadowingConfig.rear_end``.
+
+    Returns:
+        ``(lo, hi, blocked_by, points)`` per agent: interval ends, the blocker whose sure
+        collision point ends the interval (None: the horizon), and the sure collision points
+        of the furthest-reaching hypothesis, sorted along the path (``other`` an agent id).
+    """
+    index = {key: r for r, key in enumerate(rows.ids)}
+    owner = rows.owner.tolist()
+    free_end = rows.arclength(np.array([horizon]))[:, 0]
+    count = np.bincount(rows.owner, minlength=len(agents))
+    hits: list[dict[int, dict[int, CollisionPoint]]] = [{} for _ in owner]
+    for encounter in encounters:
+        ra, rb = index[encounter.a], index[encounter.b]
+        point_a, point_b = encounter.points()
+        follower = encounter.follower if rear_end == "follower" else None
+        if follower != encounter.b:
+            hits[ra].setdefault(owner[rb], {})[rb] = point_a
+        if follower != encounter.a:
+            hits[rb].setdefault(owner[ra], {})[ra] = point_b
+    hi_row = free_end.copy()
+    sure_points: list[list[CollisionPoint]] = []
+    for r, found in enumerate(hits):
+        sure = [
+            dataclasses.replace(max(got.values(), key=lambda p: (p.l, p.tce)), other=agents[j].id)
+            for j, got in found.items()
+            if len(got) == count[j]
+        ]
+        sure.sort(key=lambda p: (p.l, p.tce, p.other))
+        if sure:
+            hi_row[r] = sure[0].l
+        sure_points.append(sure)
+    lo = np.array([a.s for a in agents], dtype=float)
+    hi = np.empty(len(agents))
+    blocked_by: list[str | None] = [None] * len(agents)
+    points: dict[str, tuple[CollisionPoint, ...]] = {}
+    for k, agent in enumerate(agents):
+        mine = np.nonzero(rows.owner == k)[0]
+        best = int(mine[np.argmax(hi_row[mine])])  # the first on a tie: constant speed
+        hi[k] = hi_row[best]
+        points[agent.id] = tuple(sure_points[best])
+        if sure_points[best]:
+            blocked_by[k] = sure_points[best][0].other
+    return lo, hi, blocked_by, points

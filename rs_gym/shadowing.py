@@ -24,6 +24,7 @@ alone areas are measured once.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cache, cached_property
@@ -32,12 +33,14 @@ import numpy as np
 import shapely
 
 from rs_gym.agent import Agent, check_agents
+from rs_gym.behaviour import HypothesisRows
 from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import CollisionPoint, Encounter, collision_encounters
 from rs_gym.footprint import half_diagonal, swept_areas, swept_footprints_batch
 from rs_gym.reachability import (
     collision_points_by_agent,
     expire_shadows,
+    hypothesis_intervals,
     reachability_intervals,
 )
 
@@ -184,12 +187,23 @@ def risk_shadowing(
         raise ValueError(f"config must be a ShadowingConfig, got {type(config).__name__}")
     others = check_agents(ego, others)
     agents = (ego, *others)
-    encounters = collision_encounters(agents, config)
-    lo, hi, blocked_by, cleared, points = _intervals(agents, encounters, config)
+    rows = None
+    if config.behaviour is None:
+        encounters = collision_encounters(agents, config)
+    else:
+        rows = config.behaviour.rows(agents, config.horizon, fixed=1)
+        row_agents = [
+            dataclasses.replace(agents[k], id=key)
+            for k, key in zip(rows.owner.tolist(), rows.ids, strict=True)
+        ]
+        encounters = collision_encounters(
+            row_agents, config, arclength=rows.arclength(config.times), groups=rows.owner
+        )
+    lo, hi, blocked_by, cleared, points = _intervals(agents, encounters, config, rows)
     parts = _area_parts(agents, lo, hi, config.margin)
     gaps = _area_gaps(agents, parts, config)
     far = gaps >= config.d_thr
-    reason = _reasons(agents, encounters, hi, far, config)
+    reason = _reasons(agents, encounters, hi, far, config, rows)
     return ShadowingResult(
         ego=ego.id,
         filtered=tuple(a.id for a, out in zip(others, far, strict=True) if out),
@@ -206,7 +220,10 @@ def risk_shadowing(
 
 
 def _intervals(
-    agents: Sequence[Agent], encounters: Sequence[Encounter], config: ShadowingConfig
+    agents: Sequence[Agent],
+    encounters: Sequence[Encounter],
+    config: ShadowingConfig,
+    rows: HypothesisRows | None = None,
 ) -> tuple[
     np.ndarray,
     np.ndarray,
@@ -214,7 +231,16 @@ def _intervals(
     dict[str, tuple[str, float]],
     dict[str, tuple[CollisionPoint, ...]],
 ]:
-    """Return ``(lo, hi, blocked_by, cleared, points)``: the reachability step on ``agents``."""
+    """Return ``(lo, hi, blocked_by, cleared, points)``: the reachability step on ``agents``.
+
+    With behaviour ``rows`` (the encounters between rows), per hypothesis
+    (:func:`rs_gym.reachability.hypothesis_intervals`).
+    """
+    if rows is not None:
+        lo, hi, blocked_by, points = hypothesis_intervals(
+            agents, rows, encounters, config.horizon, config.rear_end
+        )
+        return lo, hi, blocked_by, {}, points
     points = collision_points_by_agent(agents, encounters, config.rear_end)
     lo, hi, blocked_by = reachability_intervals(agents, points, config.horizon)
     cleared: dict[str, tuple[str, float]] = {}
@@ -229,6 +255,7 @@ def _reasons(
     hi: np.ndarray,
     far: np.ndarray,
     config: ShadowingConfig,
+    rows: HypothesisRows | None = None,
 ) -> dict[str, str]:
     """Return every other agent's reason: relevant, shadowed or out of reach.
 
@@ -238,15 +265,27 @@ def _reasons(
     reach without any geometry.
     """
     ego = agents[0]
-    with_ego = {e.b if e.a == ego.id else e.a: e for e in encounters if ego.id in (e.a, e.b)}
+    with_ego: dict[int, list[Encounter]] = {}
+    if rows is None:
+        index = {a.id: k for k, a in enumerate(agents)}
+        for e in encounters:
+            if ego.id in (e.a, e.b):
+                with_ego.setdefault(index[e.b if e.a == ego.id else e.a], []).append(e)
+    else:
+        owner = dict(zip(rows.ids, rows.owner.tolist(), strict=True))
+        for e in encounters:
+            a, b = owner[e.a], owner[e.b]
+            if 0 in (a, b):
+                with_ego.setdefault(b if a == 0 else a, []).append(e)
     reason: dict[str, str] = {}
     for k, agent in enumerate(agents[1:], start=1):
         if not far[k - 1]:
             reason[agent.id] = "relevant"
             continue
         pair = (ego, agent)
-        mutual = [with_ego[agent.id]] if agent.id in with_ego else []
-        lo2, hi2, *_ = _intervals(pair, mutual, config)
+        mutual = with_ego.get(k, [])
+        pair_rows = None if rows is None else rows.restrict([0, k])
+        lo2, hi2, *_ = _intervals(pair, mutual, config, pair_rows)
         if hi2[0] == hi[0] and hi2[1] == hi[k]:
             reason[agent.id] = "out_of_reach"
             continue

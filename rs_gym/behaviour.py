@@ -1,0 +1,229 @@
+"""Behaviour models beyond constant velocity: a few constant-acceleration hypotheses per agent.
+
+The paper predicts every agent at constant speed and names that as its main limitation: a car
+queued behind a truck "stays" queued for the whole horizon, a truck that may speed up away
+"surely" blocks the car behind it. A :class:`BehaviourModel` gives every other agent an
+acceleration interval and samples it at its ends, as constant-acceleration *hypotheses*
+(:class:`Hypothesis`): constant speed always; a standing agent may pull away; a moving agent
+may brake and may speed up. Speeds stay in ``[0, cap]``.
+
+How the method uses them (polynomial in the number of agents: no joint hypotheses are
+enumerated; with K hypotheses per agent the closest encounters are K^2 times as many):
+
+- **filter** (:func:`rs_gym.risk_shadowing` with ``ShadowingConfig.behaviour``): every pair
+  of hypotheses of two different agents gets its closest encounter. An agent is kept if ANY
+  of its hypotheses reaches the ego's area: its area runs to the furthest end over its
+  hypotheses. A blocker's collision point ends a hypothesis' area only if the blocker SURELY
+  stays in its way: every hypothesis of the blocker gives that hypothesis a collision point;
+  the area then ends at the furthest of those points (where the blocker stops it at the
+  latest). The ego keeps one hypothesis, constant speed (its own future is the planner's).
+- **planner** (``RiskMapsPlanner.plan(..., behaviour=...)``): every hypothesis of an agent is
+  predicted, and at each time the agent's collision rate is that of its closest hypothesis
+  (the smallest gap; the relative speed of that hypothesis): one vehicle, counted once.
+
+With ``BehaviourModel()`` (every interval zero) every agent has the one constant-speed
+hypothesis, and both equal the paper's method exactly.
+
+Worked example: a truck turns slowly (1.5 m/s) at an intersection; a car stands queued behind
+it. Constant speed: the standing car's area is its footprint (it goes nowhere), so it is out
+of reach. With ``BehaviourModel(pull_away=2.0)`` the car may pull away at 2 m/s^2 up to 3 m/s;
+that hypothesis runs into the truck's back, and the truck (1.5 m/s, may speed up by 2 m/s at
+1 m/s^2, may brake) is in its way under each of its hypotheses, so the car's area ends behind
+the truck: the car is still filtered, now as *shadowed* (alone with the ego it would reach
+it). Had the truck been able to clear the car's way within the horizon under one of its
+hypotheses, the car's pulling-away hypothesis would have run on, and the car would be kept.
+
+Example:
+    >>> from rs_gym.examples import straight_path
+    >>> from rs_gym.agent import Agent
+    >>> model = BehaviourModel(pull_away=2.0, pull_away_speed=3.0, brake=4.0)
+    >>> road = straight_path((0.0, 0.0), (100.0, 0.0))
+    >>> [h.acceleration for h in model.hypotheses(Agent("car", road, s=10.0, speed=0.0))]
+    [0.0, 2.0]
+    >>> [h.acceleration for h in model.hypotheses(Agent("car", road, s=10.0, speed=9.0))]
+    [0.0, -4.0]
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rs_gym.agent import Agent
+
+__all__ = ["BehaviourModel", "Hypothesis", "HypothesisRows", "hypothesis_arclength"]
+
+ROW_SEPARATOR = "\x1f"  # row ids: "<agent id>\x1f<row index>"
+
+
+def _non_negative(name: str, value: object) -> float:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not math.isfinite(value)
+        or value < 0
+    ):
+        raise ValueError(f"BehaviourModel.{name} must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One constant-acceleration motion of an agent along its path.
+
+    Attributes:
+        acceleration: Held acceleration [m/s^2] (0: constant speed).
+        cap: The speed at which the acceleration ends [m/s]: the top speed when speeding up,
+            0 when braking (the agent then stands), the current speed at constant speed.
+    """
+
+    acceleration: float
+    cap: float
+
+
+CONSTANT_SPEED = 0.0  # the acceleration of the paper's hypothesis
+
+
+@dataclass(frozen=True)
+class BehaviourModel:
+    """An acceleration interval per agent, sampled at its ends (module docstring).
+
+    Attributes:
+        pull_away: A standing agent (slower than ``stopped``) may pull away at this
+            acceleration [m/s^2]; 0: it stays.
+        pull_away_speed: ... up to this speed [m/s].
+        brake: A moving agent may brake at this deceleration [m/s^2] (a positive number)
+            down to a stop; 0: it does not.
+        speed_up: A moving agent may speed up at this acceleration [m/s^2]; 0: it does not.
+        speed_gain: ... by at most this much [m/s].
+        stopped: An agent slower than this counts as standing [m/s].
+
+    Raises:
+        ValueError: If a value is negative, NaN/inf or not a number (naming the field), or a
+            non-zero acceleration comes with a zero speed (``pull_away_speed``,
+            ``speed_gain``).
+    """
+
+    pull_away: float = 0.0
+    pull_away_speed: float = 3.0
+    brake: float = 0.0
+    speed_up: float = 0.0
+    speed_gain: float = 2.0
+    stopped: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("pull_away", "pull_away_speed", "brake", "speed_up", "speed_gain", "stopped"):
+            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+        if self.pull_away > 0 and self.pull_away_speed <= self.stopped:
+            raise ValueError(
+                f"BehaviourModel.pull_away_speed ({self.pull_away_speed}) must exceed stopped"
+                f" ({self.stopped}) when pull_away is set"
+            )
+        if self.speed_up > 0 and self.speed_gain == 0:
+            raise ValueError("BehaviourModel.speed_gain must be > 0 when speed_up is set")
+
+    @property
+    def is_constant_speed(self) -> bool:
+        """True when every agent keeps the one constant-speed hypothesis (the paper)."""
+        return self.pull_away == 0 and self.brake == 0 and self.speed_up == 0
+
+    def hypotheses(self, agent: Agent) -> tuple[Hypothesis, ...]:
+        """Return the agent's hypotheses, constant speed first."""
+        found = [Hypothesis(CONSTANT_SPEED, agent.speed)]
+        if agent.speed < self.stopped:
+            if self.pull_away > 0:
+                found.append(Hypothesis(self.pull_away, max(self.pull_away_speed, agent.speed)))
+            return tuple(found)
+        if self.brake > 0:
+            found.append(Hypothesis(-self.brake, 0.0))
+        if self.speed_up > 0:
+            found.append(Hypothesis(self.speed_up, agent.speed + self.speed_gain))
+        return tuple(found)
+
+    def rows(self, agents: Sequence[Agent], horizon: float, *, fixed: int = 0) -> HypothesisRows:
+        """Return every hypothesis of ``agents`` as :class:`HypothesisRows`.
+
+        Args:
+            agents: The agents.
+            horizon: The prediction horizon [s] (for each row's free end).
+            fixed: The first ``fixed`` agents keep the constant-speed hypothesis only (the
+                ego).
+        """
+        owner, acceleration, cap = [], [], []
+        for k, agent in enumerate(agents):
+            options = (Hypothesis(CONSTANT_SPEED, agent.speed),) if k < fixed else None
+            for hypothesis in options or self.hypotheses(agent):
+                owner.append(k)
+                acceleration.append(hypothesis.acceleration)
+                cap.append(hypothesis.cap)
+        s = np.array([agents[k].s for k in owner], dtype=float)
+        speed = np.array([agents[k].speed for k in owner], dtype=float)
+        rows = HypothesisRows(
+            ids=tuple(f"{agents[k].id}{ROW_SEPARATOR}{r}" for r, k in enumerate(owner)),
+            owner=np.array(owner, dtype=np.intp),
+            s=s,
+            speed=speed,
+            acceleration=np.array(acceleration, dtype=float),
+            cap=np.array(cap, dtype=float),
+        )
+        return rows
+
+
+@dataclass(frozen=True, eq=False)
+class HypothesisRows:
+    """The behaviour hypotheses of a scene as rows, grouped by agent.
+
+    Attributes:
+        ids: Row ids (agent id, a separator, row index), as the encounters name them.
+        owner: ``(rows,)`` index of each row's agent in the scene.
+        s: ``(rows,)`` start arc lengths [m].
+        speed: ``(rows,)`` start speeds [m/s].
+        acceleration: ``(rows,)`` held accelerations [m/s^2].
+        cap: ``(rows,)`` speeds at which the accelerations end [m/s].
+    """
+
+    ids: tuple[str, ...]
+    owner: NDArray[np.intp]
+    s: NDArray[np.float64]
+    speed: NDArray[np.float64]
+    acceleration: NDArray[np.float64]
+    cap: NDArray[np.float64]
+
+    def arclength(self, times: ArrayLike) -> NDArray[np.float64]:
+        """Return every row's arc lengths ``(rows, T)`` at ``times``."""
+        return hypothesis_arclength(self.s, self.speed, self.acceleration, self.cap, times)
+
+    def restrict(self, keep: Sequence[int]) -> HypothesisRows:
+        """Return the rows of the agents ``keep`` (scene indices), owners renumbered 0, 1, ..."""
+        mask = np.isin(self.owner, keep)
+        renumber = {old: new for new, old in enumerate(keep)}
+        owner = np.array([renumber[k] for k in self.owner[mask].tolist()], dtype=np.intp)
+        ids = tuple(key for key, m in zip(self.ids, mask.tolist(), strict=True) if m)
+        return HypothesisRows(
+            ids, owner, self.s[mask], self.speed[mask], self.acceleration[mask], self.cap[mask]
+        )
+
+
+def hypothesis_arclength(
+    s: ArrayLike,
+    speed: ArrayLike,
+    acceleration: ArrayLike,
+    cap: ArrayLike,
+    times: ArrayLike,
+) -> NDArray[np.float64]:
+    """Return the arc lengths ``(rows, T)`` of constant-acceleration motions at ``times``.
+
+    Each row starts at ``s`` with ``speed`` and holds ``acceleration`` until its speed reaches
+    ``cap`` (braking: 0), then keeps that speed; with ``acceleration`` 0 it is exactly the
+    constant-speed prediction ``s + speed * t``.
+    """
+    s, v, a, c = (np.asarray(x, dtype=float)[:, None] for x in (s, speed, acceleration, cap))
+    t = np.asarray(times, dtype=float)[None, :]
+    moving = a != 0.0
+    t_end = np.where(moving, np.maximum((c - v) / np.where(moving, a, 1.0), 0.0), 0.0)
+    held = np.minimum(t, t_end)
+    return s + v * t + a * (0.5 * held * held + t_end * (t - held))

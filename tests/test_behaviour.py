@@ -1,0 +1,145 @@
+"""Behaviour models beyond constant velocity (rs_gym.behaviour) in the filter."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rs_gym import Agent, ShadowingConfig, risk_shadowing, risk_shadowing_multipath
+from rs_gym.behaviour import BehaviourModel, Hypothesis, hypothesis_arclength
+from rs_gym.examples import grid_paths, random_scene, straight_path
+
+PATHS = grid_paths(blocks=1, spacing=60.0)
+PULL = BehaviourModel(pull_away=2.0, pull_away_speed=3.0)
+FULL = BehaviourModel(pull_away=2.0, pull_away_speed=3.0, brake=4.0, speed_up=1.0, speed_gain=4.0)
+
+
+def test_hypotheses_sample_the_interval_at_its_ends() -> None:
+    road = straight_path((0.0, 0.0), (100.0, 0.0))
+    standing = Agent("a", road, s=0.0, speed=0.2)
+    moving = Agent("b", road, s=0.0, speed=9.0)
+    assert FULL.hypotheses(standing) == (Hypothesis(0.0, 0.2), Hypothesis(2.0, 3.0))
+    assert FULL.hypotheses(moving) == (
+        Hypothesis(0.0, 9.0),
+        Hypothesis(-4.0, 0.0),
+        Hypothesis(1.0, 13.0),
+    )
+    assert BehaviourModel().hypotheses(moving) == (Hypothesis(0.0, 9.0),)
+    assert BehaviourModel().is_constant_speed and not PULL.is_constant_speed
+
+
+def test_constant_acceleration_motions_stop_at_their_cap() -> None:
+    t = np.arange(0.0, 8.01, 1.0)
+    arc = hypothesis_arclength([0.0, 0.0, 5.0], [0.0, 10.0, 5.0], [2.0, -4.0, 0.0], [3.0, 0, 5], t)
+    # pull away: 2 m/s^2 to 3 m/s (1.5 s, 2.25 m), then 3 m/s
+    np.testing.assert_allclose(arc[0], [0, 1, 3.75, 6.75, 9.75, 12.75, 15.75, 18.75, 21.75])
+    # brake from 10 m/s at 4 m/s^2: stands after 2.5 s and 12.5 m
+    np.testing.assert_allclose(arc[1], [0, 8, 12, 12.5, 12.5, 12.5, 12.5, 12.5, 12.5])
+    assert np.array_equal(arc[2], 5.0 + 5.0 * t)  # constant speed, exactly
+
+
+def _without_config(result: object) -> object:
+    return dataclasses.replace(result, config=None)  # type: ignore[type-var]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 12),
+    rule=st.sampled_from(["follower", "both"]),
+)
+def test_a_zero_interval_is_exactly_the_papers_filter(seed: int, n: int, rule: str) -> None:
+    ego, others = random_scene(n, np.random.default_rng(seed), paths=PATHS)
+    paper = risk_shadowing(ego, others, ShadowingConfig(rear_end=rule))
+    zero = risk_shadowing(ego, others, ShadowingConfig(rear_end=rule, behaviour=BehaviourModel()))
+    assert _without_config(zero) == _without_config(paper)
+
+
+def _queue(truck_speed: float) -> tuple[Agent, list[Agent]]:
+    # A truck rolls slowly (or stands) on a road the ego is about to cross; a car stands
+    # queued 1 m behind it.
+    road = straight_path((-100.0, 0.0), (100.0, 0.0))
+    ego = Agent("ego", straight_path((10.0, -60.0), (10.0, 60.0)), s=45.0, speed=8.0)
+    truck = Agent("truck", road, s=98.0, speed=truck_speed, length=12.0, width=2.5)
+    car = Agent("car", road, s=98.0 - 6.0 - 2.25 - 1.0, speed=0.0)
+    return ego, [car, truck]
+
+
+def test_a_queued_car_that_may_pull_away_is_shadowed_by_the_truck_it_waits_for() -> None:
+    ego, others = _queue(truck_speed=1.5)
+    paper = risk_shadowing(ego, others)
+    assert paper.reason["car"] == "out_of_reach"  # constant speed: it stays where it is
+    result = risk_shadowing(ego, others, ShadowingConfig(behaviour=PULL))
+    assert result.reason == {"car": "shadowed", "truck": "relevant"}
+    assert result.blocked_by["car"] == "truck"
+    lo, hi = result.reachability["car"]
+    point = result.collision_points["car"][0]
+    assert point.other == "truck" and lo < hi == point.l  # it pulls away into the truck's back
+
+
+def test_a_blocker_that_may_speed_away_casts_no_shadow() -> None:
+    ego, others = _queue(truck_speed=1.5)
+    result = risk_shadowing(ego, others, ShadowingConfig(behaviour=FULL))
+    # The truck may speed up by 4 m/s: then the car pulling away to 3 m/s never reaches it,
+    # so the truck does not surely stay in its way, and the car may reach the ego.
+    assert result.reason["car"] == "relevant"
+    assert result.blocked_by["car"] is None
+
+
+def test_a_queue_that_pulls_away_together_is_no_shadow() -> None:
+    ego, others = _queue(truck_speed=0.0)
+    # Both stand; each may pull away at 2 m/s^2 to 3 m/s. If both do, the car follows the
+    # truck 1 m behind and never hits it: the truck does not surely block it.
+    result = risk_shadowing(ego, others, ShadowingConfig(behaviour=PULL))
+    assert result.reason["car"] == "relevant"
+    assert risk_shadowing(ego, others).reason["car"] == "out_of_reach"
+
+
+def test_an_agent_is_kept_if_any_hypothesis_reaches_the_ego() -> None:
+    # A car 60 m before a crossing at 5 m/s: at constant speed it gets 40 m in the horizon,
+    # not to the ego's road. If it speeds up by 4 m/s at 1 m/s^2, it gets 64 m: across.
+    ego = Agent("ego", straight_path((0.0, -100.0), (0.0, 100.0)), s=60.0, speed=10.0)
+    car = Agent("car", straight_path((-100.0, -2.0), (100.0, -2.0)), s=40.0, speed=5.0)
+    assert risk_shadowing(ego, [car]).reason == {"car": "out_of_reach"}
+    faster = BehaviourModel(speed_up=1.0, speed_gain=4.0)
+    result = risk_shadowing(ego, [car], ShadowingConfig(behaviour=faster))
+    assert result.relevant == ("car",)
+    assert result.reachability["car"][1] == pytest.approx(104.0)
+
+
+def test_the_cost_is_polynomial_in_queued_agents() -> None:
+    # Ten queued cars on one road: the multipath enumeration needed 2^10 joint hypotheses
+    # (and refused); per-agent hypotheses need pairs x 2 x 2 encounters.
+    road = straight_path((-200.0, 0.0), (100.0, 0.0))
+    ego = Agent("ego", straight_path((10.0, -60.0), (10.0, 60.0)), s=45.0, speed=8.0)
+    truck = Agent("truck", road, s=198.0, speed=1.5, length=12.0, width=2.5)
+    queue = [Agent(f"q{k}", road, s=188.0 - 6.0 * k, speed=0.0) for k in range(10)]
+    with pytest.raises(ValueError, match="exceed max_combinations"):
+        risk_shadowing_multipath(ego, [*([a, dataclasses.replace(a, speed=3.0)] for a in queue)])
+    result = risk_shadowing(ego, [*queue, truck], ShadowingConfig(behaviour=PULL))
+    assert set(result.filtered) == {f"q{k}" for k in range(10)}
+    assert result.blocked_by["q0"] == "truck"  # the first waits for the rolling truck
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("pull_away", -1.0), ("brake", float("nan")), ("speed_up", "1"), ("stopped", float("inf"))],
+)
+def test_bad_behaviour_settings_name_the_field(field: str, value: object) -> None:
+    with pytest.raises(ValueError, match=rf"BehaviourModel\.{field}"):
+        BehaviourModel(**{field: value})
+
+
+def test_behaviour_settings_that_contradict_each_other() -> None:
+    with pytest.raises(ValueError, match="pull_away_speed"):
+        BehaviourModel(pull_away=2.0, pull_away_speed=0.3)
+    with pytest.raises(ValueError, match="speed_gain"):
+        BehaviourModel(speed_up=1.0, speed_gain=0.0)
+    with pytest.raises(ValueError, match="cannot be combined"):
+        ShadowingConfig(behaviour=PULL, expiring_shadows=True)
+    with pytest.raises(ValueError, match=r"ShadowingConfig\.behaviour"):
+        ShadowingConfig(behaviour={"pull_away": 2.0})  # type: ignore[arg-type]
