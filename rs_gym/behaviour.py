@@ -197,6 +197,25 @@ class HypothesisRows:
         """Return every row's arc lengths ``(rows, T)`` at ``times``."""
         return hypothesis_arclength(self.s, self.speed, self.acceleration, self.cap, times)
 
+    def travelled(self, times: ArrayLike) -> NDArray[np.float64]:
+        """Return every row's distance from its start ``(rows, T)`` at ``times`` [m]."""
+        return hypothesis_arclength(
+            np.zeros_like(self.s), self.speed, self.acceleration, self.cap, times
+        )
+
+    def speeds(self, times: ArrayLike) -> NDArray[np.float64]:
+        """Return every row's speed ``(rows, T)`` at ``times`` [m/s]."""
+        t = np.asarray(times, dtype=float)[None, :]
+        v, a, c = (x[:, None] for x in (self.speed, self.acceleration, self.cap))
+        moving = a != 0.0
+        t_end = np.where(moving, np.maximum((c - v) / np.where(moving, a, 1.0), 0.0), 0.0)
+        return v + a * np.minimum(t, t_end)
+
+    @property
+    def starts(self) -> NDArray[np.intp]:
+        """Index of every agent's first row (rows are grouped by agent)."""
+        return np.searchsorted(self.owner, np.arange(int(self.owner.max()) + 1))
+
     def restrict(self, keep: Sequence[int]) -> HypothesisRows:
         """Return the rows of the agents ``keep`` (scene indices), owners renumbered 0, 1, ..."""
         mask = np.isin(self.owner, keep)

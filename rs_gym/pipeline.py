@@ -59,6 +59,7 @@ import numpy as np
 import shapely
 
 from rs_gym.agent import Agent
+from rs_gym.behaviour import BehaviourModel
 from rs_gym.config import ShadowingConfig
 from rs_gym.footprint import agent_footprints, path_bands
 from rs_gym.multipath import risk_shadowing_multipath
@@ -125,6 +126,10 @@ class PipelineConfig:
         stop_speed: A plan whose final speed is below this stops [m/s].
         stop_horizon_factor: The stop check looks this many filter horizons ahead.
         pull_away: The pull-away hypothesis of queued agents, or None.
+        behaviour: Beyond the paper: the other agents' behaviour model
+            (:mod:`rs_gym.behaviour`), used by the filter and the planner alike; it replaces
+            ``pull_away`` and ``stop_check`` (they cannot be combined with it). None:
+            constant speed.
 
     Raises:
         ValueError: If a field has the wrong type or range (naming the field).
@@ -139,8 +144,20 @@ class PipelineConfig:
     stop_speed: float = 0.5
     stop_horizon_factor: int = 2
     pull_away: PullAway | None = field(default_factory=PullAway)
+    behaviour: BehaviourModel | None = None
 
     def __post_init__(self) -> None:
+        if self.behaviour is not None:
+            if not isinstance(self.behaviour, BehaviourModel):
+                raise ValueError(
+                    "PipelineConfig.behaviour must be a BehaviourModel or None, got"
+                    f" {type(self.behaviour).__name__}"
+                )
+            if self.pull_away is not None or self.stop_check:
+                raise ValueError(
+                    "PipelineConfig.behaviour replaces pull_away and stop_check: set"
+                    " pull_away=None and stop_check=False with it"
+                )
         if not isinstance(self.planner, PlannerConfig):
             raise ValueError(
                 f"PipelineConfig.planner must be a PlannerConfig, got {type(self.planner).__name__}"
@@ -267,15 +284,23 @@ class ShadowedPlanner:
         planner = self._planner_for(v_max)
         others = tuple(others)
         config = self.config
+        behaviour = config.behaviour
         starts = self._pull_away(others)
         if config.filter is None:
-            plan = planner.plan(ego, self._planned(others, starts), acceleration=acceleration)
+            plan = planner.plan(
+                ego, self._planned(others, starts), acceleration=acceleration, behaviour=behaviour
+            )
             return Decision(plan, None, (), (), {}, starts)
-        result, relevant = self._filter(ego, others, starts, config.filter)
+        shadowing = config.filter
+        if behaviour is not None:
+            shadowing = dataclasses.replace(shadowing, behaviour=behaviour)
+        result, relevant = self._filter(ego, others, starts, shadowing)
 
         def replan() -> Plan:
             seen = [a for a in others if a.id in relevant]
-            return planner.plan(ego, self._planned(seen, starts), acceleration=acceleration)
+            return planner.plan(
+                ego, self._planned(seen, starts), acceleration=acceleration, behaviour=behaviour
+            )
 
         plan = replan()
         checks: list[ShadowingResult] = []
@@ -284,7 +309,7 @@ class ShadowedPlanner:
             if top <= ego.speed + config.speed_tolerance:
                 break
             check_result, check = self._filter(
-                dataclasses.replace(ego, speed=top), others, starts, config.filter
+                dataclasses.replace(ego, speed=top), others, starts, shadowing
             )
             checks.append(check_result)
             if check <= relevant:

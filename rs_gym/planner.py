@@ -68,6 +68,7 @@ from numpy.typing import NDArray
 
 from rs_gym._validation import check_finite, check_non_negative, check_positive
 from rs_gym.agent import Agent, check_agents
+from rs_gym.behaviour import BehaviourModel, HypothesisRows
 from rs_gym.prediction import predict_poses, time_grid
 from rs_gym.risk import (
     collision_severity,
@@ -363,7 +364,14 @@ class RiskMapsPlanner:
             profiles[1:] = np.where(above, back, profiles[1:])
         return profiles
 
-    def plan(self, ego: Agent, others: Sequence[Agent], *, acceleration: float = 0.0) -> Plan:
+    def plan(
+        self,
+        ego: Agent,
+        others: Sequence[Agent],
+        *,
+        acceleration: float = 0.0,
+        behaviour: BehaviourModel | None = None,
+    ) -> Plan:
         """Plan the ego's velocity along its path.
 
         Args:
@@ -371,6 +379,10 @@ class RiskMapsPlanner:
             others: The other agents to consider (all of them for the baseline, the relevant
                 ones with risk shadowing). The result does not depend on their order.
             acceleration: The ego's current acceleration [m/s^2], so the first jerk counts.
+            behaviour: Beyond the paper: the others' behaviour model
+                (:mod:`rs_gym.behaviour`): every hypothesis of an agent is predicted, and at
+                each time the agent's collision rate is that of its closest hypothesis (one
+                vehicle, counted once). None: constant speed.
 
         Returns:
             The :class:`Plan`.
@@ -394,6 +406,7 @@ class RiskMapsPlanner:
             [a for a, y in zip(ranked, yielding, strict=True) if not y],
             profiles,
             ego.s + travelled,
+            behaviour,
         )
         if np.any(yielding):  # followers brake for the ego: no risk, their gap now
             full_risk = np.zeros((len(profiles), len(ranked)))
@@ -434,6 +447,7 @@ class RiskMapsPlanner:
         others: Sequence[Agent],
         profiles: NDArray[np.float64],
         arclength: NDArray[np.float64],
+        behaviour: BehaviourModel | None = None,
     ) -> tuple[NDArray[np.float64], ...]:
         """Return ``(agent_risk, curve_risk, no_event, min_gap)`` of every candidate.
 
@@ -451,7 +465,10 @@ class RiskMapsPlanner:
         )
         c_sev = collision_severity(speed, base=cfg.severity_base, gain=cfg.severity_gain)
         if others:
-            gap, rel_speed = _gaps(ego, others, self._times[1:], ego_xy, ego_dir, speed, cfg)
+            rows = None
+            if behaviour is not None:
+                rows = behaviour.rows(others, cfg.horizon)
+            gap, rel_speed = _gaps(ego, others, self._times[1:], ego_xy, ego_dir, speed, cfg, rows)
             rates = gap_rate(gap, rate=cfg.collision_rate, beta=cfg.collision_beta, d_min=cfg.d_min)
             sev = collision_severity(rel_speed, base=cfg.severity_base, gain=cfg.severity_gain)
             min_gap = np.minimum(gap.min(axis=-1), _initial_gap(ego, others))
@@ -527,8 +544,15 @@ def _gaps(
     ego_dir: NDArray[np.float64],
     ego_speed: NDArray[np.float64],
     cfg: PlannerConfig,
+    rows: HypothesisRows | None = None,
+    *,
+    travelled: NDArray[np.float64] | None = None,
+    speeds: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Footprint gaps and relative speeds ``(C, N, K)`` of the ego's candidates to every agent.
+
+    With behaviour ``rows`` every hypothesis is predicted, and each agent's gap is the
+    smallest over its hypotheses, with the largest relative speed among those attaining it.
 
     Every other footprint is lengthened by ``2 * speed_uncertainty * speed * t`` along its
     heading (centre unchanged): a constant-speed prediction is uncertain along the path, not
@@ -536,9 +560,31 @@ def _gaps(
     matter; farther, the bounding-circle gap (a lower bound of the exact one) is used, where
     the rate is below ``collision_rate * exp(-_RATE_EXPONENT)`` anyway.
     """
-    _, xy, direction = predict_poses(others, times)  # (N, K, 2)
-    speed = np.array([a.speed for a in others])[None, :, None]
-    stretch = 2.0 * cfg.speed_uncertainty * speed * times
+    if rows is not None:
+        gap, rel_speed = _gaps(
+            ego,
+            [others[k] for k in rows.owner.tolist()],
+            times,
+            ego_xy,
+            ego_dir,
+            ego_speed,
+            cfg,
+            travelled=rows.travelled(times),
+            speeds=rows.speeds(times),
+        )
+        starts = rows.starts
+        closest = np.minimum.reduceat(gap, starts, axis=1)
+        attains = np.where(gap == closest[:, rows.owner], rel_speed, -np.inf)
+        return closest, np.maximum.reduceat(attains, starts, axis=1)
+    if travelled is None:
+        _, xy, direction = predict_poses(others, times)  # (N, K, 2)
+        speed = np.array([a.speed for a in others])[None, :, None]
+        stretch = 2.0 * cfg.speed_uncertainty * speed * times
+    else:
+        arc = np.array([a.s for a in others])[:, None] + travelled
+        _, xy, direction = predict_poses(others, times, arc)
+        speed = speeds[None]
+        stretch = 2.0 * cfg.speed_uncertainty * travelled[None]
     length = np.array([a.length for a in others])[None, :, None] + stretch  # (1, N, K)
     width = np.broadcast_to(np.array([a.width for a in others])[None, :, None], length.shape)
     rel_v = ego_speed[:, None, :, None] * ego_dir[:, None] - speed[..., None] * direction[None]

@@ -143,3 +143,34 @@ def test_behaviour_settings_that_contradict_each_other() -> None:
         ShadowingConfig(behaviour=PULL, expiring_shadows=True)
     with pytest.raises(ValueError, match=r"ShadowingConfig\.behaviour"):
         ShadowingConfig(behaviour={"pull_away": 2.0})  # type: ignore[arg-type]
+
+
+# --- in the planner ------------------------------------------------------------------------
+
+
+def test_a_zero_interval_is_the_papers_planner() -> None:
+    from rs_gym import RiskMapsPlanner
+
+    planner = RiskMapsPlanner()
+    for seed in range(20):
+        ego, others = random_scene(2 + seed % 6, np.random.default_rng(seed), paths=PATHS)
+        paper = planner.plan(ego, others)
+        zero = planner.plan(ego, others, behaviour=BehaviourModel())
+        # The same numbers up to rounding (the uncertainty stretch is summed in another order).
+        np.testing.assert_allclose(zero.cost, paper.cost, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(zero.agent_risk, paper.agent_risk, rtol=1e-12, atol=1e-300)
+        np.testing.assert_allclose(zero.min_gap, paper.min_gap, rtol=1e-12, atol=1e-12)
+        assert zero.index == paper.index
+
+
+def test_the_planner_brakes_for_a_car_that_may_pull_away_and_counts_it_once() -> None:
+    from rs_gym import PlannerConfig, RiskMapsPlanner
+
+    # A car stands 8 m before the crossing the ego reaches in 2.5 s.
+    ego = Agent("ego", straight_path((0.0, -60.0), (0.0, 60.0)), s=40.0, speed=8.0)
+    car = Agent("car", straight_path((-60.0, 0.0), (60.0, 0.0)), s=52.0, speed=0.0)
+    planner = RiskMapsPlanner(PlannerConfig(v_max=8.0))
+    assert planner.plan(ego, [car]).acceleration == 0.0  # it stays: nothing to do
+    plan = planner.plan(ego, [car], behaviour=PULL)
+    assert plan.acceleration < 0.0
+    assert plan.agent_ids == ("car",) and plan.agent_risk.shape == (len(plan.cost), 1)

@@ -167,3 +167,19 @@ def test_pull_away_speed_must_be_a_positive_speed(bad: object) -> None:
 def test_config_must_be_a_pipeline_config() -> None:
     with pytest.raises(ValueError, match="PipelineConfig"):
         ShadowedPlanner(ShadowingConfig())  # type: ignore[arg-type]
+
+
+def test_a_behaviour_model_reaches_the_filter_and_the_planner() -> None:
+    from rs_gym.behaviour import BehaviourModel
+
+    model = BehaviourModel(pull_away=2.0)
+    config = PipelineConfig(behaviour=model, pull_away=None, stop_check=False)
+    ego, others = _queue(van_ahead=True)
+    decision = ShadowedPlanner(config).decide(ego, others, v_max=8.0)
+    assert decision.result.config.behaviour == model
+    assert decision.hypotheses == {}  # no "@start" agents: the planner counts the car once
+    assert "car" in decision.plan.agent_ids
+    assert not any(key.endswith("@start") for key in decision.plan.agent_ids)
+    assert decision.acceleration < 0.0  # the car may pull away into the ego's way
+    with pytest.raises(ValueError, match="replaces pull_away and stop_check"):
+        PipelineConfig(behaviour=model)
