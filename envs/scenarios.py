@@ -42,6 +42,7 @@ SOUTH_WEST = ("o0", "ir0", "il1", "o1")  # left turn
 WEST_NORTH = ("o1", "ir1", "il2", "o2")  # left turn
 NORTH_EAST = ("o2", "ir2", "il3", "o3")  # left turn
 EAST_NORTH = ("o3", "ir3", "il2", "o2")  # right turn
+NORTH_WEST = ("o2", "ir2", "il1", "o1")  # right turn
 STRAIGHT_ROAD = ("a", "b")  # envs.road.straight_network()
 
 
@@ -277,24 +278,45 @@ def resolve_scenario(value: Any, builtins: Mapping[str, ScenarioSpec]) -> Scenar
 
 # Intersection scenarios. Arc lengths along the straight routes: the approach lane ends at
 # 100 m, the intersection centre is at 111 m, the crossing lanes (2 m either side of the
-# centre) at 109 m and 113 m. Along the left turn the arc spans 100 ... 120.4 m.
+# centre) at 109 m and 113 m. Along the left turn (radius 13 m) the arc spans 100 ... 120.4 m,
+# along the right turn (radius 9 m) 100 ... 114.1 m.
+#
+# Each scene is one of the paper's group interactions (Fig. 1, 5, 6): the fast car is held up by
+# the truck before it reaches the ego's way (at reset the car's reachability area ends at its
+# collision point with the truck, reason "shadowed"), and the truck itself moves toward the
+# ego's way, so its reachability area touches the ego's (reason "relevant"): the filter keeps
+# the truck and drops the car, a group interaction, not a reach filter. The truck reaches the
+# ego's way only after the ego has passed it (but within the 8 s horizon), so the
+# risk-shadowing ego, which plans with the truck, keeps its speed, while the baseline, which
+# also sees the car at its current speed, changes its behaviour (tests/test_constellations.py).
+# That window is narrow. Measured in crossing and following: 1 m more truck start or 0.2 m/s
+# more truck speed and the truck makes the ego react (0.5 m/s^2); 1.5 m and 0.3 m/s less and
+# the truck is out of reach at reset. truck_obstruction tolerates +-1 m and +0.2 m/s; at
+# -0.2 m/s its truck is out of reach at reset.
+#
+# Randomization (``randomize=True``): ego start +-2 m, speed +-0.5 m/s (+-0.3 in turning: from
+# about 5.2 m/s on, the planner's curve term brakes gently in the 13 m turn); car start +-3 m
+# (+-4 in truck_obstruction), speed +-1 m/s; truck start +-1 m, speed +-0.2 or +-0.3 m/s. These
+# ranges are wider than the nominal window above on purpose: the randomized suites test safety
+# and goal rates over nearby scenes, where the truck may be out of reach or make the ego react.
 INTERSECTION_SCENARIOS: dict[str, ScenarioSpec] = {
     "truck_obstruction": ScenarioSpec(
         name="truck_obstruction",
         description=(
             "The paper's introduction example (Fig. 1, 5): the ego crosses south to north; a"
             " fast car approaches from the west behind a truck that is already turning left"
-            " (west to north) on the intersection space and stands in the car's way; the ego"
-            " can keep its speed and cross first."
+            " (west to north, 1.1 m/s) on the intersection space and stands in the car's way;"
+            " the truck merges into the ego's exit lane only after the ego has passed, so the"
+            " ego can keep its speed and cross first."
         ),
         ego=AgentSpec("ego", SOUTH_NORTH, start=79.0, speed=8.0, start_range=2.0, speed_range=0.5),
         others=(
-            AgentSpec("car", WEST_EAST, start=54.0, speed=14.0, start_range=4.0, speed_range=1.0),
+            AgentSpec("car", WEST_EAST, start=52.0, speed=14.0, start_range=4.0, speed_range=1.0),
             AgentSpec(
                 "truck",
                 WEST_NORTH,
                 start=98.0,
-                speed=1.5,
+                speed=1.1,
                 kind="truck",
                 start_range=1.0,
                 speed_range=0.2,
@@ -305,17 +327,19 @@ INTERSECTION_SCENARIOS: dict[str, ScenarioSpec] = {
     "crossing": ScenarioSpec(
         name="crossing",
         description=(
-            "Fig. 6, crossing: the ego crosses west to east, a fast car comes from the north,"
-            " a truck crossing east to west blocks the car before the car reaches the ego's lane."
+            "Fig. 6, crossing: the ego crosses west to east; a fast car comes from the south"
+            " (the ego's right) behind a truck that turns left (south to west) across the ego's"
+            " way, so the car is held up by the truck before it reaches the ego's lane; the"
+            " truck reaches the ego's lane only after the ego has crossed."
         ),
         ego=AgentSpec("ego", WEST_EAST, start=75.0, speed=10.0, start_range=2.0, speed_range=0.5),
         others=(
-            AgentSpec("car", NORTH_SOUTH, start=68.0, speed=12.0, start_range=3.0, speed_range=1.0),
+            AgentSpec("car", SOUTH_NORTH, start=55.0, speed=12.0, start_range=3.0, speed_range=1.0),
             AgentSpec(
                 "truck",
-                EAST_WEST,
-                start=106.0,
-                speed=2.5,
+                SOUTH_WEST,
+                start=88.0,
+                speed=1.9,
                 kind="truck",
                 start_range=1.0,
                 speed_range=0.3,
@@ -328,21 +352,21 @@ INTERSECTION_SCENARIOS: dict[str, ScenarioSpec] = {
         description=(
             "Fig. 6, following: the ego drives straight south to north; a fast car from the"
             " east would turn right into the ego's exit lane (and end up in the same lane as"
-            " the ego), but it is stuck behind a truck that waits at the stop line and pulls"
-            " out at 8 s."
+            " the ego), but it is stuck behind a truck that creeps up to the intersection and"
+            " across it (east to west, 2.5 m/s), reaching the ego's lane only after the ego has"
+            " passed."
         ),
         ego=AgentSpec("ego", SOUTH_NORTH, start=79.0, speed=8.0, start_range=2.0, speed_range=0.5),
         others=(
-            AgentSpec("car", EAST_NORTH, start=44.0, speed=13.0, start_range=3.0, speed_range=1.0),
+            AgentSpec("car", EAST_NORTH, start=46.0, speed=12.5, start_range=3.0, speed_range=1.0),
             AgentSpec(
                 "truck",
                 EAST_WEST,
-                start=94.0,
-                speed=0.0,
+                start=84.0,
+                speed=2.5,
                 kind="truck",
-                desired_speed=0.0,
-                events=(ScriptedEvent(8.0, 1.0, 8.0),),
                 start_range=1.0,
+                speed_range=0.3,
             ),
         ),
         goal=141.0,
@@ -350,22 +374,22 @@ INTERSECTION_SCENARIOS: dict[str, ScenarioSpec] = {
     "turning": ScenarioSpec(
         name="turning",
         description=(
-            "Fig. 6, turning: the ego turns left (south to west) across the oncoming lane; the"
-            " fast oncoming car is stuck behind a truck that waits at the stop line to turn"
-            " left (north to east) and pulls out at 8 s."
+            "Fig. 6, turning: the ego turns left (south to west) across the oncoming lane at"
+            " 5 m/s (1.9 m/s^2 lateral in the 13 m turn); the fast oncoming car is stuck behind"
+            " a truck that turns right (north to west, 2 m/s) into the ego's exit lane, which it"
+            " reaches only after the ego has passed."
         ),
-        ego=AgentSpec("ego", SOUTH_WEST, start=80.0, speed=8.0, start_range=2.0, speed_range=0.5),
+        ego=AgentSpec("ego", SOUTH_WEST, start=89.0, speed=5.0, start_range=2.0, speed_range=0.3),
         others=(
-            AgentSpec("car", NORTH_SOUTH, start=50.0, speed=13.0, start_range=3.0, speed_range=1.0),
+            AgentSpec("car", NORTH_SOUTH, start=40.0, speed=13.0, start_range=3.0, speed_range=1.0),
             AgentSpec(
                 "truck",
-                NORTH_EAST,
-                start=94.0,
-                speed=0.0,
+                NORTH_WEST,
+                start=88.0,
+                speed=2.0,
                 kind="truck",
-                desired_speed=0.0,
-                events=(ScriptedEvent(8.0, 1.0, 6.0),),
                 start_range=1.0,
+                speed_range=0.3,
             ),
         ),
         goal=140.0,

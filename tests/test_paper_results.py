@@ -73,9 +73,11 @@ def test_truck_obstruction_filters_the_car_while_the_truck_blocks_it() -> None:
 
 
 def test_truck_obstruction_with_shadowing_keeps_its_speed_and_crosses_first() -> None:
+    # The planner sees the truck (relevant: it merges into the ego's exit lane), but the truck
+    # gets there only after the ego has passed: "keep speed" wins at every decision.
     record = episode("intersection", "truck_obstruction", SHADOWING)
     assert record.goal_reached and not record.collided
-    assert np.max(np.abs(_acceleration(record))) <= 0.5 + 1e-6  # float32 actions
+    assert np.max(np.abs(_acceleration(record))) <= 0.1
     ego_cleared, car_reached = _passage_times(record, "car")
     assert ego_cleared < car_reached
 
@@ -96,17 +98,39 @@ def test_truck_obstruction_baseline_accelerates_then_brakes_back_to_its_speed() 
     assert ego_cleared < car_reached  # it crossed ahead of the car
 
 
+def test_truck_obstruction_baseline_accelerates_from_the_first_decision() -> None:
+    # The paper's Fig. 5 baseline "accelerates from 0 to 3 seconds": ours accelerates at the
+    # first decision (no initial brake), its speed peaks before 3.5 s, and it ends within
+    # 0.5 m/s of its start speed.
+    record = episode("intersection", "truck_obstruction", BASELINE)
+    a, speed, times = _acceleration(record), record.series("speed"), record.series("time")
+    top = int(np.argmax(speed))
+    assert a[1] >= 1.0  # a[0] is the reset state, a[1] the first decision's acceleration
+    assert np.all(a[: top + 1] >= 0.0)
+    assert times[top] < 3.5
+    assert record.goal_reached and speed[-1] == pytest.approx(speed[0], abs=0.5)
+
+
 @pytest.mark.xfail(
     strict=True,
-    reason="our baseline first brakes (-2 m/s^2 for 0.2 s), then accelerates (+2 m/s^2) ahead of"
-    " the car and brakes back toward its speed (-0.5 m/s^2 from 2.7 s), crossing first; the paper's"
-    " baseline accelerates from the start",
+    reason="the baseline accelerates at +2 m/s^2 from the first decision but only for 0.4 s"
+    " (8.0 -> 8.55 m/s, peak at 0.6 s): the car brakes behind the truck from the start, so its"
+    " constant-speed prediction stops threatening the ego within a second; the baseline then"
+    " decelerates for 0.4 s (-0.5 m/s^2) to 8.35 m/s and keeps that (0.35 m/s over v_max costs"
+    " less than another step of the candidate grid). The paper decelerates from 3 to 8 s. In"
+    " about 800 sampled truck_obstruction scenes (ego start 50-80 m, car start 5-70 m at"
+    " 10-15 m/s, truck start 84-102 m at 0.5-3.5 m/s) the baseline decelerated for 2 s or"
+    " more after accelerating first only where the truck itself threatened the ego (truck"
+    " speed >= 2.5 m/s), and there the risk-shadowing ego, which sees the truck, reacted too",
 )
 def test_truck_obstruction_baseline_accelerates_then_brakes_back() -> None:
-    a = _acceleration(episode("intersection", "truck_obstruction", BASELINE))
-    first_strong = np.nonzero(np.abs(a) >= 1.0)[0][0]
-    assert a[first_strong] > 0.0
-    assert np.min(a[first_strong:]) < 0.0
+    record = episode("intersection", "truck_obstruction", BASELINE)
+    a, speed, times = _acceleration(record), record.series("speed"), record.series("time")
+    top = int(np.argmax(speed))
+    assert a[1] > 0.0 and np.all(a[: top + 1] >= 0.0)  # accelerates first, no initial brake
+    assert times[top] < 3.5
+    assert np.sum(a[top:] < 0.0) * 0.1 >= 2.0  # then decelerates for at least 2 s
+    assert speed[-1] == pytest.approx(speed[0], abs=0.5)
 
 
 # --- crossing, following, turning: Fig. 6 -------------------------------------------------------
