@@ -35,7 +35,10 @@ hypotheses, the car's pulling-away hypothesis would have run on, and the car wou
 
 Example:
     >>> from rs_gym.examples import straight_path
-    >>> from rs_gym.agent import Agent
+    >>> import shapely
+
+from rs_gym.agent import Agent
+from rs_gym.footprint import agent_footprints, path_bands
     >>> model = BehaviourModel(pull_away=2.0, pull_away_speed=3.0, brake=4.0)
     >>> road = straight_path((0.0, 0.0), (100.0, 0.0))
     >>> [h.acceleration for h in model.hypotheses(Agent("car", road, s=10.0, speed=0.0))]
@@ -47,15 +50,23 @@ Example:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from rs_gym.agent import Agent
+from rs_gym.footprint import agent_footprints, path_bands
 
-__all__ = ["BehaviourModel", "Hypothesis", "HypothesisRows", "hypothesis_arclength"]
+__all__ = [
+    "BehaviourModel",
+    "Hypothesis",
+    "HypothesisRows",
+    "hypothesis_arclength",
+    "queued_agents",
+]
 
 ROW_SEPARATOR = "\x1f"  # row ids: "<agent id>\x1f<row index>"
 
@@ -69,6 +80,44 @@ def _non_negative(name: str, value: object) -> float:
     ):
         raise ValueError(f"BehaviourModel.{name} must be a finite number >= 0, got {value!r}")
     return float(value)
+
+
+def queued_agents(
+    agents: Sequence[Agent],
+    *,
+    stopped: float,
+    queue_gap: float,
+    d_thr: float,
+    skip: int = 0,
+) -> set[str]:
+    """Return the ids of the *queued* agents: standing, with another agent just ahead.
+
+    Queued: slower than ``stopped``, with another agent (not one of the first ``skip``, the
+    ego) within ``d_thr`` of the ``queue_gap`` metres of its path in front of its front bumper,
+    as wide as the agent. It waits for that agent and will pull away when it goes; an agent
+    standing with a free way ahead (a truck at a stop line) or waiting for the ego may wait
+    for a reason the ego cannot see.
+
+    Args:
+        agents: The scene.
+        stopped: Speed below which an agent stands [m/s].
+        queue_gap: Length of the way ahead that is checked [m].
+        d_thr: Distance that counts as "in the way" [m].
+        skip: The first ``skip`` agents are never queued and never count as ahead.
+    """
+    candidates = [a for a in agents[skip:] if a.speed < stopped]
+    others = list(agents[skip:])
+    if not candidates or len(others) < 2:
+        return set()
+    bodies = agent_footprints(others)
+    fronts = np.array([a.s + 0.5 * a.length for a in candidates])
+    ways = path_bands(candidates, fronts, fronts + queue_gap, [0.5 * a.width for a in candidates])
+    found = set()
+    for agent, way in zip(candidates, ways, strict=True):
+        ahead = [body for other, body in zip(others, bodies, strict=True) if other is not agent]
+        if np.any(shapely.distance(way, ahead) < d_thr):
+            found.add(agent.id)
+    return found
 
 
 @dataclass(frozen=True)
@@ -101,6 +150,10 @@ class BehaviourModel:
         speed_up: A moving agent may speed up at this acceleration [m/s^2]; 0: it does not.
         speed_gain: ... by at most this much [m/s].
         stopped: An agent slower than this counts as standing [m/s].
+        queued_only: Only a *queued* standing agent may pull away (:func:`queued_agents`:
+            another agent stands just ahead of it, which it waits for); one standing with a
+            free way ahead keeps constant speed. False: every standing agent may.
+        queue_gap: The way ahead checked for ``queued_only`` [m].
 
     Raises:
         ValueError: If a value is negative, NaN/inf or not a number (naming the field), or a
@@ -114,10 +167,24 @@ class BehaviourModel:
     speed_up: float = 0.0
     speed_gain: float = 2.0
     stopped: float = 0.5
+    queued_only: bool = False
+    queue_gap: float = 10.0
 
     def __post_init__(self) -> None:
-        for name in ("pull_away", "pull_away_speed", "brake", "speed_up", "speed_gain", "stopped"):
+        for name in (
+            "pull_away",
+            "pull_away_speed",
+            "brake",
+            "speed_up",
+            "speed_gain",
+            "stopped",
+            "queue_gap",
+        ):
             object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+        if not isinstance(self.queued_only, bool):
+            raise ValueError(
+                f"BehaviourModel.queued_only must be True or False, got {self.queued_only!r}"
+            )
         if self.pull_away > 0 and self.pull_away_speed <= self.stopped:
             raise ValueError(
                 f"BehaviourModel.pull_away_speed ({self.pull_away_speed}) must exceed stopped"
@@ -131,11 +198,16 @@ class BehaviourModel:
         """True when every agent keeps the one constant-speed hypothesis (the paper)."""
         return self.pull_away == 0 and self.brake == 0 and self.speed_up == 0
 
-    def hypotheses(self, agent: Agent) -> tuple[Hypothesis, ...]:
-        """Return the agent's hypotheses, constant speed first."""
+    def hypotheses(self, agent: Agent, *, queued: bool = True) -> tuple[Hypothesis, ...]:
+        """Return the agent's hypotheses, constant speed first.
+
+        Args:
+            agent: The agent.
+            queued: Whether it is queued (matters with ``queued_only``).
+        """
         found = [Hypothesis(CONSTANT_SPEED, agent.speed)]
         if agent.speed < self.stopped:
-            if self.pull_away > 0:
+            if self.pull_away > 0 and (queued or not self.queued_only):
                 found.append(Hypothesis(self.pull_away, max(self.pull_away_speed, agent.speed)))
             return tuple(found)
         if self.brake > 0:
@@ -144,19 +216,34 @@ class BehaviourModel:
             found.append(Hypothesis(self.speed_up, agent.speed + self.speed_gain))
         return tuple(found)
 
-    def rows(self, agents: Sequence[Agent], horizon: float, *, fixed: int = 0) -> HypothesisRows:
+    def rows(
+        self,
+        agents: Sequence[Agent],
+        *,
+        fixed: int = 0,
+        queued: Collection[str] | None = None,
+        d_thr: float = 1.0,
+    ) -> HypothesisRows:
         """Return every hypothesis of ``agents`` as :class:`HypothesisRows`.
 
         Args:
             agents: The agents.
-            horizon: The prediction horizon [s] (for each row's free end).
             fixed: The first ``fixed`` agents keep the constant-speed hypothesis only (the
-                ego).
+                ego); they are never queued nor count as ahead of a queued agent.
+            queued: With ``queued_only``: the ids of the queued agents (e.g. judged on the
+                whole scene when ``agents`` is a part of it); None: judged among ``agents``
+                (:func:`queued_agents` with ``d_thr``).
+            d_thr: Distance that counts as "in the way" for the queue test [m].
         """
+        if self.queued_only and self.pull_away > 0 and queued is None:
+            queued = queued_agents(
+                agents, stopped=self.stopped, queue_gap=self.queue_gap, d_thr=d_thr, skip=fixed
+            )
+        queued = set(queued or ())
         owner, acceleration, cap = [], [], []
         for k, agent in enumerate(agents):
             options = (Hypothesis(CONSTANT_SPEED, agent.speed),) if k < fixed else None
-            for hypothesis in options or self.hypotheses(agent):
+            for hypothesis in options or self.hypotheses(agent, queued=agent.id in queued):
                 owner.append(k)
                 acceleration.append(hypothesis.acceleration)
                 cap.append(hypothesis.cap)

@@ -56,12 +56,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import shapely
 
 from rs_gym.agent import Agent
-from rs_gym.behaviour import BehaviourModel
+from rs_gym.behaviour import BehaviourModel, queued_agents
 from rs_gym.config import ShadowingConfig
-from rs_gym.footprint import agent_footprints, path_bands
 from rs_gym.multipath import risk_shadowing_multipath
 from rs_gym.planner import Plan, PlannerConfig, RiskMapsPlanner
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
@@ -286,9 +284,18 @@ class ShadowedPlanner:
         config = self.config
         behaviour = config.behaviour
         starts = self._pull_away(others)
+        queued = None
+        if behaviour is not None and behaviour.queued_only:  # judged on the whole scene
+            queued = queued_agents(
+                others, stopped=behaviour.stopped, queue_gap=behaviour.queue_gap, d_thr=self._d_thr
+            )
         if config.filter is None:
             plan = planner.plan(
-                ego, self._planned(others, starts), acceleration=acceleration, behaviour=behaviour
+                ego,
+                self._planned(others, starts),
+                acceleration=acceleration,
+                behaviour=behaviour,
+                queued=queued,
             )
             return Decision(plan, None, (), (), {}, starts)
         shadowing = config.filter
@@ -299,7 +306,11 @@ class ShadowedPlanner:
         def replan() -> Plan:
             seen = [a for a in others if a.id in relevant]
             return planner.plan(
-                ego, self._planned(seen, starts), acceleration=acceleration, behaviour=behaviour
+                ego,
+                self._planned(seen, starts),
+                acceleration=acceleration,
+                behaviour=behaviour,
+                queued=queued,
             )
 
         plan = replan()
@@ -337,21 +348,16 @@ class ShadowedPlanner:
         pull = self.config.pull_away
         if pull is None:
             return {}
-        stopped = [a for a in others if a.speed < pull.stopped]
-        if not stopped or len(others) < 2:
-            return {}
-        d_thr = (self.config.filter or ShadowingConfig()).d_thr
-        bodies = agent_footprints(others)
-        fronts = np.array([a.s + 0.5 * a.length for a in stopped])
-        ways = path_bands(
-            stopped, fronts, fronts + pull.queue_gap, [0.5 * a.width for a in stopped]
+        queued = queued_agents(
+            others, stopped=pull.stopped, queue_gap=pull.queue_gap, d_thr=self._d_thr
         )
-        starts = {}
-        for agent, way in zip(stopped, ways, strict=True):
-            ahead = [body for other, body in zip(others, bodies, strict=True) if other is not agent]
-            if np.any(shapely.distance(way, ahead) < d_thr):
-                starts[agent.id] = dataclasses.replace(agent, speed=pull.start_speed)
-        return starts
+        return {
+            a.id: dataclasses.replace(a, speed=pull.start_speed) for a in others if a.id in queued
+        }
+
+    @property
+    def _d_thr(self) -> float:
+        return (self.config.filter or ShadowingConfig()).d_thr
 
     @staticmethod
     def _planned(seen: Sequence[Agent], starts: dict[str, Agent]) -> list[Agent]:

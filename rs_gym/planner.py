@@ -60,7 +60,7 @@ Example:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -371,6 +371,7 @@ class RiskMapsPlanner:
         *,
         acceleration: float = 0.0,
         behaviour: BehaviourModel | None = None,
+        queued: Collection[str] | None = None,
     ) -> Plan:
         """Plan the ego's velocity along its path.
 
@@ -383,6 +384,9 @@ class RiskMapsPlanner:
                 (:mod:`rs_gym.behaviour`): every hypothesis of an agent is predicted, and at
                 each time the agent's collision rate is that of its closest hypothesis (one
                 vehicle, counted once). None: constant speed.
+            queued: With a ``queued_only`` behaviour: the ids of the queued agents, judged on
+                the whole scene (the planner may see only part of it); None: judged among
+                ``others``.
 
         Returns:
             The :class:`Plan`.
@@ -407,6 +411,7 @@ class RiskMapsPlanner:
             profiles,
             ego.s + travelled,
             behaviour,
+            queued,
         )
         if np.any(yielding):  # followers brake for the ego: no risk, their gap now
             full_risk = np.zeros((len(profiles), len(ranked)))
@@ -448,6 +453,7 @@ class RiskMapsPlanner:
         profiles: NDArray[np.float64],
         arclength: NDArray[np.float64],
         behaviour: BehaviourModel | None = None,
+        queued: Collection[str] | None = None,
     ) -> tuple[NDArray[np.float64], ...]:
         """Return ``(agent_risk, curve_risk, no_event, min_gap)`` of every candidate.
 
@@ -467,7 +473,7 @@ class RiskMapsPlanner:
         if others:
             rows = None
             if behaviour is not None:
-                rows = behaviour.rows(others, cfg.horizon)
+                rows = behaviour.rows(others, queued=queued)
             gap, rel_speed = _gaps(ego, others, self._times[1:], ego_xy, ego_dir, speed, cfg, rows)
             rates = gap_rate(gap, rate=cfg.collision_rate, beta=cfg.collision_beta, d_min=cfg.d_min)
             sev = collision_severity(rel_speed, base=cfg.severity_base, gain=cfg.severity_gain)

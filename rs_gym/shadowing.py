@@ -191,7 +191,7 @@ def risk_shadowing(
     if config.behaviour is None:
         encounters = collision_encounters(agents, config)
     else:
-        rows = config.behaviour.rows(agents, config.horizon, fixed=1)
+        rows = config.behaviour.rows(agents, fixed=1, d_thr=config.d_thr)
         row_agents = [
             dataclasses.replace(agents[k], id=key)
             for k, key in zip(rows.owner.tolist(), rows.ids, strict=True)
