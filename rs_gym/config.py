@@ -14,6 +14,8 @@ from rs_gym.prediction import time_grid
 __all__ = ["REAR_END_RULES", "ShadowingConfig"]
 
 REAR_END_RULES = ("follower", "both")  # values of ShadowingConfig.rear_end
+MAX_ARRAY_BYTES = 1e9  # [bytes] largest arrays a config may imply (a three-agent scene)
+_SCENE_ARRAYS = 24  # floats per time step of a three-agent scene: poses, pair distances
 
 
 @dataclass(frozen=True)
@@ -47,7 +49,8 @@ class ShadowingConfig:
 
     Raises:
         ValueError: If a value is NaN/inf, not positive (``margin``: negative), or ``horizon``
-            is not a multiple of ``dt``, or ``rear_end`` is not a known rule.
+            is not a multiple of ``dt``, ``rear_end`` is not a known rule, or the time grid is
+            so fine that a three-agent scene would need more than about 1 GB of arrays.
     """
 
     horizon: float = 8.0
@@ -84,6 +87,14 @@ class ShadowingConfig:
             raise ValueError(
                 "ShadowingConfig.behaviour and expiring_shadows cannot be combined: a blocker"
                 " that may leave the way is what the behaviour model's hypotheses express"
+            )
+        steps = round(self.horizon / self.dt) + 1  # before time_grid allocates them
+        size = _SCENE_ARRAYS * 8 * steps
+        if size > MAX_ARRAY_BYTES:
+            raise ValueError(
+                f"ShadowingConfig: {steps} time steps need about {size / 1e9:.1f} GB of arrays"
+                f" for a three-agent scene (limit {MAX_ARRAY_BYTES / 1e9:g} GB): raise dt or"
+                " shorten the horizon"
             )
         time_grid(self.horizon, self.dt, owner="ShadowingConfig")
 

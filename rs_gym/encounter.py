@@ -180,7 +180,8 @@ def closest_encounter(a: Agent, b: Agent, config: ShadowingConfig | None = None)
         The pair's :class:`Encounter` (DCE, TCE, PCEs, and whether it is a collision point).
 
     Raises:
-        ValueError: If an argument is not an :class:`Agent` or both have the same id.
+        ValueError: If an argument is not an :class:`Agent` or both have the same id, or
+            ``config`` is not a :class:`rs_gym.ShadowingConfig`.
 
     Example:
         >>> from rs_gym import Path
@@ -191,6 +192,11 @@ def closest_encounter(a: Agent, b: Agent, config: ShadowingConfig | None = None)
         (True, 1.7, 0.0)
     """
     config = ShadowingConfig() if config is None else config
+    if not isinstance(config, ShadowingConfig):
+        raise ValueError(
+            f"config must be a ShadowingConfig or None, got {type(config).__name__}"
+            + (": build it with ShadowingConfig(**config)" if isinstance(config, dict) else "")
+        )
     for name, agent in (("a", a), ("b", b)):
         if not isinstance(agent, Agent):
             raise ValueError(f"{name} must be an rs_gym.Agent, got {type(agent).__name__}")

@@ -81,6 +81,8 @@ from rs_gym.risk import (
 __all__ = ["FOLLOWER_ANGLE", "Plan", "PlannerConfig", "RiskMapsPlanner", "followers"]
 
 _OWNER = "PlannerConfig"
+MAX_ARRAY_BYTES = 1e9  # [bytes] largest arrays a config may imply (one plan, one other agent)
+_PLAN_ARRAYS = 16  # about this many float arrays of candidates x times per plan
 FOLLOWER_ANGLE = 45.0  # [deg] a follower heads within this angle of the ego's path
 _FOLLOWER_COS = math.cos(math.radians(FOLLOWER_ANGLE))
 _RATE_EXPONENT = 36.0  # exact gaps only where the collision rate exceeds exp(-36) of its peak
@@ -209,6 +211,14 @@ class PlannerConfig:
         object.__setattr__(self, "d_min", check_finite(f"{_OWNER}.d_min", self.d_min))
         object.__setattr__(self, "accelerations", self._grid("accelerations", positive=False))
         object.__setattr__(self, "hold_times", self._grid("hold_times", positive=True))
+        steps = round(self.horizon / self.dt) + 1  # before time_grid allocates them
+        size = _PLAN_ARRAYS * 8 * self.n_candidates * steps
+        if size > MAX_ARRAY_BYTES:
+            raise ValueError(
+                f"{_OWNER}: {self.n_candidates} candidates x {steps} time steps need about"
+                f" {size / 1e9:.1f} GB of arrays per plan (limit {MAX_ARRAY_BYTES / 1e9:g} GB):"
+                " raise dt, shorten the horizon or use fewer candidates"
+            )
         time_grid(self.horizon, self.dt, owner=_OWNER)
 
     def _grid(self, name: str, *, positive: bool) -> tuple[float, ...]:
@@ -400,7 +410,8 @@ class RiskMapsPlanner:
         cfg = self._config
         profiles = self.profiles(ego.speed)
         travelled = _cumulative_distance(profiles, cfg.dt)
-        comfort = _comfort(profiles, acceleration, cfg)
+        with np.errstate(over="ignore", invalid="ignore"):  # refused below if it overflows
+            comfort = _comfort(profiles, acceleration, cfg)
         # Sorted by id, so the sums (hence the argmin) are bitwise independent of input order.
         order = np.array(sorted(range(len(others)), key=lambda k: others[k].id), dtype=int)
         ranked = [others[k] for k in order]
@@ -424,6 +435,14 @@ class RiskMapsPlanner:
         utility = cfg.utility_weight * _progress(ego, profiles, no_event, cfg)
         risk = agent_risk.sum(axis=1) + curve_risk
         cost = risk - utility + comfort
+        if np.isnan(cost).any() or not np.isfinite(cost).any():
+            bad = "NaN" if np.isnan(cost).any() else "inf"
+            raise ValueError(
+                f"RiskMapsPlanner.plan: candidate costs are {bad} (risk {risk[0]:.3g}, utility"
+                f" {utility[0]:.3g}, comfort {comfort[0]:.3g} for 'keep speed'), so no plan"
+                f" can be chosen: check acceleration ({acceleration!r} m/s^2) and the"
+                " PlannerConfig weights for values too large for float arithmetic"
+            )
         index = int(np.argmin(cost))
         inverse = np.argsort(order)
         agent_risk, min_gap = agent_risk[:, inverse], min_gap[:, inverse]

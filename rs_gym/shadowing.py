@@ -184,7 +184,10 @@ def risk_shadowing(
     """
     config = _default_config() if config is None else config
     if not isinstance(config, ShadowingConfig):
-        raise ValueError(f"config must be a ShadowingConfig, got {type(config).__name__}")
+        raise ValueError(
+            f"config must be a ShadowingConfig or None, got {type(config).__name__}"
+            + (": build it with ShadowingConfig(**config)" if isinstance(config, dict) else "")
+        )
     others = check_agents(ego, others)
     agents = (ego, *others)
     rows = None
