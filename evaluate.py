@@ -19,6 +19,7 @@ Examples:
     python evaluate.py --randomize --episodes 100 --others-yield --out results/yielding
     python evaluate.py --scenarios truck_obstruction --policies risk-maps-shadowing --video
     python evaluate.py --policies risk-maps-paper risk-maps-shadowing-paper --out results/paper
+    python evaluate.py --envs intersection --scenarios crowded_20 --randomize --others-yield
 """
 
 from __future__ import annotations
@@ -28,10 +29,13 @@ import csv
 import dataclasses
 import json
 import math
+import multiprocessing
 import re
+import signal
 import sys
+import tempfile
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from tqdm import tqdm
@@ -44,8 +48,15 @@ from rs_gym.plotting import comparison_figure
 from rs_gym.records import EpisodeRecord
 from rs_gym.stats import summarize
 
+#: Every built-in scenario per environment (what ``--scenarios`` accepts).
 SCENARIOS: dict[str, tuple[str, ...]] = {
     "intersection": tuple(IntersectionEnv.SCENARIOS),
+    "following": tuple(FollowingEnv.SCENARIOS),
+}
+#: The scenarios run when ``--scenarios`` is not given: the paper's experiment (the crowded
+#: intersection scenarios of :mod:`envs.crowded` run only when named).
+DEFAULT_SCENARIOS: dict[str, tuple[str, ...]] = {
+    "intersection": tuple(IntersectionEnv.PAPER_SCENARIOS),
     "following": tuple(FollowingEnv.SCENARIOS),
 }
 DEFAULT_POLICIES = ("risk-maps", "risk-maps-shadowing")
@@ -74,7 +85,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         "--scenarios",
         nargs="+",
         default=None,
-        help="scenarios (default: every scenario of the chosen environments); valid: "
+        help="scenarios (default: the paper's scenarios of the chosen environments, all but"
+        " the crowded ones); valid: "
         + ", ".join(f"{env}: {'/'.join(names)}" for env, names in SCENARIOS.items()),
     )
     parser.add_argument(
@@ -101,6 +113,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         parser.error("--episodes must be >= 1")
     if args.workers < 1:
         parser.error("--workers must be >= 1")
+    try:
+        check_out(args.out)
+    except ValueError as exc:
+        parser.error(str(exc))
     for name in args.policies:
         if name.startswith(SB3_PREFIX):
             if not Path(name[len(SB3_PREFIX) :]).is_dir():
@@ -113,6 +129,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     for name in args.scenarios or ():
         if name not in valid:
             parser.error(f"unknown scenario {name!r} for {args.envs}; valid: {sorted(valid)}")
+    if args.scenarios is None:
+        args.scenarios = [s for env in args.envs for s in DEFAULT_SCENARIOS[env]]
     return args
 
 
@@ -141,6 +159,7 @@ AUDIT_FIELDS = (
     "gap",
 )
 AUDIT_LISTED = 3  # false filters listed per suite in the printed audit
+INTERRUPTS = (signal.SIGINT, signal.SIGTERM)  # stop the run, keep the finished episodes
 
 
 def _run(
@@ -177,39 +196,95 @@ def _write_gif(frames: list, path: Path, fps: int = 10) -> None:
     images[0].save(path, save_all=True, append_images=images[1:], duration=1000 // fps, loop=0)
 
 
-def run(args: argparse.Namespace) -> tuple[list[dict], dict[tuple[str, str], dict], list[dict]]:
+class Interrupted(Exception):
+    """Raised in the main process by SIGINT or SIGTERM: stop, keep what is done."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _raise_interrupted(signum: int, frame: object) -> None:
+    raise Interrupted(signum)
+
+
+def _ignore_interrupts() -> None:
+    """Worker initializer: the main process alone handles Ctrl-C and SIGTERM."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+@dataclass
+class RunResult:
+    """What :func:`run` produced: every finished episode, in job order.
+
+    Attributes:
+        rows: One metrics row per finished episode.
+        figures: The records of each scenario's first episode, by policy.
+        audit: Every false filter (:func:`rs_gym.audit.false_filters`), rows of
+            ``AUDIT_FIELDS``.
+        planned: The number of episodes the run was to have.
+        interrupted: The signal that stopped the run early, or None.
+    """
+
+    rows: list[dict] = field(default_factory=list)
+    figures: dict[tuple[str, str], dict] = field(default_factory=dict)
+    audit: list[dict] = field(default_factory=list)
+    planned: int = 0
+    interrupted: int | None = None
+
+
+def run(args: argparse.Namespace) -> RunResult:
     """Run every episode (in parallel with ``--workers``; results equal the serial run).
 
-    Returns:
-        ``(rows, figures, audit)``: one metrics row per episode, the records of each
-        scenario's first episode by policy, and every false filter
-        (:func:`rs_gym.audit.false_filters`) as a row of ``AUDIT_FIELDS``.
+    Each finished episode's row is appended to ``<out>/episodes.csv`` at once (in job order),
+    so an interrupted run keeps every episode written. SIGINT (Ctrl-C) and SIGTERM stop the
+    run within a few seconds (the workers are terminated) and return what is done, with
+    :attr:`RunResult.interrupted` set.
     """
     specs = episode_specs(args)
     video_dir = args.out / "videos" if args.video else None
     if video_dir is not None:
         video_dir.mkdir(parents=True, exist_ok=True)
     jobs = [(spec, spec.seed == args.seed, video_dir) for spec in specs]
+    result = RunResult(planned=len(jobs))
+    previous = {sig: signal.signal(sig, _raise_interrupted) for sig in INTERRUPTS}
     bar = tqdm(total=len(jobs), desc="episodes", unit="ep", file=sys.stderr)
-    if args.workers == 1:
-        outcomes = []
-        for job in jobs:
-            outcomes.append(_run(job))
-            bar.update()
-    else:
-        with ProcessPoolExecutor(max_workers=args.workers) as pool:
-            outcomes = []
-            for outcome in pool.map(_run, jobs):
-                outcomes.append(outcome)
+    pool = None
+    try:
+        with open(args.out / "episodes.csv", "w", newline="") as handle:
+            writer: csv.DictWriter | None = None
+            if args.workers == 1:
+                outcomes = map(_run, jobs)
+            else:
+                pool = multiprocessing.get_context("spawn").Pool(
+                    args.workers, initializer=_ignore_interrupts
+                )
+                outcomes = pool.imap(_run, jobs)
+            for (row, record, found), spec in zip(outcomes, specs, strict=False):
+                if writer is None:
+                    writer = csv.DictWriter(handle, fieldnames=list(row))
+                    writer.writeheader()
+                writer.writerow(row)
+                handle.flush()
+                result.rows.append(row)
+                result.audit.extend(found)
+                if record is not None:
+                    result.figures.setdefault((spec.env, spec.scenario), {})[spec.policy] = record
                 bar.update()
-    bar.close()
-    rows = [row for row, _, _ in outcomes]
-    audit = [entry for _, _, found in outcomes for entry in found]
-    figures: dict[tuple[str, str], dict] = {}
-    for (_, record, _), spec in zip(outcomes, specs, strict=True):
-        if record is not None:
-            figures.setdefault((spec.env, spec.scenario), {})[spec.policy] = record
-    return rows, figures, audit
+    except Interrupted as stop:
+        result.interrupted = stop.signum
+    finally:
+        if pool is not None:
+            if result.interrupted is None:
+                pool.close()
+            else:
+                pool.terminate()
+            pool.join()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        bar.close()
+    return result
 
 
 def format_audit(rows: list[dict], audit: list[dict]) -> str:
@@ -320,19 +395,49 @@ def write_outputs(
         fig.savefig(out / f"{env}__{scenario}.png", dpi=90)
 
 
+def check_out(out: Path) -> None:
+    """Make sure ``out`` is a writable folder before any episode runs.
+
+    Raises:
+        ValueError: If it cannot be created or written, naming it and the reason.
+    """
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        raise ValueError(f"--out {out}: not a writable folder ({exc.strerror or exc})") from None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the evaluation and print the summary table."""
+    """Run the evaluation and print the summary table.
+
+    Returns:
+        0, or 128 + the signal number when SIGINT (130) or SIGTERM (143) stopped the run;
+        the episodes finished by then are summarized and written all the same.
+    """
     args = parse_args(argv)
-    rows, figures, audit = run(args)
-    entries = summary_rows(rows)
-    write_outputs(args.out, rows, entries, figures, audit)
+    result = run(args)
+    if not result.rows:
+        print(f"interrupted before any episode finished; nothing written to {args.out}")
+        return 128 + (result.interrupted or 0)
+    entries = summary_rows(result.rows)
+    write_outputs(args.out, result.rows, entries, result.figures, result.audit)
     print(format_table(entries))
     print()
-    print(format_audit(rows, audit))
+    print(format_audit(result.rows, result.audit))
     print(
         f"\nwrote {args.out}/episodes.csv, summary.csv, summary.json, summary.md,"
         " false_filters.csv and figures"
     )
+    if result.interrupted is not None:
+        name = signal.Signals(result.interrupted).name
+        print(
+            f"{name}: stopped after {len(result.rows)} of {result.planned} episodes; the"
+            " finished ones are summarized above",
+            file=sys.stderr,
+        )
+        return 128 + result.interrupted
     return 0
 
 

@@ -1,0 +1,86 @@
+"""evaluate.py keeps what it finished: incremental episodes, SIGINT/SIGTERM, a bad --out."""
+
+from __future__ import annotations
+
+import csv
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LONG_RUN = (
+    "--envs",
+    "following",
+    "--scenarios",
+    "strong_brake",
+    "--policies",
+    "risk-maps",
+    "--randomize",
+    "--episodes",
+    "200",
+)
+
+
+def test_an_unwritable_out_is_refused_before_any_episode(tmp_path: Path) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    start = time.monotonic()
+    result = subprocess.run(
+        [sys.executable, "evaluate.py", "--out", str(blocker / "res")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert result.returncode == 2
+    assert f"--out {blocker / 'res'}: not a writable folder" in result.stderr
+    assert "episodes" not in result.stderr.splitlines()[-1]
+    assert time.monotonic() - start < 60
+
+
+def _rows(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("signum", "code", "workers"),
+    [(signal.SIGINT, 130, "2"), (signal.SIGTERM, 143, "2"), (signal.SIGINT, 130, "1")],
+)
+def test_a_signal_stops_the_run_and_keeps_the_finished_episodes(
+    tmp_path: Path, signum: int, code: int, workers: str
+) -> None:
+    out = tmp_path / "res"
+    process = subprocess.Popen(
+        [sys.executable, "evaluate.py", *LONG_RUN, "--workers", workers, "--out", str(out)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 240
+        while len(_rows(out / "episodes.csv")) < 2:  # episodes are written as they finish
+            assert process.poll() is None, process.communicate()
+            assert time.monotonic() < deadline, "no episode finished in time"
+            time.sleep(0.2)
+        process.send_signal(signum)
+        sent = time.monotonic()
+        stdout, stderr = process.communicate(timeout=30)
+        assert time.monotonic() - sent < 15  # within a few seconds, workers included
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == code, stderr
+    rows = _rows(out / "episodes.csv")
+    assert 2 <= len(rows) < 200
+    assert f"stopped after {len(rows)} of 200 episodes" in stderr
+    assert (out / "summary.json").exists() and "risk-maps" in stdout
