@@ -7,6 +7,7 @@ from typing import Any, ClassVar
 from highway_env.road.road import RoadNetwork
 
 from envs.base import RouteEnv
+from envs.crowded import CROWDED_SCENARIOS
 from envs.road import intersection_network
 from envs.scenarios import INTERSECTION_SCENARIOS, ScenarioSpec
 
@@ -31,20 +32,34 @@ class IntersectionEnv(RouteEnv):
     Scenarios (``config["scenario"]``, data in :data:`envs.scenarios.INTERSECTION_SCENARIOS`):
 
     - ``truck_obstruction`` (Fig. 1, 5): the ego crosses S->N at 8 m/s; a car approaches
-      from the west at 14 m/s behind a truck that is already turning left (W->N, 1.5 m/s)
-      on the intersection space; the ego can keep its speed and cross first.
-    - ``crossing``: the ego crosses W->E at 10 m/s; a car comes from the north at 12 m/s;
-      a truck crossing E->W at 2.5 m/s stands in the car's way before the ego's lane.
-    - ``following``: the ego drives S->N at 8 m/s; a car from the east (13 m/s) would turn
+      from the west at 14 m/s behind a truck that is already turning left (W->N, 1.1 m/s)
+      on the intersection space; the truck merges into the ego's exit lane only after the
+      ego has passed, so the ego can keep its speed and cross first.
+    - ``crossing``: the ego crosses W->E at 10 m/s; a car comes from the south at 12 m/s
+      behind a truck that turns left (S->W, 1.9 m/s) across the ego's way, reaching the ego's
+      lane only after the ego has crossed.
+    - ``following``: the ego drives S->N at 8 m/s; a car from the east (12.5 m/s) would turn
       right into the ego's exit lane (ending up in the ego's lane), but it is stuck behind a
-      truck that waits at the stop line and pulls out (E->W) at 8 s.
-    - ``turning``: the ego turns left S->W at 8 m/s across the oncoming lane; the oncoming
-      car (13 m/s) is stuck behind a truck that waits at the stop line to turn left (N->E)
-      and pulls out at 8 s.
+      truck crossing E->W at 2.5 m/s, which crosses the ego's way behind the ego.
+    - ``turning``: the ego turns left S->W at 5 m/s (a speed the 13 m turn allows) across the
+      oncoming lane; the oncoming car (13 m/s) is stuck behind a truck that turns right
+      (N->W, 2 m/s) into the ego's exit lane.
 
-    In each, under constant-speed prediction the car's path meets the truck before it meets
-    the ego's (at reset the filter drops the car). Coordinates are highway-env's (y points
-    down the screen; "south" is large y).
+    In each, under constant-speed prediction the car runs into the truck before it can reach
+    the ego's way (at reset the filter drops the car as *shadowed*, blocked by the truck), and
+    the truck moves toward the ego's way, so the filter keeps it: a group interaction, not a
+    reach filter (:data:`envs.scenarios.INTERSECTION_SCENARIOS` documents the numbers and how
+    narrow that constellation is). Coordinates are highway-env's (y points down the screen;
+    "south" is large y).
+
+    Crowded scenarios (data in :data:`envs.crowded.CROWDED_SCENARIOS`, built by
+    :func:`envs.crowded.crowded_scenario`; not part of the paper's experiment, so
+    ``evaluate.py`` runs them only when named): ``crowded_10``, ``crowded_20`` and
+    ``crowded_40`` (that many other agents): the ego crosses S->N between a slower car ahead
+    and a follower, with moving queues of cars and trucks on every approach (straight and
+    right-turning, see the module :mod:`envs.crowded` for the layout, the randomization ranges
+    and why there are no left turns). The observation has ``1 + len(others)`` rows (41 in
+    ``crowded_40``), set from the scenario at reset.
 
     ## Action Space
 
@@ -58,7 +73,9 @@ class IntersectionEnv(RouteEnv):
     ``Box(-1, 1, (3, 7), float32)``: one row per agent, ego first, then ``car``, ``truck``
     (``info["agent_ids"]``); all values clipped into ``[-1, 1]``; an all-zero row means "no
     agent" (the shadowing wrapper blanks filtered agents that way). With
-    ``observation_flatten`` the shape is ``(21,)``.
+    ``observation_flatten`` the shape is ``(21,)``. In general ``(1 + len(others), 7)``: 11, 21
+    and 41 rows in the crowded scenarios (``observation_position_scale`` 120 m clips the
+    farthest queued vehicles of ``crowded_40`` until they come within 120 m of the centre).
 
     | column | feature | value |
     |---|---|---|
@@ -124,7 +141,10 @@ class IntersectionEnv(RouteEnv):
     - v0: initial version (highway-env 1.12).
     """
 
-    SCENARIOS: ClassVar[dict[str, ScenarioSpec]] = INTERSECTION_SCENARIOS
+    #: The paper's scenarios (the default experiment of ``evaluate.py``).
+    PAPER_SCENARIOS: ClassVar[dict[str, ScenarioSpec]] = INTERSECTION_SCENARIOS
+    #: Every built-in scenario: the paper's, then the crowded ones.
+    SCENARIOS: ClassVar[dict[str, ScenarioSpec]] = {**INTERSECTION_SCENARIOS, **CROWDED_SCENARIOS}
 
     @classmethod
     def default_config(cls) -> dict[str, Any]:

@@ -56,7 +56,7 @@ def main() -> None:
     args = parser.parse_args()
     jobs = [
         (scenario, rule, args.seed + k, args.others_yield)
-        for scenario in IntersectionEnv.SCENARIOS
+        for scenario in IntersectionEnv.PAPER_SCENARIOS
         for rule in ("follower", "both")
         for k in range(args.episodes)
     ]
@@ -64,7 +64,7 @@ def main() -> None:
         rows = list(pool.map(_one, jobs, chunksize=4))
     print("| scenario | rear_end | collisions | false filters (episodes) | shadowed fraction |")
     print("|---|---|---|---|---|")
-    for scenario in IntersectionEnv.SCENARIOS:
+    for scenario in IntersectionEnv.PAPER_SCENARIOS:
         for rule in ("follower", "both"):
             mine = [r for r in rows if r[0] == scenario and r[1] == rule]
             collisions = sum(r[2] for r in mine)

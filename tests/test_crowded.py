@@ -1,0 +1,148 @@
+"""The crowded intersection scenarios (envs.crowded): specs, registration, 40 others, episodes."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import evaluate
+import rs_gym  # noqa: F401  (registers the environments)
+from envs.crowded import CROWDED_SCENARIOS, CROWDED_SIZES, crowded_scenario
+from envs.intersection import IntersectionEnv
+from envs.scenarios import INTERSECTION_SCENARIOS, SOUTH_NORTH
+from policies.rollout import POLICIES
+from rs_gym.agent import Agent
+from rs_gym.examples import straight_path
+from rs_gym.pipeline import PipelineConfig, ShadowedPlanner
+
+INTERSECTION = "rs_gym/intersection-v0"
+SYSTEMS = ("risk-maps", "risk-maps-shadowing", "risk-maps-paper", "risk-maps-shadowing-paper")
+
+
+def make(**config: object) -> gym.Env:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date.*", category=DeprecationWarning)
+        return gym.make(INTERSECTION, config=config)
+
+
+@pytest.mark.parametrize("size", CROWDED_SIZES)
+def test_specs_are_valid_and_deterministic(size: int) -> None:
+    spec = CROWDED_SCENARIOS[f"crowded_{size}"]
+    assert spec == crowded_scenario(size)  # a deterministic builder
+    assert len(spec.others) == size and len(set(spec.agent_ids)) == size + 1
+    ids = [o.id for o in spec.others]
+    assert ids[:2] == ["ahead", "behind"]
+    ahead, behind = spec.others[:2]
+    assert ahead.route == behind.route == spec.ego.route == SOUTH_NORTH
+    assert behind.start < spec.ego.start < ahead.start
+    origins = {o.route[0] for o in spec.others[2:]}
+    assert origins == {"o0", "o1", "o2", "o3"}  # queues on every approach
+    assert all(o.start_range > 0 and o.speed_range > 0 for o in spec.others)
+    if size >= 20:
+        assert {o.kind for o in spec.others} == {"car", "truck"}
+    # neighbours in one lane keep >= 2 m bumper to bumper whatever the randomization draws
+    sizes = {"car": 4.5, "truck": 12.0}
+    for route in {o.route[:2] for o in spec.others}:
+        lane = sorted((o for o in spec.others if o.route[:2] == route), key=lambda o: o.start)
+        for back, front in itertools.pairwise(lane):
+            gap = front.start - back.start - (sizes[front.kind] + sizes[back.kind]) / 2
+            assert gap - back.start_range - front.start_range >= 2.0 - 1e-9, (back.id, front.id)
+
+
+def test_builder_rejects_too_few_agents() -> None:
+    with pytest.raises(ValueError, match="n_others must be >= 2"):
+        crowded_scenario(1)
+
+
+def test_registered_but_not_in_the_default_run() -> None:
+    for name in CROWDED_SCENARIOS:
+        assert name in IntersectionEnv.SCENARIOS and name not in IntersectionEnv.PAPER_SCENARIOS
+    assert set(IntersectionEnv.PAPER_SCENARIOS) == set(INTERSECTION_SCENARIOS)
+    default = evaluate.parse_args([])
+    assert not set(default.scenarios) & set(CROWDED_SCENARIOS)
+    named = evaluate.parse_args(["--envs", "intersection", "--scenarios", "crowded_40"])
+    assert {s.scenario for s in evaluate.episode_specs(named)} == {"crowded_40"}
+
+
+def test_reset_and_step_with_40_others() -> None:
+    env = make(scenario="crowded_40", randomize=True, others_yield_to_ego=True)
+    obs, info = env.reset(seed=3)
+    assert obs.shape == (41, 7) and env.observation_space.contains(obs)
+    assert len(info["agent_ids"]) == 41 and info["agent_ids"][0] == "ego"
+    ego, others = env.unwrapped.agents()
+    assert ego.id == "ego" and len(others) == 40
+    assert np.all(obs[:, 0] == 1.0)  # every row present
+    for _ in range(30):
+        obs, _, terminated, truncated, info = env.step(np.array([0.0], dtype=np.float32))
+        assert env.observation_space.contains(obs)
+        assert not terminated and not truncated
+    assert not any(v.crashed for v in env.unwrapped.road.vehicles)
+    moved = [v for v in env.unwrapped.road.scripted if v.speed > 1.0]
+    assert len(moved) >= 30  # the queues flow
+
+
+@pytest.mark.parametrize("policy", SYSTEMS)
+def test_short_nominal_episode_of_each_system(policy: str) -> None:
+    env = make(scenario="crowded_10", others_yield_to_ego=True)
+    obs, _ = env.reset(seed=0)
+    agent = POLICIES[policy](env)
+    for _ in range(40):
+        action, _ = agent.predict(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        assert not info["crashed"]
+        if terminated or truncated:
+            break
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("policy", SYSTEMS)
+def test_full_nominal_episode_crowded_20(policy: str) -> None:
+    env = make(scenario="crowded_20", others_yield_to_ego=True)
+    obs, _ = env.reset(seed=0)
+    agent = POLICIES[policy](env)
+    while True:
+        obs, _, terminated, truncated, info = env.step(agent.predict(obs)[0])
+        if terminated or truncated:
+            break
+    assert not info["crashed"]
+
+
+def _queue(n: int) -> tuple[Agent, list[Agent]]:
+    """The ego driving east and ``n`` cars standing bumper to bumper in a lane beside it."""
+    ego = Agent("ego", straight_path((0.0, 0.0), (200.0, 0.0)), s=10.0, speed=8.0)
+    lane = straight_path((0.0, 8.0), (200.0, 8.0))
+    others = [Agent(f"q{k}", lane, s=100.0 - 6.5 * k, speed=0.0) for k in range(n)]
+    return ego, others
+
+
+def test_nine_queued_agents_are_decided() -> None:
+    ego, others = _queue(9)
+    decision = ShadowedPlanner(PipelineConfig.default()).decide(ego, others)
+    assert len(decision.hypotheses) == 8  # the queue's head has nobody ahead
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=ValueError,
+    reason=(
+        "measured: the default shadowing system gives every queued standing agent a pull-away"
+        " hypothesis and filters every joint hypothesis (risk_shadowing_multipath): 10 queued"
+        " agents -> 1024 > max_combinations=512 raises ValueError, so a crowded scene crashes"
+        " the decision (and 9 queued, 512 filter calls, took 35 s per decision in crowded_40)"
+    ),
+)
+def test_eleven_standing_in_a_queue_do_not_crash_the_decision() -> None:
+    ego, others = _queue(11)
+    ShadowedPlanner(PipelineConfig.default()).decide(ego, others)
+
+
+def test_pull_away_ids_are_the_queued_ones() -> None:
+    _, others = _queue(3)
+    starts = ShadowedPlanner(PipelineConfig.default())._pull_away(tuple(others))
+    assert set(starts) == {"q1", "q2"}
+    assert all(dataclasses.replace(s, speed=0.0) in others for s in starts.values())
