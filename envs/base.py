@@ -9,12 +9,16 @@ scenarios, the default config and the docs.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import copy
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import fields
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 import shapely
+from highway_env import utils
 from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.road.road import RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
@@ -22,23 +26,168 @@ from numpy.typing import ArrayLike, NDArray
 
 from envs.interactions import PairGeometry, pair_geometry
 from envs.rendering import OverlayViewer
-from envs.road import route_points
-from envs.scenarios import AgentSpec, ScenarioSpec, resolve_scenario
+from envs.road import route_lanes, route_points
+from envs.scenarios import AgentSpec, ScenarioSpec, ScriptedEvent, resolve_scenario
 from envs.spaces import AccelerationAction, AgentRowsObservation
 from envs.track import Track
 from envs.traffic import TrafficRoad
-from envs.vehicles import EgoVehicle, ScriptedCar, scripted_class
+from envs.vehicles import MAX_SPEED, EgoVehicle, ScriptedCar, scripted_class
 from rs_gym import Agent, Path
 
-__all__ = ["REWARD_TERMS", "RouteEnv"]
+__all__ = ["EPISODE_KEYS", "REWARD_TERMS", "RouteEnv"]
 
 REWARD_TERMS = ("progress_reward", "collision_reward", "arrival_reward", "comfort_reward")
-# highway-env keys that these environments do not use (their own spaces and vehicles).
-_UNUSED_BASE_KEYS = ("observation", "action", "other_vehicles_type", "show_trajectories")
+# highway-env keys that these environments do not use (their own spaces and vehicles), with
+# what to use instead (the message of the ValueError when a user sets one).
+_UNUSED_BASE_KEYS = {
+    "observation": (
+        "the observation is fixed (one row per agent, see the env docstring); configure it with"
+        " observation_center, observation_position_scale, observation_speed_scale and"
+        " observation_flatten"
+    ),
+    "action": (
+        "the action is always the ego's acceleration, Box(-1, 1, (1,)); set its limits with"
+        " acceleration_range"
+    ),
+    "other_vehicles_type": (
+        "the other agents are scripted (envs.vehicles.ScriptedCar, Truck); describe them in"
+        " scenario"
+    ),
+    "show_trajectories": "trajectories are not drawn; use env.unwrapped.set_overlay()",
+}
+#: Config keys fixed for an episode: a change takes effect at the next ``reset()``.
+EPISODE_KEYS = (
+    "scenario",
+    "randomize",
+    "others_yield_to_ego",
+    "simulation_frequency",
+    "policy_frequency",
+    "acceleration_range",
+    "observation_center",
+    "observation_position_scale",
+    "observation_speed_scale",
+    "observation_flatten",
+    "neighbour_vehicles_connected_lanes",
+)
+# Keys the viewer reads when it is created: a change makes reset() close the viewer, so that
+# the next render() opens one with the new values.
+_VIEWER_KEYS = ("screen_width", "screen_height", "scaling", "centering_position")
+_EVENT_FIELDS = tuple(f.name for f in fields(ScriptedEvent))
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _is_pair(value: Any) -> bool:
+    """Whether ``value`` is two finite real numbers (a tuple, list or array)."""
+    if isinstance(value, (str, bytes, Mapping)):
+        return False
+    try:
+        items = list(value)
+    except TypeError:
+        return False
+    return len(items) == 2 and all(_is_number(v) and math.isfinite(v) for v in items)
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equality of two config values that tolerates arrays (no ambiguous truth value)."""
+    if a is b:
+        return True
+    if type(a) is not type(b):
+        return False
+    try:
+        return bool(a == b)
+    except (TypeError, ValueError):
+        try:
+            return bool(np.array_equal(np.asarray(a), np.asarray(b)))
+        except (TypeError, ValueError):
+            return False
+
+
+def _snapshot(config: Mapping[str, Any]) -> dict[str, Any]:
+    """Copy a config to detect later changes (a frozen ScenarioSpec is kept as it is)."""
+    return {k: v if isinstance(v, ScenarioSpec) else copy.deepcopy(v) for k, v in config.items()}
+
+
+def _check_event_mappings(value: Any) -> None:
+    """Check the ``events`` of a scenario mapping before the spec dataclasses see them.
+
+    ``AgentSpec`` turns every entry into a ``ScriptedEvent(**entry)``: a number or a mapping
+    with the wrong fields would fail there with a ``TypeError`` that names no field.
+    """
+    if not isinstance(value, Mapping):
+        return
+    agents = [("ego", value.get("ego"))]
+    others = value.get("others")
+    if isinstance(others, Sequence) and not isinstance(others, (str, bytes)):
+        agents += [(f"others[{k}]", other) for k, other in enumerate(others)]
+    for where, agent in agents:
+        if not isinstance(agent, Mapping) or "events" not in agent:
+            continue
+        who = f"scenario spec: agent {agent.get('id', where)!r} ({where})"
+        events = agent["events"]
+        if isinstance(events, (str, bytes, Mapping)) or not isinstance(events, Sequence):
+            raise ValueError(
+                f"{who}: events must be a list of ScriptedEvent or mappings with fields"
+                f" {', '.join(_EVENT_FIELDS)}, got {events!r}"
+            )
+        for k, event in enumerate(events):
+            if isinstance(event, ScriptedEvent):
+                continue
+            if not isinstance(event, Mapping):
+                raise ValueError(
+                    f"{who}: events[{k}] must be a ScriptedEvent or a mapping with fields"
+                    f" {', '.join(_EVENT_FIELDS)}, got {event!r}"
+                )
+            keys = set(event)
+            if keys != set(_EVENT_FIELDS):
+                unknown, missing = (
+                    sorted(keys - set(_EVENT_FIELDS)),
+                    sorted(set(_EVENT_FIELDS) - keys),
+                )
+                raise ValueError(
+                    f"{who}: events[{k}] needs exactly the fields {', '.join(_EVENT_FIELDS)}"
+                    f" (unknown: {unknown}, missing: {missing})"
+                )
 
 
 class RouteEnv(AbstractEnv):
-    """Base of the rs-gym environments (see :class:`envs.intersection.IntersectionEnv`)."""
+    """Base of the rs-gym environments (see :class:`envs.intersection.IntersectionEnv`).
+
+    Input checks (each a ``ValueError`` that names the field, and where it can the fix):
+
+    - actions (:meth:`step`): one finite number, shape ``(1,)`` or a scalar; NaN/inf, other
+      shapes, ``None``, strings and booleans raise. Finite values outside ``[-1, 1]`` are
+      clipped, with a ``UserWarning`` once per episode (:class:`envs.spaces.AccelerationAction`).
+    - every config key of :meth:`default_config`: its type and range; unknown keys, and the
+      highway-env keys these envs do not use (``observation``, ``action``,
+      ``other_vehicles_type``, ``show_trajectories``), with what to use instead;
+      ``manual_control=True`` is refused (no keyboard mapping for an acceleration).
+    - custom scenarios: every route against the road network; a start (plus its
+      ``start_range``) beyond the end of the route; a speed, desired speed or scripted-event
+      target (plus ``speed_range``) above :data:`envs.vehicles.MAX_SPEED` (40 m/s); ``events``
+      entries that are not ``ScriptedEvent`` or mappings of its fields; and, at every reset,
+      agents whose footprints overlap at their (possibly randomized) starts, naming both. A
+      start before the route's first node is allowed (the vehicle stands on the straight
+      extension and drives onto the map).
+    - the reset seed: None or an integer >= 0.
+
+    highway-env conventions: ``env.unwrapped.config[key] = value`` then ``reset()`` works like
+    ``configure()``: the changed config is validated at the next ``reset()`` (or ``step()``)
+    and applied, the scenario, the spaces and (for a new screen size or scaling) the viewer
+    rebuilt. Keys in :data:`EPISODE_KEYS` apply from the next reset, the others at once.
+    The vehicles have ``lane_index``, ``lane`` and ``route`` (derived from their arc length,
+    see :class:`envs.vehicles.OnRoute`), so ``lane_distance_to``, ``road.close_vehicles_to``
+    and ``road.neighbour_vehicles`` work; :meth:`simplify` keeps every agent. Pickling and
+    ``deepcopy`` leave the viewer out.
+    """
 
     SCENARIOS: ClassVar[Mapping[str, ScenarioSpec]] = {}
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
@@ -82,29 +231,80 @@ class RouteEnv(AbstractEnv):
     def configure(self, config: Mapping[str, Any] | None) -> None:
         """Validate and apply a (partial) configuration.
 
+        The whole merged configuration is validated before anything is applied. Keys that
+        define an episode (:data:`EPISODE_KEYS`: the scenario, the frequencies, the spaces)
+        take effect at the next ``reset()``; the others (reward weights, ``duration``,
+        rendering) at once.
+
+        highway-env's convention of writing ``env.unwrapped.config[key] = value`` directly
+        works too: the next ``reset()`` (or ``step()``, for a write during an episode)
+        validates the changed configuration the same way and applies it.
+
         Args:
             config: Keys to change; every key must be one of :meth:`default_config`'s.
 
         Raises:
             ValueError: On an unknown key (the message lists the valid ones), an unknown
-                scenario name, an invalid scenario spec or an invalid value.
+                scenario name, an invalid scenario spec or an invalid value (the message
+                names the key).
         """
         config = dict(config or {})
+        merged = {**self.config, **config}
+        spec = self._validate(merged)
+        super().configure(config)
+        self._accept(spec)
+
+    def _accept(self, spec: ScenarioSpec) -> None:
+        """Record a validated config (and its scenario) as the one to use at the next reset."""
+        self._checked_config = _snapshot(self.config)
+        self._next_scenario = spec
+        if getattr(self, "road", None) is None:  # no episode yet (highway-env's __init__)
+            self._scenario = spec
+
+    def _config_changed(self) -> bool:
+        checked = getattr(self, "_checked_config", None)
+        if checked is None or len(checked) != len(self.config):
+            return True
+        for key, value in self.config.items():  # once per step: a plain loop, identity first
+            old = checked.get(key, checked)
+            if value is not old and (old is checked or not _same(value, old)):
+                return True
+        return False
+
+    def _check_config(self) -> None:
+        """Validate ``self.config`` again if it was written to directly since the last check."""
+        if self._config_changed():
+            self._accept(self._validate(self.config))
+
+    def _validate(self, config: Mapping[str, Any]) -> ScenarioSpec:
+        """Validate a complete configuration and return its scenario spec.
+
+        Raises:
+            ValueError: Naming the first invalid key (and, for a scenario, the agent and its
+                field).
+        """
+        name = type(self).__name__
         valid = self.default_config()
+        unused = sorted(set(config) & set(_UNUSED_BASE_KEYS))
+        if unused:
+            key = unused[0]
+            raise ValueError(
+                f"{name}: config key {key!r} is a highway-env key that rs-gym environments do"
+                f" not use: {_UNUSED_BASE_KEYS[key]}"
+            )
         unknown = sorted(set(config) - set(valid))
         if unknown:
             raise ValueError(
-                f"{type(self).__name__}: unknown config keys {unknown}; valid: "
-                + ", ".join(sorted(valid))
+                f"{name}: unknown config keys {unknown}; valid: " + ", ".join(sorted(valid))
             )
-        merged = {**self.config, **config}
-        self._validate(merged)
-        super().configure(config)
-
-    def _validate(self, config: Mapping[str, Any]) -> None:
-        name = type(self).__name__
+        missing = sorted(set(valid) - set(config))
+        if missing:
+            raise ValueError(
+                f"{name}: config keys {missing} are missing (deleted from env.config?); restore"
+                f" them, e.g. from {name}.default_config()"
+            )
         sim, policy = config["simulation_frequency"], config["policy_frequency"]
-        if not (isinstance(sim, int) and isinstance(policy, int) and 0 < policy <= sim):
+        if not (_is_int(sim) and _is_int(policy) and 0 < policy <= sim):
             raise ValueError(
                 f"{name}: simulation_frequency and policy_frequency must be positive integers"
                 f" with policy <= simulation, got {sim!r}, {policy!r}"
@@ -115,17 +315,11 @@ class RouteEnv(AbstractEnv):
             )
         if policy < 5:
             raise ValueError(f"{name}: policy_frequency must be >= 5 Hz, got {policy}")
-        try:
-            a_min, a_max = (float(a) for a in config["acceleration_range"])
-        except (TypeError, ValueError):
+        a_range = config["acceleration_range"]
+        if not _is_pair(a_range) or not a_range[0] < 0.0 < a_range[1]:
             raise ValueError(
-                f"{name}: acceleration_range must be (a_min, a_max), got"
-                f" {config['acceleration_range']!r}"
-            ) from None
-        if not (np.isfinite(a_min) and np.isfinite(a_max) and a_min < 0.0 < a_max):
-            raise ValueError(
-                f"{name}: acceleration_range must satisfy a_min < 0 < a_max, got"
-                f" {config['acceleration_range']!r}"
+                f"{name}: acceleration_range must be (a_min, a_max), finite numbers with"
+                f" a_min < 0 < a_max, got {a_range!r}"
             )
         positive = (
             "duration",
@@ -133,27 +327,107 @@ class RouteEnv(AbstractEnv):
             "observation_speed_scale",
             "comfort_acceleration_scale",
             "comfort_jerk_scale",
+            "scaling",
         )
         numeric = (*REWARD_TERMS,)
         for key in positive + numeric:
             value = config[key]
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-            ok = ok and np.isfinite(value) and (key in numeric or value > 0)
+            ok = _is_number(value) and math.isfinite(value) and (key in numeric or value > 0)
             if not ok:
                 kind = "a finite number" if key in numeric else "a positive finite number"
                 raise ValueError(f"{name}: {key} must be {kind}, got {value!r}")
-        for key in ("randomize", "others_yield_to_ego", "observation_flatten"):
+        for key in ("screen_width", "screen_height"):
+            if not (_is_int(config[key]) and config[key] > 0):
+                raise ValueError(
+                    f"{name}: {key} must be a positive integer [px], got {config[key]!r}"
+                )
+        for key, none_ok in (
+            ("observation_center", False),
+            ("centering_position", False),
+            ("view_center", True),
+        ):
+            value = config[key]
+            if not ((none_ok and value is None) or _is_pair(value)):
+                allowed = "None or " if none_ok else ""
+                raise ValueError(
+                    f"{name}: {key} must be {allowed}(x, y), two finite numbers, got {value!r}"
+                )
+        for key in (
+            "randomize",
+            "others_yield_to_ego",
+            "observation_flatten",
+            "render_agent",
+            "real_time_rendering",
+            "neighbour_vehicles_connected_lanes",
+            "manual_control",
+        ):
             if not isinstance(config[key], (bool, np.bool_)):
                 raise ValueError(f"{name}: {key} must be a bool, got {config[key]!r}")
+        offscreen = config["offscreen_rendering"]
+        if not (offscreen is None or isinstance(offscreen, (bool, np.bool_))):
+            raise ValueError(
+                f"{name}: offscreen_rendering must be None or a bool, got {offscreen!r}"
+            )
+        if config["manual_control"]:
+            raise ValueError(
+                f"{name}: manual_control=True is not supported: highway-env's keyboard control"
+                " knows only its own action types, and the ego would keep its last command;"
+                " leave it False and send accelerations with step()"
+            )
+        _check_event_mappings(config["scenario"])
         spec = resolve_scenario(config["scenario"], self.SCENARIOS)
-        network = self._network()
         for agent in (spec.ego, *spec.others):
-            try:
-                route_points(network, agent.route)
-            except ValueError as exc:
-                where = f"{name}: scenario {spec.name!r}, agent {agent.id!r}"
-                raise ValueError(f"{where}: {exc}") from None
-        self._scenario = spec
+            self._check_agent(spec, agent)
+        return spec
+
+    def _check_agent(self, spec: ScenarioSpec, agent: AgentSpec) -> None:
+        """Check an agent of a spec against the env's road and speed bound."""
+        where = f"{type(self).__name__}: scenario {spec.name!r}, agent {agent.id!r}"
+        try:
+            path = self._route(agent.route)[0]
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+        if agent.start + agent.start_range > path.length:
+            raise ValueError(
+                f"{where}: start ({agent.start} m + start_range {agent.start_range} m) lies"
+                f" beyond the end of its route ({path.length:.1f} m along"
+                f" {' -> '.join(agent.route)}); use a start within the route"
+            )
+        speeds = [("speed", agent.speed + agent.speed_range)]
+        if agent.desired_speed is not None:
+            speeds.append(("desired_speed", agent.desired_speed + agent.speed_range))
+        speeds += [
+            (f"events[{k}].until_speed", event.until_speed) for k, event in enumerate(agent.events)
+        ]
+        for field, value in speeds:
+            if value > MAX_SPEED:
+                extra = f" (with speed_range {agent.speed_range})" if agent.speed_range else ""
+                raise ValueError(
+                    f"{where}: {field} {value} m/s{extra} exceeds the bound of {MAX_SPEED:g} m/s"
+                    " (envs.vehicles.MAX_SPEED, highway-env's Vehicle.MAX_SPEED)"
+                )
+
+    def _check_spawn(self, spec: ScenarioSpec, vehicles: Sequence[Vehicle]) -> None:
+        """Raise if two vehicles overlap at reset (they would crash in the first frame)."""
+        positions = np.array([v.position for v in vehicles])
+        radius = np.array([v.diagonal / 2 for v in vehicles])
+        distance = np.linalg.norm(positions[:, None] - positions[None], axis=-1)
+        close = np.argwhere(np.triu(distance <= radius[:, None] + radius[None], k=1))
+        zero = np.zeros(2)
+        for i, j in close:
+            a, b = vehicles[i], vehicles[j]
+            if not utils.are_polygons_intersecting(a.polygon(), b.polygon(), zero, zero)[0]:
+                continue
+            hint = (
+                " (randomize=True: reduce their start_range, or move them apart)"
+                if self.config["randomize"]
+                else "; move their starts apart"
+            )
+            raise ValueError(
+                f"{type(self).__name__}: scenario {spec.name!r}: agents {a.agent_id!r} (at"
+                f" {a.s:.2f} m along its route) and {b.agent_id!r} (at {b.s:.2f} m along its"
+                f" route) overlap at reset{hint}"
+            )
 
     # -- hooks of the subclasses -----------------------------------------------------------
 
@@ -204,32 +478,75 @@ class RouteEnv(AbstractEnv):
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Reset the scene (highway-env's ``reset``, without sampling the action space).
 
+        The configuration is validated again if it changed since the last check (also by
+        direct writes to ``env.unwrapped.config``), and the scenario, the spaces and the
+        viewer are rebuilt from it. If the observation space changes (another scenario with
+        another number of agents, ``observation_flatten``), ``env.observation_space`` and
+        wrappers that forward it (``gym.make``'s, :class:`rs_gym.wrappers.RiskShadowingObservation`)
+        show the new space, but wrappers that copied the space when they were built
+        (``FlattenObservation``, ``FrameStackObservation``, vector envs, a trained model) still
+        hold the old one: rebuild them after such a change.
+
         Args:
-            seed: Seed of ``np_random`` (the only source of randomness).
+            seed: Seed of ``np_random`` (the only source of randomness): None or an integer
+                >= 0.
             options: ``{"config": {...}}`` reconfigures the env first.
 
         Returns:
             ``(observation, info)``.
+
+        Raises:
+            ValueError: On an invalid seed, an invalid configuration (naming the key) or a
+                scenario whose agents overlap at their (possibly randomized) starts (naming
+                both).
         """
-        gym.Env.reset(self, seed=seed, options=options)
+        if seed is not None and not (_is_int(seed) and seed >= 0):
+            raise ValueError(
+                f"reset(seed={seed!r}): seed must be None or an integer >= 0 (gymnasium seeds"
+                " numpy's generator, which takes no negative seeds)"
+            )
+        gym.Env.reset(self, seed=None if seed is None else int(seed), options=options)
         if options and "config" in options:
             self.configure(options["config"])
+        self._check_config()
+        self._scenario = self._next_scenario
+        self._frequencies = (
+            int(self.config["simulation_frequency"]),
+            int(self.config["policy_frequency"]),
+        )
+        self._refresh_viewer()
         self.update_metadata()
         self.define_spaces()
         self.time = self.steps = 0
         self.done = False
-        self._reset()
+        try:
+            self._reset()
+        except ValueError:
+            self.road = None  # no half-built episode: step() asks for a new reset
+            raise
         obs = self.observation_type.observe()
         info = self._info(obs)
         if self.render_mode == "human":
             self.render()
         return obs, info
 
+    def _refresh_viewer(self) -> None:
+        """Close the viewer if a key it reads at creation changed (reopened by render())."""
+        if self.viewer is None:
+            return
+        created = getattr(self, "_viewer_config", None)
+        if created is None or any(
+            not _same(self.config[k], created[k]) for k in (*_VIEWER_KEYS, "offscreen_rendering")
+        ):
+            self.viewer.close()
+            self.viewer = None
+
     def _route(self, route: tuple[str, ...]) -> tuple[Path, Track]:
         cache = self.__dict__.setdefault("_route_cache", {})
         if route not in cache:
-            path = Path(route_points(self._network(), route))
-            cache[route] = (path, Track(path))
+            network = self._network()
+            path = Path(route_points(network, route))
+            cache[route] = (path, Track(path, route_lanes(network, route, path)))
         return cache[route]
 
     def _pair(self, spec_i: AgentSpec, spec_j: AgentSpec) -> tuple[PairGeometry, PairGeometry]:
@@ -274,6 +591,7 @@ class RouteEnv(AbstractEnv):
                     other.events,
                 )
             )
+        self._check_spawn(spec, [ego, *scripted])
         specs = {spec.ego.id: spec.ego, **{o.id: o for o in spec.others}}
         geometry: dict[tuple[str, str], PairGeometry] = {}
         ids = list(specs)
@@ -290,6 +608,9 @@ class RouteEnv(AbstractEnv):
             yield_to_ego=bool(self.config["others_yield_to_ego"]),
             dt=1.0 / self.config["simulation_frequency"],
             np_random=self.np_random,
+            neighbour_vehicles_connected_lanes=bool(
+                self.config["neighbour_vehicles_connected_lanes"]
+            ),
         )
         self.controlled_vehicles = [ego]
         self._paths = {spec.ego.id: self._route(spec.ego.route)[0]}
@@ -305,11 +626,59 @@ class RouteEnv(AbstractEnv):
 
     # -- stepping --------------------------------------------------------------------------
 
+    def step(
+        self, action: ArrayLike
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        """Apply an action for one policy step (highway-env's ``step``, with checks).
+
+        Args:
+            action: The ego's acceleration command (see
+                :class:`envs.spaces.AccelerationAction`: one finite number, clipped into
+                ``[-1, 1]`` with a warning once per episode).
+
+        Returns:
+            ``(observation, reward, terminated, truncated, info)``.
+
+        Raises:
+            ValueError: If the action is not one finite number (the message names the
+                action), or ``env.unwrapped.config`` was changed to an invalid value.
+        """
+        if self.road is None:
+            raise RuntimeError(
+                f"{type(self).__name__}.step(): no episode (the last reset() failed); call reset()"
+            )
+        self.action_type.check(action, warn=True)
+        self._check_config()
+        self.time += 1 / self._frequencies[1]
+        self._simulate(action)
+        obs = self.observation_type.observe()
+        reward = self._reward(action)
+        terminated = self._is_terminated()
+        truncated = self._is_truncated()
+        info = self._info(obs, action)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, info
+
     def _simulate(self, action: ArrayLike | None = None) -> None:
+        """Run the frames of one policy step (highway-env's ``_simulate``).
+
+        The frequencies are the episode's (fixed at reset), so that a config write during an
+        episode cannot desynchronise the frames from the road's time step.
+        """
         ego: EgoVehicle = self.road.ego
         speed, s = ego.speed, ego.s
-        super()._simulate(action)
-        frequency = self.config["policy_frequency"]
+        simulation, frequency = self._frequencies
+        frames = int(simulation // frequency)
+        for frame in range(frames):
+            if action is not None and self.steps % frames == 0:
+                self.action_type.act(action)
+            self.road.act()
+            self.road.step(1 / simulation)
+            self.steps += 1
+            if frame < frames - 1:  # the last frame is rendered by render() as usual
+                self._automatic_rendering()
+        self.enable_auto_render = False
         acceleration = (ego.speed - speed) * frequency
         self._jerk = (acceleration - self._acceleration) * frequency
         self._acceleration = acceleration
@@ -351,6 +720,26 @@ class RouteEnv(AbstractEnv):
             "rewards": self._rewards(action),
             "agent_ids": self._scenario.agent_ids,
         }
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle without the viewer (pygame surfaces), as ``deepcopy`` does in highway-env.
+
+        The unpickled env renders again with a new viewer on its next ``render()``.
+        """
+        state = self.__dict__.copy()
+        state["viewer"] = None
+        state["_record_video_wrapper"] = None
+        return state
+
+    def simplify(self) -> RouteEnv:
+        """Return a copy of the environment (highway-env's ``simplify``, keeping every agent).
+
+        highway-env's version keeps only the vehicles within ``PERCEPTION_DISTANCE`` and
+        re-sorts them by lane distance; here the observation has one row per scenario agent
+        in scenario order (``info["agent_ids"]``), so removing or reordering vehicles would
+        break that mapping. The scenes are small: the copy keeps all of them, in order.
+        """
+        return copy.deepcopy(self)
 
     # -- what the filter and the planner see -----------------------------------------------
 
@@ -445,6 +834,9 @@ class RouteEnv(AbstractEnv):
             return super().render()
         if self.viewer is None:
             self.viewer = OverlayViewer(self)
+            self._viewer_config = _snapshot(
+                {k: self.config[k] for k in (*_VIEWER_KEYS, "offscreen_rendering")}
+            )
             if self._overlay_state is not None:
                 self.set_overlay(*self._overlay_state)
         return super().render()

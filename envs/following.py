@@ -38,7 +38,10 @@ class FollowingEnv(RouteEnv):
     ## Action Space
 
     ``Box(-1, 1, (1,), float32)``: the ego's acceleration, ``0 -> 0 m/s^2``, ``+1 -> a_max``,
-    ``-1 -> a_min`` (``acceleration_range``); the speed never goes negative.
+    ``-1 -> a_min`` (``acceleration_range``); the speed never goes negative. A scalar works
+    too; values outside ``[-1, 1]`` are clipped (a ``UserWarning`` once per episode); NaN, inf,
+    ``None`` or any other shape raise ``ValueError`` (see :class:`envs.base.RouteEnv` for every
+    input check).
 
     ## Observation Space
 

@@ -14,14 +14,17 @@ from itertools import pairwise
 
 import numpy as np
 from highway_env.road.lane import AbstractLane, CircularLane, LineType, StraightLane
-from highway_env.road.road import RoadNetwork
+from highway_env.road.road import LaneIndex, RoadNetwork
 from numpy.typing import NDArray
+
+from rs_gym import Path
 
 __all__ = [
     "APPROACH_LENGTH",
     "LANE_WIDTH",
     "ROUTE_SAMPLING",
     "intersection_network",
+    "route_lanes",
     "route_points",
     "straight_network",
 ]
@@ -171,3 +174,27 @@ def route_points(network: RoadNetwork, route: Sequence[str]) -> NDArray[np.float
             s = np.linspace(0.0, lane.length, int(np.ceil(lane.length / ROUTE_SAMPLING)) + 1)
         chunks.append(np.array([lane.position(float(si), 0.0) for si in s]))
     return np.concatenate(chunks)
+
+
+def route_lanes(
+    network: RoadNetwork, route: Sequence[str], path: Path
+) -> list[tuple[LaneIndex, AbstractLane, float]]:
+    """Return the lanes of a route with the arc length along ``path`` where each begins.
+
+    Args:
+        network: The road network.
+        route: Node names, as for :func:`route_points`.
+        path: The route sampled by :func:`route_points` (its arc length is the reference).
+
+    Returns:
+        ``[(lane_index, lane, start), ...]`` in route order, the first ``start`` 0.
+
+    Raises:
+        ValueError: If a pair of nodes is not a lane.
+    """
+    lanes = []
+    for k, (start, end) in enumerate(pairwise(route)):
+        lane = _lane(network, start, end)
+        begin = 0.0 if k == 0 else float(path.project(np.asarray(lane.position(0.0, 0.0))))
+        lanes.append(((start, end, 0), lane, begin))
+    return lanes

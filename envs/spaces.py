@@ -6,8 +6,9 @@ highway-env's ``AbstractEnv`` machinery drives them.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium import spaces
@@ -30,8 +31,16 @@ class AccelerationAction(ActionType):
     """The ego's longitudinal acceleration, ``Box(-1, 1, (1,), float32)``.
 
     The action is mapped piecewise linearly: ``0 -> 0``, ``+1 -> a_max``, ``-1 -> a_min``
-    (so that "no action" means "keep the speed" whatever the asymmetric limits). Values
-    outside ``[-1, 1]`` are clipped.
+    (so that "no action" means "keep the speed" whatever the asymmetric limits).
+
+    Accepted actions (:meth:`check`): one finite real number, as an array of shape ``(1,)``
+    (what the space samples), a one-element list, a numpy scalar or a Python ``int``/``float``.
+    Anything else raises ``ValueError`` naming the action: NaN or inf, ``None``, an empty or
+    longer array, shape ``(1, 1)`` or ``(2, 2)``, strings, booleans, objects. Finite values
+    outside ``[-1, 1]`` are clipped to the nearest bound (the command saturates at
+    ``a_min``/``a_max``, as stable-baselines3 clips to the ``Box`` before stepping); the first
+    one of an episode is reported with a ``UserWarning``, since it usually means an agent
+    ignores the bounds. Wrap the env in ``gymnasium.wrappers.ClipAction`` to clip silently.
 
     Args:
         env: The environment.
@@ -51,9 +60,56 @@ class AccelerationAction(ActionType):
         """The ego's vehicle class."""
         return EgoVehicle
 
+    def check(self, action: Any, *, warn: bool = False) -> float:
+        """Validate an action and return its value (not clipped).
+
+        Args:
+            action: The action (see the class docstring for what is accepted).
+            warn: Warn (once per action type, i.e. per episode) if the value lies outside
+                ``[-1, 1]`` and will be clipped.
+
+        Returns:
+            The action's value as a float.
+
+        Raises:
+            ValueError: If the action is not one finite real number.
+        """
+        fix = "pass one finite number in [-1, 1], e.g. np.array([0.5], dtype=np.float32)"
+        if action is None or isinstance(action, (str, bytes)):
+            raise ValueError(f"action must be one number (Box(-1, 1, (1,))), got {action!r}; {fix}")
+        try:
+            array = np.asarray(action)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"action must be one number, got {action!r} ({exc}); {fix}") from None
+        if array.dtype.kind not in "iuf":
+            raise ValueError(
+                f"action must be a real number, got {action!r} (dtype {array.dtype}); {fix}"
+            )
+        if array.shape not in ((), (1,)):
+            raise ValueError(
+                f"action must have shape (1,) (or be a scalar), got shape {array.shape}: the"
+                f" action is the ego's acceleration only; {fix}"
+            )
+        value = float(array.reshape(-1)[0])
+        if not np.isfinite(value):
+            raise ValueError(f"action must be finite, got {action!r}; {fix}")
+        if warn and not -1.0 <= value <= 1.0 and not getattr(self, "_warned_clip", False):
+            self._warned_clip = True
+            warnings.warn(
+                f"action {value!r} lies outside the action space [-1, 1] and is clipped to"
+                f" {min(max(value, -1.0), 1.0)} (warned once per episode)",
+                UserWarning,
+                stacklevel=3,
+            )
+        return value
+
     def to_acceleration(self, action: ArrayLike) -> float:
-        """Map an action to an acceleration [m/s^2]."""
-        u = float(np.clip(np.asarray(action, dtype=float).reshape(-1)[0], -1.0, 1.0))
+        """Map an action to an acceleration [m/s^2] (values outside ``[-1, 1]`` are clipped).
+
+        Raises:
+            ValueError: If the action is not one finite real number (see :meth:`check`).
+        """
+        u = min(max(self.check(action), -1.0), 1.0)
         return u * self.a_max if u >= 0.0 else -u * self.a_min
 
     def from_acceleration(self, acceleration: float) -> NDArray[np.float32]:

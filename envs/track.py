@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
+from collections.abc import Sequence
+from typing import Any
 
 from rs_gym import Path
 
@@ -24,6 +26,9 @@ class Track:
 
     Args:
         path: The route as an :class:`rs_gym.Path` (its vertices are used as they are).
+        lanes: The highway-env lanes the route runs on, in order, as
+            ``(lane_index, lane, start)`` with ``start`` the arc length along ``path`` where the
+            lane begins (the first at 0). Empty: :meth:`lane_at` returns ``(None, None)``.
 
     Example:
         >>> track = Track(Path([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]))
@@ -31,8 +36,10 @@ class Track:
         (10.0, 5.0, 1.5707963267948966)
     """
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, lanes: Sequence[tuple[Any, Any, float]] = ()) -> None:
         self.path = path
+        self.lanes = tuple((index, lane) for index, lane, _ in lanes)
+        self._lane_starts = [float(start) for _, _, start in lanes]
         pts = path.points
         self._x = [float(v) for v in pts[:, 0]]
         self._y = [float(v) for v in pts[:, 1]]
@@ -59,6 +66,22 @@ class Track:
         k = self.segment(s)
         off = s - self._st[k]
         return self._x[k] + off * self._ux[k], self._y[k] + off * self._uy[k], self._h[k]
+
+    def lane_at(self, s: float) -> tuple[Any, Any]:
+        """Return ``(lane_index, lane)`` of the highway-env lane that holds arc length ``s``.
+
+        Before the route's start the first lane, beyond its end the last one (the straight
+        extensions); ``(None, None)`` for a track built without lanes.
+        """
+        if not self.lanes:
+            return None, None
+        k = bisect_right(self._lane_starts, s) - 1
+        return self.lanes[k if k > 0 else 0]
+
+    @property
+    def route(self) -> list[Any]:
+        """The route as highway-env lane indices ``[(from, to, id), ...]`` (a new list)."""
+        return [index for index, _ in self.lanes]
 
     def heading(self, s: float) -> float:
         """Return the heading [rad] of the segment holding ``s``."""

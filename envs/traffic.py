@@ -87,6 +87,8 @@ class TrafficRoad(Road):
         dt: Simulation time step [s].
         np_random: The env's random generator (unused by the dynamics, which are
             deterministic, but kept for highway-env code that expects it).
+        neighbour_vehicles_connected_lanes: highway-env's option of
+            ``Road.neighbour_vehicles`` (a helper; the dynamics here do not use it).
     """
 
     def __init__(
@@ -98,8 +100,14 @@ class TrafficRoad(Road):
         yield_to_ego: bool,
         dt: float,
         np_random: object = None,
+        neighbour_vehicles_connected_lanes: bool = False,
     ) -> None:
-        super().__init__(network=network, vehicles=[ego, *scripted], np_random=np_random)
+        super().__init__(
+            network=network,
+            vehicles=[ego, *scripted],
+            np_random=np_random,
+            neighbour_vehicles_connected_lanes=neighbour_vehicles_connected_lanes,
+        )
         for vehicle in self.vehicles:
             vehicle.road = self
         self.dt = dt

@@ -4,11 +4,19 @@ None of them calls highway-env's ``on_state_update()`` (which scans every lane o
 for the closest one, each frame): each vehicle knows its route as a :class:`~envs.track.Track`
 and keeps its arc length ``s`` along it. All sizes and gains are class attributes of these
 subclasses; no highway-env class is modified.
+
+highway-env's helpers that need a vehicle's lane (``vehicle.lane``, ``lane_index``,
+``lane_distance_to``, ``road.close_vehicles_to``, ``road.neighbour_vehicles``,
+``env.simplify()``) work: :class:`OnRoute` derives ``lane_index`` and ``lane`` from ``s`` on
+demand (the lane of the route that holds ``s``; the first before the route, the last on the
+straight extension beyond it), and ``route`` is the route as highway-env lane indices. Nothing
+is computed per frame, so the dynamics and the speed of the simulation are unchanged.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from highway_env.road.road import Road
 from highway_env.vehicle.controller import ControlledVehicle
@@ -18,17 +26,68 @@ from envs.scenarios import ScriptedEvent
 from envs.track import Track
 from rs_gym.agent import CAR_LENGTH, CAR_WIDTH, TRUCK_LENGTH, TRUCK_WIDTH
 
-__all__ = ["EGO_COLOR", "OTHER_COLOR", "EgoVehicle", "ScriptedCar", "Truck", "scripted_class"]
+__all__ = [
+    "EGO_COLOR",
+    "MAX_SPEED",
+    "OTHER_COLOR",
+    "EgoVehicle",
+    "OnRoute",
+    "ScriptedCar",
+    "Truck",
+    "scripted_class",
+]
 
 EGO_COLOR = (50, 200, 0)  # green
 OTHER_COLOR = (255, 100, 100)  # red
+#: [m/s] Upper bound of every speed a scenario may give (initial, desired, scripted event
+#: targets, randomization included): highway-env's ``Vehicle.MAX_SPEED``.
+MAX_SPEED = float(Vehicle.MAX_SPEED)
 
 
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
-class EgoVehicle(ControlledVehicle):
+class OnRoute:
+    """Mixin: ``lane_index`` and ``lane`` derived from the arc length ``s`` along ``track``.
+
+    highway-env's ``RoadObject.__init__`` assigns both (None here, the vehicles are built
+    without a road); those assignments are ignored. Assigning them later raises an
+    ``AttributeError``: they follow ``s``.
+    """
+
+    track: Track
+    s: float
+
+    @property
+    def lane_index(self) -> tuple[str, str, int] | None:
+        """The highway-env lane index ``(from, to, 0)`` of the route lane holding ``s``."""
+        track = self.__dict__.get("track")
+        return None if track is None else track.lane_at(self.s)[0]
+
+    @lane_index.setter
+    def lane_index(self, value: Any) -> None:
+        self._reject_assignment("lane_index")
+
+    @property
+    def lane(self) -> Any:
+        """The highway-env lane (``AbstractLane``) of the route that holds ``s``."""
+        track = self.__dict__.get("track")
+        return None if track is None else track.lane_at(self.s)[1]
+
+    @lane.setter
+    def lane(self, value: Any) -> None:
+        self._reject_assignment("lane")
+
+    def _reject_assignment(self, name: str) -> None:
+        if "track" in self.__dict__:
+            raise AttributeError(
+                f"{type(self).__name__}.{name} follows the arc length s along the route;"
+                " it cannot be assigned"
+            )
+
+
+class EgoVehicle(OnRoute, ControlledVehicle):
     """The ego: a kinematic bicycle that steers itself along its route.
 
     The lateral controller is highway-env's ``ControlledVehicle.steering_control`` (lateral
@@ -59,6 +118,8 @@ class EgoVehicle(ControlledVehicle):
         super().__init__(road, [x, y], heading, speed)
         self.track = track
         self.s = float(s)
+        self.route = track.route
+        self.target_lane_index = self.lane_index  # the lane at reset (not used to steer)
         self.lateral = 0.0
         self.agent_id = agent_id
         self.color = EGO_COLOR
@@ -127,7 +188,7 @@ class EgoVehicle(ControlledVehicle):
         )
 
 
-class ScriptedCar(Vehicle):
+class ScriptedCar(OnRoute, Vehicle):
     """A scripted other agent: moves kinematically along its route (no lateral dynamics).
 
     Its longitudinal acceleration is set each frame by :class:`envs.traffic.TrafficRoad`
@@ -171,6 +232,7 @@ class ScriptedCar(Vehicle):
         super().__init__(road, [x, y], heading, speed)
         self.track = track
         self.s = float(s)
+        self.route = track.route
         self.agent_id = agent_id
         self.desired_speed = float(desired_speed)
         self.events = list(events)

@@ -5,6 +5,20 @@ whose unwrapped env offers ``agents() -> (ego, others)`` as :class:`rs_gym.Agent
 reports ``info["agent_ids"]`` (the agent id of every observation row, ego first), with one
 row per agent and its presence flag in column 0, as a ``(rows, features)`` array or flattened
 row by row to ``(rows * features,)`` (the rs-gym environments do all of this).
+
+Wrapper order: "an all-zero row means absent" and the presence column (1 present, 0 blanked)
+hold for the observations this wrapper returns; a wrapper placed after it (outside it) that
+shifts or rescales values breaks them. ``NormalizeObservation(RiskShadowingObservation(env))``
+subtracts a running mean, so the blanked rows become non-zero and filtered agents look present.
+The rs-gym observations are already scaled into ``[-1, 1]`` (``observation_position_scale``,
+``observation_speed_scale``), so the recommended stack has no normaliser:
+
+- ``RiskShadowingObservation(env)`` directly on the ``gym.make`` env; ``FlattenObservation``
+  may go on either side, ``FrameStackObservation`` outside (this wrapper needs agent rows);
+- if you must normalise, normalise INSIDE, ``RiskShadowingObservation(NormalizeObservation(env))``:
+  blanked rows are then exact zeros, but a normalised presence column no longer reads 1 for a
+  present agent (a constant column normalises to about 0), so read presence from
+  ``info["filtered"]``, which is the truth in every order.
 """
 
 from __future__ import annotations
@@ -54,9 +68,18 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         gym.utils.RecordConstructorArgs.__init__(self, config=config)
         gym.ObservationWrapper.__init__(self, env)
         if not callable(getattr(env.unwrapped, "agents", None)):
+            unwrapped = type(env.unwrapped)
+            made_from = getattr(env.spec, "id", None)
+            ids = sorted(k for k in gym.registry if k.startswith("rs_gym/"))
             raise ValueError(
-                f"{type(env.unwrapped).__name__} has no agents() method: RiskShadowingObservation"
-                " needs env.unwrapped.agents() -> (ego, others) as rs_gym.Agent objects"
+                f"{unwrapped.__module__}.{unwrapped.__qualname__}"
+                + (f" (made from {made_from!r})" if made_from else "")
+                + " has no agents() method: RiskShadowingObservation needs"
+                " env.unwrapped.agents() -> (ego, others) as rs_gym.Agent objects. Wrap an"
+                " rs-gym environment: gym.make() one of "
+                + ", ".join(repr(k) for k in ids)
+                + " (after `import rs_gym`), not a stock highway-env id such as"
+                " 'intersection-v0'"
             )
         space = env.observation_space
         if not isinstance(space, gym.spaces.Box) or len(space.shape) not in (1, 2):
