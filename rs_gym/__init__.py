@@ -12,7 +12,7 @@ from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import CollisionPoint, Encounter, closest_encounter
 from rs_gym.multipath import MultiPathResult, risk_shadowing_multipath
 from rs_gym.path import Path
-from rs_gym.pipeline import Decision, PipelineConfig, PullAway, ShadowedPlanner
+from rs_gym.pipeline import Decision, PipelineConfig, ShadowedPlanner
 from rs_gym.planner import Plan, PlannerConfig, RiskMapsPlanner
 from rs_gym.registration import register_envs
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
@@ -27,7 +27,6 @@ __all__ = [
     "PipelineConfig",
     "Plan",
     "PlannerConfig",
-    "PullAway",
     "RiskMapsPlanner",
     "ShadowedPlanner",
     "ShadowingConfig",

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
+import time
 import warnings
 
 import gymnasium as gym
@@ -17,6 +17,7 @@ from envs.intersection import IntersectionEnv
 from envs.scenarios import INTERSECTION_SCENARIOS, SOUTH_NORTH
 from policies.rollout import POLICIES
 from rs_gym.agent import Agent
+from rs_gym.behaviour import queued_agents
 from rs_gym.examples import straight_path
 from rs_gym.pipeline import PipelineConfig, ShadowedPlanner
 
@@ -123,26 +124,20 @@ def _queue(n: int) -> tuple[Agent, list[Agent]]:
 def test_nine_queued_agents_are_decided() -> None:
     ego, others = _queue(9)
     decision = ShadowedPlanner(PipelineConfig.default()).decide(ego, others)
-    assert len(decision.hypotheses) == 8  # the queue's head has nobody ahead
+    assert len(decision.queued) == 8  # the queue's head has nobody ahead
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ValueError,
-    reason=(
-        "measured: the default shadowing system gives every queued standing agent a pull-away"
-        " hypothesis and filters every joint hypothesis (risk_shadowing_multipath): 10 queued"
-        " agents -> 1024 > max_combinations=512 raises ValueError, so a crowded scene crashes"
-        " the decision (and 9 queued, 512 filter calls, took 35 s per decision in crowded_40)"
-    ),
-)
-def test_eleven_standing_in_a_queue_do_not_crash_the_decision() -> None:
-    ego, others = _queue(11)
-    ShadowedPlanner(PipelineConfig.default()).decide(ego, others)
+def test_forty_standing_in_a_queue_do_not_crash_the_decision() -> None:
+    # The former pull-away hypothesis was filtered over every joint combination: 10 queued
+    # agents gave 1024 > max_combinations=512 and a ValueError (9: 512 filter calls, 35 s per
+    # decision in crowded_40). The behaviour model's cost is polynomial.
+    ego, others = _queue(40)
+    start = time.perf_counter()
+    decision = ShadowedPlanner(PipelineConfig.default()).decide(ego, others)
+    assert len(decision.queued) == 39
+    assert time.perf_counter() - start < 30.0  # generous: a busy 2-core machine
 
 
-def test_pull_away_ids_are_the_queued_ones() -> None:
+def test_the_queued_ones_are_those_with_an_agent_just_ahead() -> None:
     _, others = _queue(3)
-    starts = ShadowedPlanner(PipelineConfig.default())._pull_away(tuple(others))
-    assert set(starts) == {"q1", "q2"}
-    assert all(dataclasses.replace(s, speed=0.0) in others for s in starts.values())
+    assert queued_agents(others, stopped=0.5, queue_gap=10.0, d_thr=1.0) == {"q1", "q2"}

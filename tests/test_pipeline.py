@@ -7,8 +7,9 @@ import dataclasses
 import pytest
 
 from rs_gym import Agent, PlannerConfig, ShadowingConfig
+from rs_gym.behaviour import BehaviourModel
 from rs_gym.examples import straight_path, truck_example
-from rs_gym.pipeline import Decision, PipelineConfig, PullAway, ShadowedPlanner
+from rs_gym.pipeline import Decision, PipelineConfig, ShadowedPlanner
 
 
 def test_the_paper_preset_is_exactly_the_papers_system() -> None:
@@ -16,7 +17,7 @@ def test_the_paper_preset_is_exactly_the_papers_system() -> None:
     assert paper.planner == PlannerConfig()
     assert paper.filter == ShadowingConfig(rear_end="both")
     assert not paper.filter.expiring_shadows
-    assert (paper.plan_check, paper.stop_check, paper.pull_away) == (False, False, None)
+    assert (paper.plan_check, paper.stop_check, paper.behaviour) == (False, False, None)
     assert PipelineConfig.paper(shadowing=False).filter is None
     assert dataclasses.replace(PipelineConfig.paper(shadowing=False), filter=paper.filter) == paper
 
@@ -28,7 +29,9 @@ def test_the_default_preset_goes_beyond_the_paper_in_named_fields() -> None:
     assert (default.planner.speed_margin, default.planner.return_deceleration) == (3.0, 1.0)
     assert default.planner.followers_yield
     assert default.plan_check and default.stop_check
-    assert default.pull_away == PullAway(start_speed=3.0, stopped=0.5, queue_gap=10.0)
+    assert default.behaviour == BehaviourModel(
+        pull_away=2.0, pull_away_speed=3.0, queued_only=True, stopped=0.5, queue_gap=10.0
+    )
     assert PipelineConfig.default(shadowing=False).filter is None
 
 
@@ -114,20 +117,19 @@ def _queue(van_ahead: bool) -> tuple[Agent, list[Agent]]:
 @pytest.mark.parametrize("shadowing", [False, True])
 def test_a_queued_agent_may_pull_away(shadowing: bool) -> None:
     ego, others = _queue(van_ahead=True)
-    plain = dataclasses.replace(PipelineConfig.default(shadowing), pull_away=None)
+    plain = dataclasses.replace(PipelineConfig.default(shadowing), behaviour=None)
     assert ShadowedPlanner(plain).decide(ego, others, v_max=10.0).acceleration >= 0.0
     cautious = ShadowedPlanner(PipelineConfig.default(shadowing)).decide(ego, others, v_max=10.0)
     assert "car" not in cautious.filtered
-    assert set(cautious.hypotheses) == {"car"}
-    assert "car@start" in cautious.plan.agent_ids
-    assert "van@start" not in cautious.plan.agent_ids  # it moves
+    assert cautious.queued == {"car"}  # the van moves: it is not queued
+    assert cautious.plan.agent_ids[0] == "car"  # one vehicle, counted once
     assert cautious.acceleration < 0.0
 
 
 def test_an_agent_standing_with_a_free_way_keeps_the_constant_speed_prediction() -> None:
     ego, others = _queue(van_ahead=False)
     decision = ShadowedPlanner(PipelineConfig.default(False)).decide(ego, others, v_max=10.0)
-    assert decision.plan.agent_ids == ("car",) and decision.hypotheses == {}
+    assert decision.plan.agent_ids == ("car",) and decision.queued == frozenset()
     assert decision.acceleration >= 0.0
 
 
@@ -137,7 +139,8 @@ def test_only_the_agent_behind_in_a_queue_is_queued() -> None:
     front = Agent("front", road, s=52.0, speed=0.0)
     behind = Agent("behind", road, s=46.5, speed=0.0)
     decision = ShadowedPlanner(PipelineConfig.default(False)).decide(ego, [front, behind])
-    assert decision.plan.agent_ids == ("front", "behind", "behind@start")
+    assert decision.queued == {"behind"}
+    assert decision.plan.agent_ids == ("front", "behind")
 
 
 @pytest.mark.parametrize(
@@ -145,7 +148,7 @@ def test_only_the_agent_behind_in_a_queue_is_queued() -> None:
     [
         ({"planner": None}, "planner"),
         ({"filter": "paper"}, "filter"),
-        ({"pull_away": 3.0}, "pull_away"),
+        ({"behaviour": 3.0}, "behaviour"),
         ({"plan_check": 1}, "plan_check"),
         ({"max_plan_checks": 0}, "max_plan_checks"),
         ({"stop_horizon_factor": 1.5}, "stop_horizon_factor"),
@@ -158,28 +161,19 @@ def test_bad_pipeline_settings_name_the_field(change: dict, field: str) -> None:
         PipelineConfig(**change)
 
 
-@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), "3"])
-def test_pull_away_speed_must_be_a_positive_speed(bad: object) -> None:
-    with pytest.raises(ValueError, match=r"PullAway\.start_speed"):
-        PullAway(start_speed=bad)  # type: ignore[arg-type]
-
-
 def test_config_must_be_a_pipeline_config() -> None:
     with pytest.raises(ValueError, match="PipelineConfig"):
         ShadowedPlanner(ShadowingConfig())  # type: ignore[arg-type]
 
 
-def test_a_behaviour_model_reaches_the_filter_and_the_planner() -> None:
-    from rs_gym.behaviour import BehaviourModel
-
+def test_the_behaviour_model_reaches_the_filter_and_the_planner() -> None:
     model = BehaviourModel(pull_away=2.0)
-    config = PipelineConfig(behaviour=model, pull_away=None, stop_check=False)
+    config = PipelineConfig(behaviour=model)
     ego, others = _queue(van_ahead=True)
     decision = ShadowedPlanner(config).decide(ego, others, v_max=8.0)
     assert decision.result.config.behaviour == model
-    assert decision.hypotheses == {}  # no "@start" agents: the planner counts the car once
     assert "car" in decision.plan.agent_ids
-    assert not any(key.endswith("@start") for key in decision.plan.agent_ids)
     assert decision.acceleration < 0.0  # the car may pull away into the ego's way
-    with pytest.raises(ValueError, match="replaces pull_away and stop_check"):
-        PipelineConfig(behaviour=model)
+    # The filter's own behaviour is replaced by the pipeline's (one model for both).
+    other = PipelineConfig(filter=ShadowingConfig(behaviour=BehaviourModel(brake=1.0)))
+    assert ShadowedPlanner(other).decide(ego, others).result.config.behaviour == other.behaviour
