@@ -132,9 +132,26 @@ class AgentSpec:
                 "desired_speed",
                 _finite(f"{where}: desired_speed", self.desired_speed, minimum=0.0),
             )
-        events = tuple(
-            e if isinstance(e, ScriptedEvent) else ScriptedEvent(**dict(e)) for e in self.events
-        )
+        if isinstance(self.events, (str, bytes, Mapping)) or not hasattr(self.events, "__iter__"):
+            raise ValueError(
+                f"{where}: events must be a list of ScriptedEvent or mappings of its fields"
+                f" (time, acceleration, until_speed), got {self.events!r}"
+            )
+        events = []
+        for k, event in enumerate(self.events):
+            if isinstance(event, ScriptedEvent):
+                events.append(event)
+            elif isinstance(event, Mapping):
+                try:
+                    events.append(ScriptedEvent(**event))
+                except TypeError as exc:
+                    raise ValueError(f"{where}: events[{k}]: {exc}") from None
+            else:
+                raise ValueError(
+                    f"{where}: events[{k}] must be a ScriptedEvent or a mapping of its fields"
+                    f" (time, acceleration, until_speed), got {event!r}"
+                )
+        events = tuple(events)
         object.__setattr__(self, "events", events)
         for name in ("start_range", "speed_range"):
             value = _finite(f"{where}: {name}", getattr(self, name), minimum=0.0)

@@ -370,3 +370,11 @@ def test_negative_start_before_the_map_is_allowed() -> None:
     env = make(FOLLOWING, scenario=_spec(lead={"start": -20.0, "speed": 5.0}))
     env.reset(seed=0)
     assert env.unwrapped.road.scripted[0].position[0] == pytest.approx(-20.0)
+
+
+@pytest.mark.parametrize("events", [[5], 5, "brake", [{"time": 1.0}]])
+def test_agent_spec_events_that_are_not_events_are_named(events: object) -> None:
+    from envs.scenarios import AgentSpec
+
+    with pytest.raises(ValueError, match=r"AgentSpec 'car': events"):
+        AgentSpec("car", ("a", "b"), 0.0, 1.0, events=events)  # type: ignore[arg-type]
