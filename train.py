@@ -11,6 +11,16 @@ Examples:
     python train.py --algo sac --scenario all --randomize --hp learning_rate=1e-4
     python train.py --resume runs/intersection-v0__ppo__plain__0__20261213-101500
     python evaluate.py --scenarios truck_obstruction --policies sb3:runs/<run> --randomize
+
+The run folder is created only once everything validates. SIGINT (Ctrl-C) and SIGTERM stop
+training at the next step and save a checkpoint (model, replay buffer, step count) that
+``--resume`` continues; a second signal stops at once (still saving a checkpoint).
+
+Exit status:
+    0    the run reached its timesteps (model.zip written); its folder is printed
+    2    bad input: one line ``error: ...`` on stderr naming the option, key or file
+    130  stopped by SIGINT, 143 stopped by SIGTERM (128 + signal number): the folder is
+         printed and ``python train.py --resume RUN`` continues it
 """
 
 from __future__ import annotations
@@ -21,14 +31,23 @@ from collections.abc import Sequence
 
 from policies.sb3 import TrainArgs, parse_assignments, resume, train
 from policies.sb3_config import ALGOS
+from policies.sb3_train import TrainingInterrupted, stop_on_signals
 from rs_gym.registration import SHORT_NAMES
 
 
 def parse_args(argv: Sequence[str] | None = None) -> tuple[argparse.Namespace, TrainArgs]:
-    """Parse the command line; return it and the new run's arguments (its defaults filled)."""
+    """Parse the command line; return it and the new run's arguments (its defaults filled).
+
+    Raises:
+        ValueError: On a bad value (``--hp``, ``--shadowing-config``, ``--device``, ...);
+            the message names the option or key.
+        SystemExit: On a usage error (argparse's message and exit status 2).
+    """
     defaults = TrainArgs()
     parser = argparse.ArgumentParser(
-        description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter
+        description=__doc__.splitlines()[0],
+        epilog=__doc__[__doc__.index("Exit status:") :],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add = parser.add_argument
     add("--algo", choices=sorted(ALGOS), default=defaults.algo, help="algorithm (%(default)s)")
@@ -116,8 +135,8 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[argparse.Namespace, T
             progress_bar=not ns.no_progress_bar,
             verbose=ns.verbose,
         )
-    except (ValueError, TypeError) as exc:
-        parser.error(str(exc))
+    except TypeError as exc:
+        raise ValueError(str(exc)) from None
     if ns.resume is not None and (
         ns.hp or ns.shadowing or ns.randomize or ns.scenario or ns.shadowing_config
     ):
@@ -128,23 +147,40 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[argparse.Namespace, T
     return ns, args
 
 
+def _one_line(exc: BaseException) -> str:
+    return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Train a new run (or resume one) and print its folder."""
-    ns, args = parse_args(argv)
+    """Train a new run (or resume one) and print its folder; return the exit status."""
     try:
-        if ns.resume is not None:
-            run_dir = resume(
-                ns.resume,
-                timesteps=ns.timesteps,
-                n_envs=ns.n_envs,
-                device=ns.device,
-                progress_bar=False if ns.no_progress_bar else None,
-            )
-        else:
-            run_dir = train(args)
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        ns, args = parse_args(argv)
+    except ValueError as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    with stop_on_signals() as stop:
+        try:
+            if ns.resume is not None:
+                run_dir = resume(
+                    ns.resume,
+                    timesteps=ns.timesteps,
+                    n_envs=ns.n_envs,
+                    device=ns.device,
+                    progress_bar=False if ns.no_progress_bar else None,
+                    stop=stop,
+                )
+            else:
+                run_dir = train(args, stop=stop)
+        except TrainingInterrupted as exc:
+            print(exc, file=sys.stderr)
+            if exc.run_dir is not None:
+                print(exc.run_dir)
+            return exc.exit_code
+        except KeyboardInterrupt:
+            return stop.exit_code
+        except (ValueError, FileNotFoundError) as exc:
+            print(f"error: {_one_line(exc)}", file=sys.stderr)
+            return 2
     print(run_dir)
     return 0
 

@@ -4,8 +4,10 @@
 loading functions: :func:`observation_config` (env config the observations depend on),
 :func:`wrap_for_run` (the run's wrappers, e.g. risk shadowing with the run's
 :class:`rs_gym.ShadowingConfig`) and :func:`load_policy` (the model, with SB3's
-``predict``). Training lives in :mod:`policies.sb3_train`, arguments and hyperparameters in
-:mod:`policies.sb3_config`, the training envs in :mod:`policies.sb3_env`.
+``predict``); :func:`check_run` checks a run folder before the first episode (a finished
+model, readable settings), with a message that says what is missing. Training lives in
+:mod:`policies.sb3_train`, arguments and hyperparameters in :mod:`policies.sb3_config`, the
+training envs in :mod:`policies.sb3_env`.
 """
 
 from __future__ import annotations
@@ -17,13 +19,21 @@ import gymnasium as gym
 
 from policies.sb3_config import ALGOS, TrainArgs, load_hyperparams, parse_assignments
 from policies.sb3_env import OBSERVATION_CONFIG, ScenarioMixture, make_run_env
-from policies.sb3_train import evaluate_model, read_args, resume, train
+from policies.sb3_train import (
+    evaluate_model,
+    latest_model,
+    read_args,
+    resume,
+    saved_timesteps,
+    train,
+)
 from rs_gym.config import ShadowingConfig
 from rs_gym.wrappers import RiskShadowingObservation
 
 __all__ = [
     "ScenarioMixture",
     "TrainArgs",
+    "check_run",
     "evaluate_model",
     "load_hyperparams",
     "load_policy",
@@ -61,14 +71,51 @@ def wrap_for_run(env: gym.Env, run_dir: str) -> gym.Env:
     return env
 
 
-def _model_path(run_dir: Path) -> Path:
-    path = run_dir / "model.zip"
+def check_run(run_dir: str | Path) -> Path:
+    """Check that ``run_dir`` holds a finished run that evaluate.py can load.
+
+    A finished run has a readable ``args.yml`` and a ``model.zip`` with at least the run's
+    timesteps (``model.zip`` is written when a run reaches them; a stopped run only holds
+    checkpoints). Cheap (the model is not loaded): call it before the first episode.
+
+    Args:
+        run_dir: The run folder (``sb3:RUN_DIR`` without the prefix).
+
+    Returns:
+        The path of the model (``RUN_DIR/model.zip``).
+
+    Raises:
+        FileNotFoundError: If the folder, its ``args.yml`` or its ``model.zip`` is missing;
+            the message names the folder, what is missing and how to finish the run
+            (``python train.py --resume RUN_DIR``, or train again if nothing was saved).
+        ValueError: If ``args.yml`` or ``model.zip`` is damaged, or ``model.zip`` holds fewer
+            steps than the run's timesteps (a resume with a larger total was stopped).
+    """
+    folder = Path(run_dir)
+    args = read_args(folder)
+    path = folder / "model.zip"
+    target = int(args.get("timesteps", 0))
+    fix = f"`python train.py --resume {folder}`"
     if not path.is_file():
-        checkpoints = sorted((run_dir / "checkpoints").glob("*.zip"))
-        hint = f" (checkpoints: {', '.join(p.name for p in checkpoints)})" if checkpoints else ""
+        try:
+            newest, _ = latest_model(folder)
+        except FileNotFoundError:
+            raise FileNotFoundError(
+                f"{folder}: no model.zip and no checkpoint: the run stopped before saving a"
+                " model; train it again"
+            ) from None
+        steps = saved_timesteps(newest)
         raise FileNotFoundError(
-            f"{run_dir}: no model.zip, the run did not finish; continue it with"
-            f" `python train.py --resume {run_dir}`{hint}"
+            f"{folder}: no model.zip: the run stopped at {steps} of {target} timesteps"
+            f" (newest checkpoint {newest.name}); finish it with {fix}, or accept it"
+            f" as final with {fix[:-1]} --timesteps {steps}`"
+        )
+    steps = saved_timesteps(path)
+    if steps < target:
+        raise ValueError(
+            f"{folder}: model.zip holds {steps} of the run's {target} timesteps (a resume"
+            f" was stopped); finish it with {fix}, or accept model.zip with"
+            f" {fix[:-1]} --timesteps {steps}`"
         )
     return path
 
@@ -85,12 +132,13 @@ def load_policy(run_dir: str, env: gym.Env) -> Any:
         The PPO/SAC/TD3 model (on CPU); loaded once per process and reused.
 
     Raises:
-        FileNotFoundError: If the run has no ``model.zip``.
-        ValueError: If the env's observation or action space differs from the model's.
+        FileNotFoundError: If the run has no ``model.zip`` (see :func:`check_run`).
+        ValueError: If the run folder is damaged or unfinished (see :func:`check_run`), or
+            the env's observation or action space differs from the model's.
     """
     folder = Path(run_dir)
+    path = check_run(folder)
     algo = read_args(folder)["algo"]
-    path = _model_path(folder)
     key = (str(path.resolve()), path.stat().st_mtime)
     if key not in _CACHE:
         _CACHE[key] = ALGOS[algo].load(path, device="cpu")

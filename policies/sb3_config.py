@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import math
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,10 +36,12 @@ __all__ = [
     "SHORT_NAMES",
     "TrainArgs",
     "algorithm_kwargs",
+    "check_device",
     "env_class",
     "hyperparams_keys",
     "load_hyperparams",
     "parse_assignments",
+    "read_yaml",
     "resolve_env_id",
     "resolve_scenarios",
     "yaml_load",
@@ -86,6 +89,81 @@ def yaml_load(text: str) -> Any:
         {'learning_rate': 0.0001}
     """
     return yaml.load(text, Loader=_Loader)
+
+
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    """Describe a YAML error on one line (PyYAML's own message spans several)."""
+    if isinstance(exc, yaml.MarkedYAMLError) and exc.problem:
+        mark = exc.problem_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        return f"{exc.problem}{where}"
+    if isinstance(exc, yaml.reader.ReaderError):
+        code = exc.character if isinstance(exc.character, int) else ord(exc.character)
+        return f"unacceptable character #x{code:04x} at position {exc.position}"
+    return str(exc).splitlines()[0]
+
+
+def read_yaml(path: str | Path, what: str = "YAML file") -> Any:
+    """Read and parse a YAML file, with errors that name the file on one line.
+
+    Args:
+        path: The file.
+        what: What the file holds, for the messages (e.g. ``hyperparameters file``).
+
+    Returns:
+        The parsed content (plain values; an empty file gives None).
+
+    Raises:
+        FileNotFoundError: If the file does not exist.
+        ValueError: If it cannot be read, is not UTF-8 text (e.g. a binary file) or is not
+            valid YAML.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such {what}") from None
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{path}: the {what} is not UTF-8 text (byte {exc.start}: {data[exc.start]:#04x});"
+            " is it a binary file?"
+        ) from None
+    try:
+        return yaml_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: the {what} is not valid YAML: {_yaml_problem(exc)}") from None
+
+
+def check_device(device: str) -> str:
+    """Check a torch device name as SB3 takes it (``auto``, ``cpu``, ``cuda``, ``cuda:1``, ...).
+
+    A CUDA device on a machine without CUDA is accepted: SB3 then falls back to the CPU.
+
+    Returns:
+        ``device`` unchanged.
+
+    Raises:
+        ValueError: If torch does not know the device, or the CUDA index does not exist.
+    """
+    if device == "auto":
+        return device
+    try:
+        parsed = torch.device(device)
+    except (RuntimeError, TypeError):
+        raise ValueError(
+            f"--device: unknown torch device {device!r}; valid: auto, cpu, cuda, cuda:<index>"
+        ) from None
+    if parsed.type == "cuda" and parsed.index is not None and torch.cuda.is_available():
+        count = torch.cuda.device_count()
+        if parsed.index >= count:
+            raise ValueError(
+                f"--device: {device!r} does not exist; this machine has {count} GPU(s)"
+            )
+    return device
 
 
 @dataclass
@@ -153,6 +231,7 @@ class TrainArgs:
                     f"unknown ShadowingConfig field {key!r}; valid: {', '.join(fields)}"
                 )
         ShadowingConfig(**self.shadowing_config)  # raises on bad values
+        check_device(self.device)
 
     def as_dict(self) -> dict[str, Any]:
         """Return the arguments as plain values (for ``args.yml``)."""
@@ -229,14 +308,233 @@ def _check_plain(where: str, value: Any) -> None:
         raise ValueError(f"{where}: only plain YAML values are allowed, got {value!r}")
 
 
-def _check_keys(where: str, params: Mapping[str, Any], algo: str) -> None:
+class _Bad(ValueError):
+    """A value that breaks a rule; the message says what the rule expects."""
+
+
+def _integer(minimum: int) -> Callable[[Any], Any]:
+    """An integer >= ``minimum`` (an integral float such as ``1e6`` becomes an int)."""
+
+    def check(value: Any) -> Any:
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise _Bad(f"an integer >= {minimum}")
+        return value
+
+    return check
+
+
+def _number(
+    low: float | None = None, high: float | None = None, *, open_low: bool = False
+) -> Callable[[Any], Any]:
+    """A (finite) number in ``[low, high]`` (``(low, high]`` with ``open_low``)."""
+    bounds = []
+    if low is not None:
+        bounds.append(f"{'>' if open_low else '>='} {low:g}")
+    if high is not None:
+        bounds.append(f"<= {high:g}")
+    rule = "a number" + (f" {' and '.join(bounds)}" if bounds else "")
+
+    def check(value: Any) -> Any:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise _Bad(rule)
+        if not math.isfinite(value):
+            raise _Bad(f"a finite number{rule[8:]}")
+        if low is not None and (value <= low if open_low else value < low):
+            raise _Bad(rule)
+        if high is not None and value > high:
+            raise _Bad(rule)
+        return value
+
+    return check
+
+
+def _boolean(value: Any) -> Any:
+    if not isinstance(value, bool):
+        raise _Bad("true or false")
+    return value
+
+
+def _optional(check: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    def optional(value: Any) -> Any:
+        if value is None:
+            return None
+        try:
+            return check(value)
+        except _Bad as exc:
+            raise _Bad(f"null or {exc}") from None
+
+    return optional
+
+
+def _auto_or(check: Callable[[Any], Any], prefix: bool = False) -> Callable[[Any], Any]:
+    """``auto`` (or ``auto_<number>`` with ``prefix``, SAC's ent_coef) or ``check``."""
+
+    def auto_or(value: Any) -> Any:
+        if value == "auto":
+            return value
+        if prefix and isinstance(value, str) and value.startswith("auto_"):
+            try:
+                if float(value[5:]) > 0:
+                    return value
+            except ValueError:
+                pass
+        try:
+            return check(value)
+        except _Bad as exc:
+            extra = ", 'auto_<initial value>'" if prefix else ""
+            raise _Bad(f"'auto'{extra} or {exc}") from None
+
+    return auto_or
+
+
+def _mapping(value: Any) -> Any:
+    if value is not None and not isinstance(value, Mapping):
+        raise _Bad("a mapping such as {key: value} (or null)")
+    return value
+
+
+def _train_freq(value: Any) -> Any:
+    rule = "an integer >= 1 or [<integer >= 1>, step|episode]"
+    if isinstance(value, list):
+        if len(value) != 2 or value[1] not in ("step", "episode"):
+            raise _Bad(rule)
+        try:
+            return [_integer(1)(value[0]), value[1]]
+        except _Bad:
+            raise _Bad(rule) from None
+    try:
+        return _integer(1)(value)
+    except _Bad:
+        raise _Bad(rule) from None
+
+
+def _net_arch(value: Any) -> Any:
+    rule = "a list of layer sizes (integers >= 1) or a mapping of such lists (pi, vf, qf)"
+    layers = _integer(1)
+    try:
+        if isinstance(value, list):
+            return [layers(size) for size in value]
+        if isinstance(value, Mapping):
+            return {key: [layers(size) for size in sizes] for key, sizes in value.items()}
+    except (_Bad, TypeError):
+        raise _Bad(rule) from None
+    raise _Bad(rule)
+
+
+def _activation(value: Any) -> Any:
+    if value not in _ACTIVATIONS:
+        raise _Bad(f"one of {', '.join(_ACTIVATIONS)}")
+    return value
+
+
+# The rule of every hyperparameter that has one (all others: only plain values); the model's
+# constructor checks the rest (e.g. PPO's batch_size > 1 with normalize_advantage).
+_RULES: dict[str, Callable[[Any], Any]] = {
+    "learning_rate": _number(0, open_low=True),
+    "n_steps": _integer(1),
+    "batch_size": _integer(1),
+    "n_epochs": _integer(1),
+    "gamma": _number(0, 1),
+    "gae_lambda": _number(0, 1),
+    "clip_range": _number(0, open_low=True),
+    "clip_range_vf": _optional(_number(0, open_low=True)),
+    "normalize_advantage": _boolean,
+    "ent_coef": _number(0),
+    "vf_coef": _number(0),
+    "max_grad_norm": _number(0, open_low=True),
+    "use_sde": _boolean,
+    "sde_sample_freq": _integer(-1),
+    "target_kl": _optional(_number(0, open_low=True)),
+    "stats_window_size": _integer(1),
+    "buffer_size": _integer(1),
+    "learning_starts": _integer(0),
+    "tau": _number(0, 1),
+    "train_freq": _train_freq,
+    "gradient_steps": _integer(-1),
+    "optimize_memory_usage": _boolean,
+    "target_update_interval": _integer(1),
+    "target_entropy": _auto_or(_number()),
+    "use_sde_at_warmup": _boolean,
+    "policy_delay": _integer(1),
+    "target_policy_noise": _number(0),
+    "target_noise_clip": _number(0),
+    "action_noise_std": _optional(_number(0)),
+    "policy_kwargs": _mapping,
+    "rollout_buffer_kwargs": _mapping,
+    "replay_buffer_kwargs": _mapping,
+}
+_OFF_POLICY_RULES: dict[str, Callable[[Any], Any]] = {"ent_coef": _auto_or(_number(0), True)}
+_POLICY_KWARGS_RULES: dict[str, Callable[[Any], Any]] = {
+    "net_arch": _net_arch,
+    "activation_fn": _activation,
+    "ortho_init": _boolean,
+    "use_sde": _boolean,
+    "log_std_init": _number(),
+    "full_std": _boolean,
+    "use_expln": _boolean,
+    "squash_output": _boolean,
+    "share_features_extractor": _boolean,
+    "normalize_images": _boolean,
+    "clip_mean": _number(0, open_low=True),
+    "n_critics": _integer(1),
+}
+
+
+def _apply_rule(where: str, key: str, rule: Callable[[Any], Any], value: Any) -> Any:
+    try:
+        return rule(value)
+    except _Bad as exc:
+        raise ValueError(f"{where}: hyperparameter {key!r} must be {exc}, got {value!r}") from None
+
+
+def _check_policy_kwargs(where: str, algo: str, policy: Any, kwargs: Mapping[str, Any]) -> dict:
+    classes = ALGOS[algo].policy_aliases
+    policy_class = classes.get(policy, classes["MlpPolicy"]) if isinstance(policy, str) else None
+    if policy_class is None:
+        return dict(kwargs)
+    skip = {"self", "observation_space", "action_space", "lr_schedule"}
+    valid = sorted(set(inspect.signature(policy_class.__init__).parameters) - skip)
+    result = {}
+    for key, value in kwargs.items():
+        if key not in valid:
+            raise ValueError(
+                f"{where}: unknown policy_kwargs key {key!r} for the {algo} {policy};"
+                f" valid: {', '.join(valid)}"
+            )
+        rule = _POLICY_KWARGS_RULES.get(key)
+        result[key] = (
+            value if rule is None else _apply_rule(where, f"policy_kwargs.{key}", rule, value)
+        )
+    return result
+
+
+def _check_keys(
+    where: str, params: Mapping[str, Any], algo: str, policy: Any = "MlpPolicy"
+) -> dict[str, Any]:
+    """Check the keys and values of one section; return it with integral floats as ints."""
     valid = hyperparams_keys(algo)
-    for key in params:
+    result: dict[str, Any] = {}
+    for key, value in params.items():
         if key not in valid:
             raise ValueError(
                 f"{where}: unknown hyperparameter {key!r} for {algo}; valid: {', '.join(valid)}"
             )
-        _check_plain(f"{where}: {key}", params[key])
+        _check_plain(f"{where}: {key}", value)
+        rule = (_OFF_POLICY_RULES if algo != "ppo" else {}).get(key, _RULES.get(key))
+        if key == "policy":
+            aliases = list(ALGOS[algo].policy_aliases)
+            if value not in aliases:
+                raise ValueError(
+                    f"{where}: 'policy' must be one of {', '.join(aliases)}, got {value!r}"
+                )
+        elif rule is not None:
+            value = _apply_rule(where, key, rule, value)
+        if key == "policy_kwargs" and value:
+            value = _check_policy_kwargs(where, algo, params.get("policy", policy), value)
+        result[key] = value
+    return result
 
 
 def load_hyperparams(
@@ -251,22 +549,31 @@ def load_hyperparams(
         algo: ``ppo``, ``sac`` or ``td3``.
         env_id: Gymnasium id; its section (if any) updates the ``default`` section.
         path: YAML file (default ``hyperparams/<algo>.yml``).
-        overrides: Values that update the file's (e.g. from ``--hp``).
+        overrides: Values that update the file's (e.g. from ``--hp``; messages call them
+            ``--hp``).
 
     Returns:
-        The hyperparameters, plain values, keys sorted.
+        The hyperparameters, plain values, keys sorted (integral floats of integer
+        hyperparameters, e.g. ``buffer_size: 1e6``, as ints).
 
     Raises:
-        ValueError: If the file has no ``default`` section, a section that is not a
-            registered env id, an unknown key (the message names it and lists the valid
-            ones) or a value that is not plain YAML.
+        FileNotFoundError: If the file does not exist.
+        ValueError: If the file is not UTF-8 YAML, has no ``default`` section, a section
+            that is not a registered env id, an unknown key (the message names it and lists
+            the valid ones), a value that is not plain YAML or that breaks the key's rule
+            (type and range: ``n_steps`` an integer >= 1, ``learning_rate`` a number > 0,
+            ``policy_kwargs`` a mapping of the policy's arguments, ...); every message names
+            the file and section (or ``--hp``) and the key, on one line.
     """
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; valid: {', '.join(ALGOS)}")
     path = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
-    sections = yaml_load(path.read_text()) or {}
+    sections = read_yaml(path, "hyperparameters file") or {}
     if not isinstance(sections, Mapping) or "default" not in sections:
         raise ValueError(f"{path}: needs a 'default:' section, keyed like rl-baselines3-zoo")
+    checked: dict[str, dict[str, Any]] = {}
+    default = sections["default"]
+    policy = default.get("policy", "MlpPolicy") if isinstance(default, Mapping) else None
     for name, section in sections.items():
         if name != "default" and name not in ENV_IDS:
             raise ValueError(
@@ -274,11 +581,9 @@ def load_hyperparams(
             )
         if not isinstance(section, Mapping):
             raise ValueError(f"{path}: section {name!r} must be a mapping, got {section!r}")
-        _check_keys(f"{path} [{name}]", section, algo)
-    params = {**sections["default"], **(sections.get(env_id) or {})}
-    overrides = dict(overrides or {})
-    _check_keys("override", overrides, algo)
-    params.update(overrides)
+        checked[name] = _check_keys(f"{path} [{name}]", section, algo, policy)
+    params = {**checked["default"], **checked.get(env_id, {})}
+    params.update(_check_keys("--hp", dict(overrides or {}), algo, params.get("policy", policy)))
     if "policy" not in params:
         raise ValueError(f"{path}: 'policy' is missing (e.g. policy: MlpPolicy)")
     return dict(sorted(params.items()))
@@ -302,7 +607,10 @@ def parse_assignments(items: Iterable[str], what: str = "--hp") -> dict[str, Any
         try:
             result[key.strip()] = yaml_load(text)
         except yaml.YAMLError as exc:
-            raise ValueError(f"{what}: value of {key!r} is not valid YAML: {exc}") from None
+            raise ValueError(
+                f"{what}: the value of {key.strip()!r} is not valid YAML"
+                f" ({_yaml_problem(exc)}): {text!r}"
+            ) from None
     return result
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -127,7 +128,8 @@ def make_vec_env(
     Args:
         env_fn: Builds one environment (picklable: it runs in a worker process).
         n_envs: Number of envs: a ``DummyVecEnv`` for 1, a ``SubprocVecEnv`` (forkserver)
-            above.
+            above. Its workers ignore SIGINT and SIGTERM (a Ctrl-C reaches the whole process
+            group): the main process decides when to stop, and the workers end with it.
         monitor_prefix: Monitor CSV path prefix; env ``k`` writes
             ``<prefix>-env<k>.monitor.csv`` (None: no CSV).
         info_keywords: ``info`` keys recorded per episode.
@@ -136,8 +138,11 @@ def make_vec_env(
         The vectorised env (seed it with ``vec_env.seed(seed)`` or through the model).
     """
 
-    def thunk(rank: int) -> Callable[[], gym.Env]:
+    def thunk(rank: int, worker: bool) -> Callable[[], gym.Env]:
         def build() -> gym.Env:
+            if worker:
+                for signum in (signal.SIGINT, signal.SIGTERM):
+                    signal.signal(signum, signal.SIG_IGN)
             env = env_fn()
             filename = None if monitor_prefix is None else f"{monitor_prefix}-env{rank}"
             keywords = tuple(info_keywords)
@@ -147,7 +152,7 @@ def make_vec_env(
 
         return build
 
-    fns = [thunk(rank) for rank in range(n_envs)]
+    fns = [thunk(rank, worker=n_envs > 1) for rank in range(n_envs)]
     if n_envs == 1:
         return DummyVecEnv(fns)
     return SubprocVecEnv(fns, start_method="forkserver")

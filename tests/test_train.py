@@ -4,16 +4,27 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import os
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
 import yaml
 
 from policies.rollout import EpisodeSpec, make_env, run_episode
-from policies.sb3 import ScenarioMixture, load_hyperparams, make_run_env, read_args, resume
-from policies.sb3_config import hyperparams_keys, parse_assignments
+from policies.sb3 import (
+    ScenarioMixture,
+    check_run,
+    load_hyperparams,
+    make_run_env,
+    read_args,
+    resume,
+    train,
+)
+from policies.sb3_config import TrainArgs, hyperparams_keys, parse_assignments
+from policies.sb3_train import StopRequest, TrainingInterrupted, latest_model, saved_timesteps
 from rs_gym.wrappers import RiskShadowingObservation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -175,13 +186,192 @@ def test_cli_errors_name_the_fix(tmp_path: Path, capsys: pytest.CaptureFixture) 
     main = _train_module().main
     assert main(["--scenario", "trukc", "--runs-dir", str(tmp_path)]) == 2
     assert "valid: all, truck_obstruction" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(["--hp", "learning_rate"])
+    assert main(["--hp", "learning_rate"]) == 2
     assert "expected key=value" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(["--shadowing", "--shadowing-config", "marg=1"])
+    assert main(["--shadowing", "--shadowing-config", "marg=1"]) == 2
     assert "unknown ShadowingConfig field 'marg'; valid: horizon" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+# Bad inputs of train.py: (extra arguments, files to write first, what stderr must name).
+# "{dir}" is the case's folder; the run folder would go to {dir}/runs.
+BadInput = tuple[list[str], dict[str, bytes], str]
+BAD_INPUTS: dict[str, BadInput] = {
+    "learning_rate_abc": (["--hp", "learning_rate=abc"], {}, "'learning_rate'"),
+    "n_steps_negative": (["--hp", "n_steps=-5"], {}, "'n_steps'"),
+    "n_steps_float": (["--hp", "n_steps=1.5"], {}, "'n_steps'"),
+    "batch_size_zero": (["--hp", "batch_size=0"], {}, "'batch_size'"),
+    "policy_kwargs_yaml": (["--hp", "policy_kwargs={net_arch: [16]"], {}, "'policy_kwargs'"),
+    "yaml_corrupt": (
+        ["--hyperparams-file", "{dir}/ppo.yml"],
+        {"ppo.yml": b"default:\n  policy: MlpPolicy\n  n_steps: [64\n"},
+        "{dir}/ppo.yml",
+    ),
+    "yaml_binary": (
+        ["--hyperparams-file", "{dir}/ppo.yml"],
+        {"ppo.yml": bytes(range(256)) * 4},
+        "{dir}/ppo.yml",
+    ),
+    "device": (["--device", "gpu"], {}, "--device"),
+    "runs_dir_unwritable": (["--runs-dir", "{dir}/file/runs"], {"file": b""}, "--runs-dir"),
+}
+# More of the same kinds, checked in-process (each subprocess costs seconds of imports).
+MORE_BAD_INPUTS: dict[str, BadInput] = {
+    "policy_kwargs_list": (["--hp", "policy_kwargs=[16]"], {}, "'policy_kwargs'"),
+    "policy_kwargs_key": (["--hp", "policy_kwargs={net_arch: [16], nett: 1}"], {}, "'nett'"),
+    "batch_size_one": (["--hp", "batch_size=1"], {}, "`batch_size` must be greater than 1"),
+    "yaml_nul": (
+        ["--hyperparams-file", "{dir}/ppo.yml"],
+        {"ppo.yml": b"default:\n  policy: \x00\n"},
+        "{dir}/ppo.yml",
+    ),
+    "yaml_bad_value": (
+        ["--hyperparams-file", "{dir}/ppo.yml"],
+        {"ppo.yml": b"default:\n  policy: MlpPolicy\n  n_steps: -5\n"},
+        "{dir}/ppo.yml [default]: hyperparameter 'n_steps'",
+    ),
+    "yaml_missing": (["--hyperparams-file", "{dir}/nope.yml"], {}, "{dir}/nope.yml"),
+    "yaml_folder": (["--hyperparams-file", "{dir}"], {}, "{dir}: cannot read"),
+    "device_index": (["--device", "cuda:x"], {}, "--device"),
+    "shadowing_config": (
+        ["--shadowing", "--shadowing-config", "margin=abc"],
+        {},
+        "margin",
+    ),
+}
+
+
+def _bad_argv(folder: Path, case: BadInput) -> list[str]:
+    extra, files, _ = case
+    folder.mkdir()
+    for name, content in files.items():
+        (folder / name).write_bytes(content)
+    argv = ["--runs-dir", str(folder / "runs"), "--timesteps", "64", "--no-progress-bar"]
+    return argv + [arg.replace("{dir}", str(folder)) for arg in extra]
+
+
+def _check_bad_input(folder: Path, case: BadInput, returncode: int, stderr: str) -> None:
+    lines = stderr.strip().splitlines()
+    assert returncode == 2, stderr
+    assert len(lines) == 1 and lines[0].startswith("error: "), stderr
+    assert case[2].replace("{dir}", str(folder)) in lines[0]
+    assert not (folder / "runs").exists()  # no run folder, not even the runs folder
+    assert sorted(p.name for p in folder.iterdir()) == sorted(case[1])
+
+
+def _run_bad_input(folder: Path, case: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "train.py", *_bad_argv(folder, BAD_INPUTS[case])],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+
+
+@pytest.fixture(scope="module")
+def bad_input_results(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> dict[str, tuple[Path, subprocess.CompletedProcess]]:
+    """Run every bad input at once (each is a fresh interpreter: seconds of imports)."""
+    root = tmp_path_factory.mktemp("bad_inputs")
+    with ThreadPoolExecutor(max_workers=min(len(BAD_INPUTS), 2 * (os.cpu_count() or 1))) as pool:
+        futures = {case: pool.submit(_run_bad_input, root / case, case) for case in BAD_INPUTS}
+        return {case: (root / case, future.result()) for case, future in futures.items()}
+
+
+@pytest.mark.slow  # the fixture starts 9 interpreters: ~20 s on 2 busy cores
+@pytest.mark.parametrize("case", list(BAD_INPUTS))
+def test_bad_input_one_line_error(
+    bad_input_results: dict[str, tuple[Path, subprocess.CompletedProcess]], case: str
+) -> None:
+    folder, result = bad_input_results[case]
+    assert "Traceback" not in result.stderr
+    _check_bad_input(folder, BAD_INPUTS[case], result.returncode, result.stderr)
+
+
+@pytest.mark.parametrize("case", list(MORE_BAD_INPUTS))
+def test_more_bad_inputs_in_process(
+    tmp_path: Path, capsys: pytest.CaptureFixture, case: str
+) -> None:
+    folder = tmp_path / "case"
+    returncode = _train_module().main(_bad_argv(folder, MORE_BAD_INPUTS[case]))
+    _check_bad_input(folder, MORE_BAD_INPUTS[case], returncode, capsys.readouterr().err)
+
+
+def test_hyperparameter_rules() -> None:
+    def error(algo: str = "ppo", **overrides: object) -> str:
+        with pytest.raises(ValueError) as info:
+            load_hyperparams(algo, INTERSECTION, overrides=overrides)
+        return str(info.value)
+
+    assert "'gamma' must be a number >= 0 and <= 1, got 1.5" in error(gamma=1.5)
+    assert "'learning_rate' must be a finite number > 0" in error(learning_rate=float("nan"))
+    assert "'n_epochs' must be an integer >= 1, got True" in error(n_epochs=True)
+    assert "'policy_kwargs.net_arch'" in error(policy_kwargs={"net_arch": [0]})
+    assert "must be one of tanh, relu" in error(policy_kwargs={"activation_fn": "sigmoid"})
+    assert "'policy' must be one of MlpPolicy" in error(policy="MlpPolicyy")
+    assert "'ent_coef' must be 'auto', 'auto_<initial value>'" in error("sac", ent_coef="x")
+    assert "'train_freq'" in error("td3", train_freq=[4, "epsiode"])
+    # integral floats of integer keys are ints (YAML reads 1e6 as a float)
+    params = load_hyperparams("sac", INTERSECTION, overrides={"buffer_size": 1e6})
+    assert params["buffer_size"] == 1_000_000 and isinstance(params["buffer_size"], int)
+    params = load_hyperparams("sac", INTERSECTION, overrides={"ent_coef": "auto_0.1"})
+    assert params["ent_coef"] == "auto_0.1"
+
+
+def test_stop_before_the_run_folder_leaves_nothing(tmp_path: Path) -> None:
+    stop = StopRequest()
+    stop.set(15)
+    args = TrainArgs(runs_dir=str(tmp_path / "runs"), timesteps=64, hp=parse_assignments(TINY))
+    with pytest.raises(TrainingInterrupted) as info:
+        train(args, stop=stop)
+    assert info.value.run_dir is None and info.value.exit_code == 143
+    assert not (tmp_path / "runs").exists()
+
+
+def test_resume_at_target_writes_model(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    run_dir = train_main(tmp_path, capsys, "--timesteps", "64", "--hp", *TINY)
+    assert check_run(run_dir) == run_dir / "model.zip"
+    # a run killed after its last checkpoint, before model.zip was written
+    (run_dir / "model.zip").unlink()
+    with pytest.raises(
+        FileNotFoundError, match=r"stopped at 64 of 64 .*model_64_steps.zip.*--resume"
+    ):
+        check_run(run_dir)
+    assert latest_model(run_dir) == (run_dir / "checkpoints" / "model_64_steps.zip", None)
+    assert resume(run_dir, progress_bar=False) == run_dir
+    assert "wrote model.zip from model_64_steps.zip" in capsys.readouterr().err
+    assert check_run(run_dir) == run_dir / "model.zip"
+    assert saved_timesteps(run_dir / "model.zip") == 64
+    assert not (run_dir / "logs" / "1").exists()  # nothing was trained
+
+    # model.zip older than the run's (new) total: a resume with a larger total was stopped
+    (run_dir / "args.yml").write_text(
+        (run_dir / "args.yml").read_text().replace("timesteps: 64", "timesteps: 1000")
+    )
+    with pytest.raises(ValueError, match=r"holds 64 of the run's 1000 timesteps.*--resume"):
+        check_run(run_dir)
+
+
+def test_check_run_names_what_is_missing(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="no such run folder"):
+        check_run(tmp_path / "nope")
+    with pytest.raises(FileNotFoundError, match=r"no args\.yml"):
+        check_run(tmp_path)
+    (tmp_path / "args.yml").write_text("algo: ppo\ntimesteps: 64\n")
+    with pytest.raises(FileNotFoundError, match=r"no model\.zip and no checkpoint.*train it again"):
+        check_run(tmp_path)
+    (tmp_path / "model.zip").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match=r"model.zip: not a readable stable-baselines3 model"):
+        check_run(tmp_path)
+    (tmp_path / "args.yml").write_bytes(b"algo: [ppo\n")
+    with pytest.raises(ValueError, match=r"args.yml: the run's arguments file is not valid YAML"):
+        check_run(tmp_path)
+    (tmp_path / "args.yml").write_text("algo: dqn\n")
+    with pytest.raises(ValueError, match=r"not the arguments of a train\.py run"):
+        check_run(tmp_path)
 
 
 def test_parse_assignments_plain_yaml() -> None:
