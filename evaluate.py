@@ -119,8 +119,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         parser.error(str(exc))
     for name in args.policies:
         if name.startswith(SB3_PREFIX):
-            if not Path(name[len(SB3_PREFIX) :]).is_dir():
-                parser.error(f"{name}: no such run folder")
+            from policies.sb3 import check_run
+
+            try:
+                check_run(Path(name[len(SB3_PREFIX) :]))
+            except (FileNotFoundError, ValueError) as exc:
+                parser.error(f"{name}: {exc}")
         elif name not in POLICIES:
             parser.error(
                 f"unknown policy {name!r}; valid: {', '.join(POLICIES)}, or {SB3_PREFIX}RUN_DIR"

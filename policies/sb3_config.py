@@ -264,7 +264,11 @@ def env_class(env_id: str) -> type[gym.Env]:
 
 
 def resolve_scenarios(env_id: str, names: Sequence[str]) -> list[str]:
-    """Check scenario names (``all`` = every one; none = the env's default scenario).
+    """Check scenario names (``all`` = the paper's; none = the env's default scenario).
+
+    ``all`` means the env's paper scenarios (``PAPER_SCENARIOS`` where the env has them: the
+    crowded intersection scenes have other agent counts, so they cannot share one policy with
+    them; name them explicitly).
 
     Raises:
         ValueError: On an unknown name (the message lists the valid ones), or scenarios whose
@@ -274,7 +278,8 @@ def resolve_scenarios(env_id: str, names: Sequence[str]) -> list[str]:
     valid = dict(cls.SCENARIOS)  # type: ignore[attr-defined]
     if not names:
         return [str(cls.default_config()["scenario"])]  # type: ignore[attr-defined]
-    resolved = list(valid) if list(names) == ["all"] else list(dict.fromkeys(names))
+    every = dict(getattr(cls, "PAPER_SCENARIOS", valid))
+    resolved = list(every) if list(names) == ["all"] else list(dict.fromkeys(names))
     for name in resolved:
         if name not in valid:
             raise ValueError(

@@ -84,3 +84,21 @@ def test_a_signal_stops_the_run_and_keeps_the_finished_episodes(
     assert 2 <= len(rows) < 200
     assert f"stopped after {len(rows)} of 200 episodes" in stderr
     assert (out / "summary.json").exists() and "risk-maps" in stdout
+
+
+@pytest.mark.parametrize("make", ["missing", "empty"])
+def test_an_unfinished_sb3_run_is_refused_before_any_episode(tmp_path: Path, make: str) -> None:
+    run = tmp_path / "run"
+    if make == "empty":
+        run.mkdir()
+    result = subprocess.run(
+        [sys.executable, "evaluate.py", "--policies", f"sb3:{run}", "--out", str(tmp_path / "o")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert result.returncode == 2
+    assert f"sb3:{run}:" in result.stderr
+    assert not (tmp_path / "o" / "episodes.csv").exists()
