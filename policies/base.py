@@ -58,5 +58,26 @@ class EnvPolicy:
             state: Ignored (no recurrent state).
             episode_start: Ignored (nothing is carried over between decisions).
             deterministic: Ignored (the agents are deterministic).
+
+        Raises:
+            ValueError: If ``observation`` or ``episode_start`` holds more than one env (a
+                vectorised env: SB3's ``evaluate_policy`` on a VecEnv with ``n_envs > 1``).
         """
+        self._check_single_env(observation, episode_start)
         return self.env.unwrapped.acceleration_to_action(self.acceleration()), None
+
+    def _check_single_env(self, observation: Any, episode_start: Any) -> None:
+        """Refuse a batch of several envs: the agent reads its one env's scene."""
+        shape = getattr(self.env.observation_space, "shape", None)
+        batch = None
+        if episode_start is not None and np.ndim(episode_start) == 1 and len(episode_start) > 1:
+            batch = len(episode_start)
+        elif shape and observation is not None and np.ndim(observation) == len(shape) + 1:
+            batch = int(np.shape(observation)[0]) if np.shape(observation)[0] > 1 else None
+        if batch is not None:
+            raise ValueError(
+                f"{type(self).__name__} drives the one env it was built with, but got a batch"
+                f" of {batch} envs (a VecEnv with n_envs={batch}?): evaluate it on a single env,"
+                " e.g. evaluate_policy(policy, DummyVecEnv([lambda: env])) with n_envs=1, or"
+                " build one policy per env"
+            )

@@ -153,3 +153,17 @@ def test_the_paper_preset_runs_an_episode() -> None:
     assert "car" in record.steps[0].filtered
     assert len(record.steps) > 10
     assert record.collided or record.goal_reached or record.series("time")[-1] >= 19.9
+
+
+def test_a_vectorised_batch_is_refused_with_a_clear_error() -> None:
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    env = make()
+    policy = RiskMapsPolicy(env)
+    vec = make_vec_env(lambda: make(), n_envs=2)
+    with pytest.raises(ValueError, match="batch of 2 envs"):
+        evaluate_policy(policy, vec, n_eval_episodes=2)
+    single = make_vec_env(lambda: env, n_envs=1)
+    rewards, _ = evaluate_policy(policy, single, n_eval_episodes=1)
+    assert np.isfinite(rewards)
