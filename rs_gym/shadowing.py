@@ -17,7 +17,9 @@ Every other agent gets a reason (:attr:`ShadowingResult.reason`):
   single-agent reach filter would drop it too.
 
 The reasons reuse the pair encounters already computed: alone with the ego, an agent's and the
-ego's areas end at their mutual collision point or the horizon. Where neither area is cut by a
+ego's areas end at their mutual collision point or the horizon. With a behaviour model the two
+keep the hypotheses they have in the scene (a queued agent may still pull away alone: what
+holds it back is the agent it waits for, so it is shadowed). Where neither area is cut by a
 third agent the areas are the same as in the scene, so no geometry is built; otherwise the two
 alone areas are measured once.
 """
@@ -206,7 +208,7 @@ def risk_shadowing(
     parts = _area_parts(agents, lo, hi, config.margin)
     gaps = _area_gaps(agents, parts, config)
     far = gaps >= config.d_thr
-    reason = _reasons(agents, encounters, hi, far, config, rows)
+    reason = _reasons(agents, encounters, hi, far, config, parts, rows)
     return ShadowingResult(
         ego=ego.id,
         filtered=tuple(a.id for a, out in zip(others, far, strict=True) if out),
@@ -258,6 +260,7 @@ def _reasons(
     hi: np.ndarray,
     far: np.ndarray,
     config: ShadowingConfig,
+    parts: list[tuple[shapely.Polygon, ...]],
     rows: HypothesisRows | None = None,
 ) -> dict[str, str]:
     """Return every other agent's reason: relevant, shadowed or out of reach.
@@ -281,6 +284,11 @@ def _reasons(
             if 0 in (a, b):
                 with_ego.setdefault(b if a == 0 else a, []).append(e)
     reason: dict[str, str] = {}
+    # Filtered agents whose alone areas differ from the scene's, grouped by the ego's alone
+    # end (most share one: the ego's free end or its scene end), so that each group's
+    # distances are one vectorised call; an agent's own alone area reuses its scene parts
+    # where its interval is unchanged.
+    groups: dict[float, list[tuple[int, float]]] = {}
     for k, agent in enumerate(agents[1:], start=1):
         if not far[k - 1]:
             reason[agent.id] = "relevant"
@@ -288,13 +296,78 @@ def _reasons(
         pair = (ego, agent)
         mutual = with_ego.get(k, [])
         pair_rows = None if rows is None else rows.restrict([0, k])
-        lo2, hi2, *_ = _intervals(pair, mutual, config, pair_rows)
+        _, hi2, *_ = _intervals(pair, mutual, config, pair_rows)
         if hi2[0] == hi[0] and hi2[1] == hi[k]:
             reason[agent.id] = "out_of_reach"
             continue
-        gap = _area_gaps(pair, _area_parts(pair, lo2, hi2, config.margin), config)[0]
-        reason[agent.id] = "shadowed" if gap < config.d_thr else "out_of_reach"
+        reason[agent.id] = "out_of_reach"  # until its alone areas are measured below
+        groups.setdefault(float(hi2[0]), []).append((k, float(hi2[1])))
+    # A cheap exact prune first: an area lies within its box (below); boxes at least d_thr
+    # apart prove the alone areas apart (out of reach) without building them.
+    ego_boxes = {end: _area_box(ego, ego.s, end, config.margin) for end in groups}
+    for ego_end in list(groups):
+        near = [
+            (k, end)
+            for k, end in groups[ego_end]
+            if _box_gap(ego_boxes[ego_end], _area_box(agents[k], agents[k].s, end, config.margin))
+            < config.d_thr
+        ]
+        if near:
+            groups[ego_end] = near
+        else:
+            del groups[ego_end]
+    if not groups:
+        return reason
+    ends = {k: end for members in groups.values() for k, end in members}
+    redo = [k for k in sorted(ends) if ends[k] != hi[k]]
+    fresh: dict[int, tuple[shapely.Polygon, ...]] = {}
+    if redo:
+        start = np.array([agents[k].s for k in redo], dtype=float)
+        end = np.array([ends[k] for k in redo])
+        fresh = dict(
+            zip(
+                redo, _area_parts([agents[k] for k in redo], start, end, config.margin), strict=True
+            )
+        )
+    for ego_end, members in groups.items():
+        ego_parts = (
+            parts[0]
+            if ego_end == hi[0]
+            else _area_parts([ego], np.array([ego.s]), np.array([ego_end]), config.margin)[0]
+        )
+        scene = [ego, *(agents[k] for k, _ in members)]
+        own = [fresh[k] if end != hi[k] else parts[k] for k, end in members]
+        gaps = _area_gaps(scene, [ego_parts, *own], config)
+        for (k, _), gap in zip(members, gaps, strict=True):
+            if gap < config.d_thr:
+                reason[agents[k].id] = "shadowed"
     return reason
+
+
+_MITRE_LIMIT = 5.0  # shapely.buffer's default: a mitred join reaches at most this x the width
+
+
+def _area_box(agent: Agent, lo: float, hi: float, margin: float) -> np.ndarray:
+    """Return ``(xmin, ymin, xmax, ymax)`` containing the agent's area over ``[lo, hi]``.
+
+    The band is the path piece ``[lo - length/2 - margin, hi + length/2 + margin]`` buffered by
+    ``width/2 + margin`` with mitred joins (reaching at most ``_MITRE_LIMIT`` times that), and
+    a curve footprint lies within its half diagonal (+ margin) of a centre on ``[lo, hi]``.
+    """
+    extra = 0.5 * agent.length + margin
+    points = agent.path.piece(lo - extra, hi + extra)
+    pad = max(
+        _MITRE_LIMIT * (0.5 * agent.width + margin),
+        0.5 * float(np.hypot(agent.length, agent.width)) + margin,
+    )
+    return np.concatenate([points.min(axis=0) - pad, points.max(axis=0) + pad])
+
+
+def _box_gap(a: np.ndarray, b: np.ndarray) -> float:
+    """Return the distance between two axis-aligned boxes (0 when they meet)."""
+    dx = max(0.0, a[0] - b[2], b[0] - a[2])
+    dy = max(0.0, a[1] - b[3], b[1] - a[3])
+    return float(np.hypot(dx, dy))
 
 
 @cache

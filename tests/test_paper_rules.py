@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rs_gym import Agent, Path, ShadowingConfig, closest_encounter, risk_shadowing
-from rs_gym.encounter import TCE_TOLERANCE, collision_encounters
+from rs_gym.encounter import REAR_END_ANGLE, TCE_TOLERANCE, collision_encounters
 from rs_gym.examples import (
     grid_paths,
     paper_examples,
@@ -87,6 +87,22 @@ def _moved(agent: Agent, rotation: np.ndarray, shift: np.ndarray) -> Agent:
 
 
 PATHS = grid_paths(blocks=1, spacing=60.0)
+EDGE = 1e-9  # rounding of a rigid motion; grid scenes hit the thresholds exactly (45-degree arcs)
+
+
+def _rear_end_knife_edge(a: Agent, b: Agent, enc) -> bool:
+    """Whether the rear-end classification of ``enc`` sits on one of its thresholds."""
+    da, db = a.path.direction(enc.l_a), b.path.direction(enc.l_b)
+    if abs(float(np.dot(da, db)) - math.cos(math.radians(REAR_END_ANGLE))) < EDGE:
+        return True
+    offset = np.subtract(enc.xy_a, enc.xy_b)
+    reach = 0.5 * (a.width + b.width)
+    for off, heading, length in ((offset, db, b.length), (-offset, da, a.length)):
+        along = float(np.dot(off, heading))
+        across = float(off[0] * heading[1] - off[1] * heading[0])
+        if abs(along + 0.5 * length) < EDGE or abs(abs(across) - reach) < EDGE:
+            return True
+    return False
 
 
 @settings(max_examples=40, deadline=None)
@@ -109,10 +125,12 @@ def test_a_rigid_motion_changes_no_tce_and_no_filter_result(
     after = collision_encounters((moved_ego, *moved_others), config)
     # Only pairs clear of the threshold can be compared (rounding may move a DCE across it).
     clear = {(e.a, e.b): e for e in before if abs(e.dce - config.d_thr) > 1e-6 and e.dce > 1e-6}
+    by_id = {a.id: a for a in (ego, *others)}
     for e in after:
         if (e.a, e.b) in clear:
             assert e.tce == clear[(e.a, e.b)].tce
-            assert e.follower == clear[(e.a, e.b)].follower
+            if not _rear_end_knife_edge(by_id[e.a], by_id[e.b], clear[(e.a, e.b)]):
+                assert e.follower == clear[(e.a, e.b)].follower
     first = risk_shadowing(ego, others, config)
     second = risk_shadowing(moved_ego, moved_others, config)
     if all(abs(d - config.d_thr) > 1e-6 for d in first.distances.values()):
