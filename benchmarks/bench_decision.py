@@ -77,7 +77,7 @@ def time_episode(
         times.append(1e3 * (time.perf_counter() - start))
         decision = policy.last_decision
         n_seen = len(env.unwrapped.agent_ids) - 1 - len(decision.filtered)
-        planned.append(n_seen + sum(1 for _ in decision.hypotheses))
+        planned.append(n_seen)
         obs, _, terminated, truncated, _ = env.step(action)
         if terminated or truncated:
             break
