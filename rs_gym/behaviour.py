@@ -37,6 +37,7 @@ Example:
     >>> from rs_gym.examples import straight_path
     >>> import shapely
 
+from rs_gym._validation import check_non_negative
 from rs_gym.agent import Agent
 from rs_gym.footprint import agent_footprints, path_bands
     >>> model = BehaviourModel(pull_away=2.0, pull_away_speed=3.0, brake=4.0)
@@ -49,7 +50,6 @@ from rs_gym.footprint import agent_footprints, path_bands
 
 from __future__ import annotations
 
-import math
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
@@ -57,6 +57,7 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
+from rs_gym._validation import check_non_negative
 from rs_gym.agent import Agent
 from rs_gym.footprint import agent_footprints, path_bands
 
@@ -69,17 +70,6 @@ __all__ = [
 ]
 
 ROW_SEPARATOR = "\x1f"  # row ids: "<agent id>\x1f<row index>"
-
-
-def _non_negative(name: str, value: object) -> float:
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, float))
-        or not math.isfinite(value)
-        or value < 0
-    ):
-        raise ValueError(f"BehaviourModel.{name} must be a finite number >= 0, got {value!r}")
-    return float(value)
 
 
 def queued_agents(
@@ -180,7 +170,8 @@ class BehaviourModel:
             "stopped",
             "queue_gap",
         ):
-            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+            value = check_non_negative(f"BehaviourModel.{name}", getattr(self, name))
+            object.__setattr__(self, name, value)
         if not isinstance(self.queued_only, bool):
             raise ValueError(
                 f"BehaviourModel.queued_only must be True or False, got {self.queued_only!r}"

@@ -54,12 +54,12 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from rs_gym._validation import check_positive
 from rs_gym.agent import Agent
 from rs_gym.behaviour import BehaviourModel, queued_agents
 from rs_gym.config import ShadowingConfig
@@ -67,17 +67,6 @@ from rs_gym.planner import Plan, PlannerConfig, RiskMapsPlanner
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
 
 __all__ = ["Decision", "PipelineConfig", "ShadowedPlanner"]
-
-
-def _positive(owner: str, name: str, value: object) -> float:
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, float))
-        or not math.isfinite(value)
-        or value <= 0
-    ):
-        raise ValueError(f"{owner}.{name} must be a positive finite number, got {value!r}")
-    return float(value)
 
 
 def _default_planner() -> PlannerConfig:
@@ -149,7 +138,8 @@ class PipelineConfig:
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"PipelineConfig.{name} must be an integer >= 1, got {value!r}")
         for name in ("speed_tolerance", "stop_speed"):
-            object.__setattr__(self, name, _positive("PipelineConfig", name, getattr(self, name)))
+            value = check_positive(f"PipelineConfig.{name}", getattr(self, name))
+            object.__setattr__(self, name, value)
 
     @classmethod
     def paper(cls, shadowing: bool = True) -> PipelineConfig:
