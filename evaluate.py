@@ -113,6 +113,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         parser.error("--episodes must be >= 1")
     if args.workers < 1:
         parser.error("--workers must be >= 1")
+    if args.seed < 0:
+        parser.error(f"--seed must be >= 0 (a reset seed), got {args.seed}")
     try:
         check_out(args.out)
     except ValueError as exc:

@@ -36,6 +36,8 @@ def test_bad_arguments_are_named() -> None:
     assert result.returncode == 2 and "unknown policy 'greedy'" in result.stderr
     result = run_cli("--scenarios", "trukc")
     assert result.returncode == 2 and "unknown scenario 'trukc'" in result.stderr
+    result = run_cli("--seed", "-1")
+    assert result.returncode == 2 and "--seed must be >= 0" in result.stderr
 
 
 SMALL_RUN = (
