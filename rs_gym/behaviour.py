@@ -285,9 +285,7 @@ class HypothesisRows:
         """Return every row's speed ``(rows, T)`` at ``times`` [m/s]."""
         t = np.asarray(times, dtype=float)[None, :]
         v, a, c = (x[:, None] for x in (self.speed, self.acceleration, self.cap))
-        moving = a != 0.0
-        t_end = np.where(moving, np.maximum((c - v) / np.where(moving, a, 1.0), 0.0), 0.0)
-        return v + a * np.minimum(t, t_end)
+        return v + a * np.minimum(t, _hold_time(v, a, c))
 
     @property
     def starts(self) -> NDArray[np.intp]:
@@ -305,6 +303,15 @@ class HypothesisRows:
         )
 
 
+def _hold_time(
+    speed: NDArray[np.float64], acceleration: NDArray[np.float64], cap: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Return how long each motion holds its acceleration until its speed reaches ``cap`` [s]."""
+    moving = acceleration != 0.0
+    ratio = (cap - speed) / np.where(moving, acceleration, 1.0)
+    return np.where(moving, np.maximum(ratio, 0.0), 0.0)
+
+
 def hypothesis_arclength(
     s: ArrayLike,
     speed: ArrayLike,
@@ -320,7 +327,6 @@ def hypothesis_arclength(
     """
     s, v, a, c = (np.asarray(x, dtype=float)[:, None] for x in (s, speed, acceleration, cap))
     t = np.asarray(times, dtype=float)[None, :]
-    moving = a != 0.0
-    t_end = np.where(moving, np.maximum((c - v) / np.where(moving, a, 1.0), 0.0), 0.0)
+    t_end = _hold_time(v, a, c)
     held = np.minimum(t, t_end)
     return s + v * t + a * (0.5 * held * held + t_end * (t - held))

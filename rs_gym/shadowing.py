@@ -358,7 +358,7 @@ def _area_box(agent: Agent, lo: float, hi: float, margin: float) -> np.ndarray:
     points = agent.path.piece(lo - extra, hi + extra)
     pad = max(
         _MITRE_LIMIT * (0.5 * agent.width + margin),
-        0.5 * float(np.hypot(agent.length, agent.width)) + margin,
+        float(half_diagonal(agent.length, agent.width)) + margin,
     )
     return np.concatenate([points.min(axis=0) - pad, points.max(axis=0) + pad])
 
