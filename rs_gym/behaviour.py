@@ -35,11 +35,7 @@ hypotheses, the car's pulling-away hypothesis would have run on, and the car wou
 
 Example:
     >>> from rs_gym.examples import straight_path
-    >>> import shapely
-
-from rs_gym._validation import check_non_negative
-from rs_gym.agent import Agent
-from rs_gym.footprint import agent_footprints, path_bands
+    >>> from rs_gym.agent import Agent
     >>> model = BehaviourModel(pull_away=2.0, pull_away_speed=3.0, brake=4.0)
     >>> road = straight_path((0.0, 0.0), (100.0, 0.0))
     >>> [h.acceleration for h in model.hypotheses(Agent("car", road, s=10.0, speed=0.0))]
