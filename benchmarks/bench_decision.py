@@ -28,7 +28,7 @@ import numpy as np
 
 import rs_gym  # noqa: F401  (registers the environments)
 from envs.crowded import CROWDED_SIZES
-from policies.rollout import POLICIES
+from policies.evaluation.rollout import POLICIES
 
 SYSTEMS = ("risk-maps", "risk-maps-shadowing", "risk-maps-paper", "risk-maps-shadowing-paper")
 TARGET_MS = {20: 50.0}  # p95 of one decision [ms] at this many other agents
@@ -50,7 +50,7 @@ def time_episode(
 
     Args:
         scenario: Crowded scenario name.
-        policy_name: A key of :data:`policies.rollout.POLICIES`.
+        policy_name: A key of :data:`policies.evaluation.rollout.POLICIES`.
         seed: Reset seed (randomized starts and speeds).
         max_decisions: Stop after this many decisions.
 

@@ -2,10 +2,10 @@ from __future__ import annotations
 
 import dataclasses
 
+from policies.evaluation.audit import count_by_reason, false_filters
+from policies.evaluation.records import EpisodeRecord
 from rs_gym import Agent, ShadowingConfig, risk_shadowing
-from rs_gym.audit import count_by_reason, false_filters
 from rs_gym.examples import straight_path
-from rs_gym.records import EpisodeRecord
 
 
 def _record(other_speed_later: float) -> EpisodeRecord:

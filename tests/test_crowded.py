@@ -10,12 +10,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import evaluate
 import rs_gym  # noqa: F401  (registers the environments)
 from envs.crowded import CROWDED_SCENARIOS, CROWDED_SIZES, crowded_scenario
 from envs.intersection import IntersectionEnv
 from envs.scenarios import INTERSECTION_SCENARIOS, SOUTH_NORTH
-from policies.rollout import POLICIES
+from policies.evaluation import cli as evaluate
+from policies.evaluation.rollout import POLICIES
 from rs_gym.agent import Agent
 from rs_gym.behaviour import queued_agents
 from rs_gym.examples import straight_path

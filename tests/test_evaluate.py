@@ -81,7 +81,7 @@ def test_small_run_writes_every_output(tmp_path: Path) -> None:
 
 
 def test_the_audit_lists_the_first_false_filters_of_each_suite() -> None:
-    from evaluate import format_audit
+    from policies.evaluation.report import format_audit
 
     row = {"env": "intersection", "scenario": "s", "policy": "p", "seed": 3}
     rows = [row | {"shadowed_fraction": 0.2, "out_of_reach_fraction": 0.0}]
@@ -102,3 +102,14 @@ def test_the_audit_lists_the_first_false_filters_of_each_suite() -> None:
     assert text.count("blocked by truck") == 3
     quiet = [row | {"shadowed_fraction": 0.0, "out_of_reach_fraction": 0.0}]
     assert "no policy filtered" in format_audit(quiet, [])
+
+
+def test_main_runs_from_any_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # The console script's entry point: no path relative to the checkout, results/ in the cwd.
+    from policies.evaluation.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    args = ["--envs", "following", "--scenarios", "similar_speeds", "--policies", "constant-speed"]
+    assert main(args) == 0
+    summary = json.loads((tmp_path / "results" / "summary.json").read_text())
+    assert [entry["policy"] for entry in summary] == ["constant-speed"]

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from rs_gym.metrics import episode_metrics, sign_changes
+from policies.evaluation.metrics import episode_metrics, sign_changes
 
 
 def test_constant_speed_episode() -> None:

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 import shapely
 
-from policies.rollout import EpisodeSpec, run_episode
-from rs_gym.records import EpisodeRecord
+from policies.evaluation.records import EpisodeRecord
+from policies.evaluation.rollout import EpisodeSpec, run_episode
 
 BASELINE, SHADOWING = "risk-maps", "risk-maps-shadowing"
 

@@ -11,7 +11,7 @@ import pytest
 
 import rs_gym
 from policies import ConstantSpeedPolicy, RiskMapsPolicy
-from policies.rollout import EpisodeSpec, make_policy, run_episode
+from policies.evaluation.rollout import EpisodeSpec, make_policy, run_episode
 
 
 def make(scenario: str = "truck_obstruction") -> gym.Env:
@@ -122,7 +122,7 @@ def test_shadowing_needs_a_filter() -> None:
 
 @pytest.mark.parametrize("shadowing", [False, True])
 def test_the_paper_preset_is_the_paper_system(shadowing: bool) -> None:
-    from policies.rollout import POLICIES
+    from policies.evaluation.rollout import POLICIES
 
     env = make()
     env.reset(seed=0)

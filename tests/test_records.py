@@ -9,10 +9,10 @@ from pathlib import Path as FilePath
 import numpy as np
 import pytest
 
+from policies.evaluation.plotting import comparison_figure
+from policies.evaluation.records import EpisodeRecord, footprint_gap
 from rs_gym import Agent, risk_shadowing
 from rs_gym.examples import straight_path, truck_example
-from rs_gym.plotting import comparison_figure
-from rs_gym.records import EpisodeRecord, footprint_gap
 
 
 def _advance(agent: Agent, dt: float) -> Agent:

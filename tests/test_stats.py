@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from rs_gym.stats import summarize, wilson_interval
+from policies.evaluation.stats import summarize, wilson_interval
 
 
 def test_wilson_known_values() -> None:

@@ -3,7 +3,7 @@
 Runs the randomized intersection suites with risk shadowing under ``rear_end="follower"``
 (the default) and ``rear_end="both"`` (the paper's literal rule), everything else at the
 defaults, and counts per scenario the collisions, the shadowed fraction and the false filters
-(:func:`rs_gym.audit.false_filters`).
+(:func:`policies.evaluation.audit.false_filters`).
 
     python docs/audit/rear_end.py --episodes 100 --seed 1000 [--others-yield] [--workers 2]
 """
@@ -15,9 +15,9 @@ import dataclasses
 from concurrent.futures import ProcessPoolExecutor
 
 from envs.intersection import IntersectionEnv
+from policies.evaluation.audit import count_by_reason, false_filters
+from policies.evaluation.rollout import EpisodeSpec, make_env, run_episode
 from policies.risk_maps import RiskMapsPolicy
-from policies.rollout import EpisodeSpec, make_env, run_episode
-from rs_gym.audit import count_by_reason, false_filters
 from rs_gym.config import ShadowingConfig
 from rs_gym.pipeline import PipelineConfig
 

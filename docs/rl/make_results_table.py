@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from rs_gym.stats import wilson_interval
+from policies.evaluation.stats import wilson_interval
 
 METRICS = (
     ("goal_reached", "goal rate"),

@@ -10,9 +10,9 @@ import gymnasium as gym
 import numpy as np
 
 import rs_gym  # noqa: F401  (registers the environments)
+from policies.evaluation.records import EpisodeRecord
 from policies.reference import ConstantSpeedPolicy
 from policies.risk_maps import RiskMapsPolicy
-from rs_gym.records import EpisodeRecord
 from rs_gym.registration import SHORT_NAMES, make
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
 from rs_gym.wrappers import RiskShadowingObservation
@@ -142,9 +142,9 @@ def run_episode(
             ``last_result``.
 
     Returns:
-        The :class:`rs_gym.records.EpisodeRecord`: one step per decision, starting at the
-        reset state, plus the final state (filtered there too when the policy filters), and
-        how the episode ended.
+        The :class:`policies.evaluation.records.EpisodeRecord`: one step per decision,
+        starting at the reset state, plus the final state (filtered there too when the policy
+        filters), and how the episode ended.
     """
     env = env if env is not None else make_env(spec, "rgb_array" if frames is not None else None)
     policy = policy if policy is not None else make_policy(spec.policy, env)

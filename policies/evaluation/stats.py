@@ -97,8 +97,9 @@ def summarize(rows: Sequence[Mapping[str, float | int | bool]]) -> dict[str, Sum
     """Summarize every numeric or boolean column of per-episode rows.
 
     Args:
-        rows: One mapping per episode (e.g. :meth:`rs_gym.metrics.EpisodeMetrics.as_dict`);
-            non-numeric columns are skipped, NaN values ignored.
+        rows: One mapping per episode (e.g.
+            :meth:`policies.evaluation.metrics.EpisodeMetrics.as_dict`); non-numeric columns
+            are skipped, NaN values ignored.
 
     Returns:
         ``{column: Summary}`` in the column order of the first row.

@@ -19,9 +19,9 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from policies.evaluation.metrics import EpisodeMetrics, episode_metrics
 from rs_gym.agent import Agent
 from rs_gym.footprint import agent_footprints
-from rs_gym.metrics import EpisodeMetrics, episode_metrics
 from rs_gym.shadowing import ShadowingResult
 
 __all__ = ["FILTER_REASONS", "EpisodeRecord", "StepRecord", "footprint_gap"]
@@ -185,7 +185,7 @@ class EpisodeRecord:
         return flags
 
     def metrics(self) -> EpisodeMetrics:
-        """Return the :class:`rs_gym.metrics.EpisodeMetrics` of the recorded episode.
+        """Return the :class:`policies.evaluation.metrics.EpisodeMetrics` of the episode.
 
         The shadowed and out-of-reach fractions count (step, other agent) entries over every
         other agent seen in the episode (:attr:`other_ids`): 0 for a system without the filter,

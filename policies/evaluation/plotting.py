@@ -1,9 +1,9 @@
 """Figures like the paper's Fig. 5: bird's-eye snapshots, behavior and filtering graphs.
 
-Drawn with matplotlib from :class:`rs_gym.records.EpisodeRecord` data alone (paths, footprints
-and the filter's reachability areas), so they need no simulator. This is the only module of
-``rs_gym`` that imports matplotlib; it builds ``Figure`` objects directly (no pyplot state,
-no GUI backend), which the caller saves with ``fig.savefig``.
+Drawn with matplotlib from :class:`policies.evaluation.records.EpisodeRecord` data alone (paths,
+footprints and the filter's reachability areas), so they need no simulator. This is the only
+module of :mod:`policies.evaluation` that imports matplotlib; it builds ``Figure`` objects
+directly (no pyplot state, no GUI backend), which the caller saves with ``fig.savefig``.
 """
 
 from __future__ import annotations
@@ -17,16 +17,16 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch as PatchArtist
 from matplotlib.patches import Polygon as PolygonPatch
 
+from policies.evaluation.records import EpisodeRecord, StepRecord
 from rs_gym.agent import Agent
 from rs_gym.footprint import footprint_corners
-from rs_gym.records import EpisodeRecord, StepRecord
 
 __all__ = ["REASON_STYLE", "comparison_figure", "draw_behavior", "draw_filtering", "draw_scene"]
 
 EGO_COLOR = "#2ca02c"
 OTHER_COLOR = "#d62728"
 AREA_COLOR = (0.84, 0.15, 0.16, 0.25)
-# Why the planner did not see an agent (rs_gym.records.FILTER_REASONS): colour and label.
+# Why the planner did not see an agent (records.FILTER_REASONS): colour and label.
 REASON_STYLE = {
     "shadowed": ("#5e3c99", "shadowed"),
     "out_of_reach": ("#f4a259", "out of reach"),

@@ -3,9 +3,9 @@
 A *false filter* is an agent that the planner did not see at a decision (it was filtered) and
 that comes within ``d_thr`` of the ego within the filter's horizon in the simulated future:
 the filter claimed it could not reach the ego, and it did. Judged on the recorded footprints
-(:func:`rs_gym.records.footprint_gap`), so it covers whatever really happened, the ego's own
-reaction included: an agent that would have reached a ego that kept its speed, but that the ego
-avoided for another reason, is no false filter.
+(:func:`policies.evaluation.records.footprint_gap`), so it covers whatever really happened,
+the ego's own reaction included: an agent that would have reached a ego that kept its speed,
+but that the ego avoided for another reason, is no false filter.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rs_gym.records import EpisodeRecord, footprint_gap
+from policies.evaluation.records import EpisodeRecord, footprint_gap
 
 __all__ = ["FalseFilter", "count_by_reason", "false_filters"]
 
@@ -52,7 +52,7 @@ def false_filters(record: EpisodeRecord) -> list[FalseFilter]:
     false filter of that decision. Steps without a filter result are skipped.
 
     Args:
-        record: The episode, as recorded by :func:`policies.rollout.run_episode`.
+        record: The episode, as recorded by :func:`policies.evaluation.rollout.run_episode`.
 
     Returns:
         The false filters, one per (decision, agent).

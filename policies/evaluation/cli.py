@@ -1,0 +1,348 @@
+"""Evaluate policies on the rs-gym scenarios: comfort, jerk and safety (the paper's section IV).
+
+The default run (no arguments) is the paper's experiment: every scenario of both environments
+from its nominal start, Risk Maps without ("risk-maps", the baseline) and with risk shadowing
+("risk-maps-shadowing"), one episode each, written to ``results/``. The paper's system itself
+(the filter and planner exactly as published, no additions) is the preset pair
+``--policies risk-maps-paper risk-maps-shadowing-paper``.
+
+The filtering columns ``shadowed`` and ``out of reach`` are fractions of (decision, other agent)
+entries in which the planner did not see the agent, by the filter's reason (see
+:mod:`policies.evaluation.report`).
+
+This module is the command line (``evaluate.py`` and the ``rs-gym-evaluate`` console script
+call :func:`main`): the argument parsing, the episodes of a run, the worker pool and the
+handling of SIGINT/SIGTERM. The tables, files and audit section are
+:mod:`policies.evaluation.report`; one episode is
+:func:`policies.evaluation.rollout.run_episode`. ``--out`` is relative to the current
+directory (``results`` by default), so it runs from any folder.
+
+Examples:
+    python evaluate.py
+    python evaluate.py --randomize --episodes 100 --workers 2 --out results/randomized
+    python evaluate.py --randomize --episodes 100 --others-yield --out results/yielding
+    python evaluate.py --scenarios truck_obstruction --policies risk-maps-shadowing --video
+    python evaluate.py --policies risk-maps-paper risk-maps-shadowing-paper --out results/paper
+    python evaluate.py --envs intersection --scenarios crowded_20 --randomize --others-yield
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import multiprocessing
+import re
+import signal
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tqdm import tqdm
+
+from envs.following import FollowingEnv
+from envs.intersection import IntersectionEnv
+from policies.evaluation.audit import false_filters
+from policies.evaluation.records import EpisodeRecord
+from policies.evaluation.report import (
+    check_out,
+    format_audit,
+    format_table,
+    summary_rows,
+    write_outputs,
+)
+from policies.evaluation.rollout import POLICIES, SB3_PREFIX, EpisodeSpec, run_episode
+
+__all__ = [
+    "DEFAULT_POLICIES",
+    "DEFAULT_SCENARIOS",
+    "INTERRUPTS",
+    "SCENARIOS",
+    "Interrupted",
+    "RunResult",
+    "episode_specs",
+    "main",
+    "parse_args",
+    "run",
+]
+
+#: Every built-in scenario per environment (what ``--scenarios`` accepts).
+SCENARIOS: dict[str, tuple[str, ...]] = {
+    "intersection": tuple(IntersectionEnv.SCENARIOS),
+    "following": tuple(FollowingEnv.SCENARIOS),
+}
+#: The scenarios run when ``--scenarios`` is not given: the paper's experiment (the crowded
+#: intersection scenarios of :mod:`envs.crowded` run only when named).
+DEFAULT_SCENARIOS: dict[str, tuple[str, ...]] = {
+    "intersection": tuple(IntersectionEnv.PAPER_SCENARIOS),
+    "following": tuple(FollowingEnv.SCENARIOS),
+}
+DEFAULT_POLICIES = ("risk-maps", "risk-maps-shadowing")
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """Parse and check the command line; exit with status 2 and a message when it is bad.
+
+    Besides the syntax it checks, before any episode runs, that ``--out`` is writable
+    (:func:`policies.evaluation.report.check_out`), that every ``sb3:RUN_DIR`` holds a
+    finished run (:func:`policies.sb3.check_run`) and that every policy and scenario exists.
+
+    Args:
+        argv: The arguments (default: ``sys.argv[1:]``).
+
+    Returns:
+        The namespace, with ``scenarios`` filled in with the default scenarios of the chosen
+        environments when not given.
+    """
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--envs", nargs="+", choices=sorted(SCENARIOS), default=list(SCENARIOS), help="environments"
+    )
+    parser.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=None,
+        help="scenarios (default: the paper's scenarios of the chosen environments, all but"
+        " the crowded ones); valid: "
+        + ", ".join(f"{env}: {'/'.join(names)}" for env, names in SCENARIOS.items()),
+    )
+    parser.add_argument(
+        "--policies",
+        nargs="+",
+        default=list(DEFAULT_POLICIES),
+        help=f"policies: {', '.join(POLICIES)}, sb3:RUN_DIR (default: %(default)s)",
+    )
+    parser.add_argument("--episodes", type=int, default=1, help="episodes per scenario and policy")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    parser.add_argument(
+        "--randomize", action="store_true", help="perturb starts and speeds (from the seed)"
+    )
+    parser.add_argument(
+        "--others-yield",
+        action="store_true",
+        help="scripted agents react to the ego too (default: they ignore it)",
+    )
+    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    parser.add_argument("--video", action="store_true", help="write a GIF per episode")
+    parser.add_argument("--workers", type=int, default=1, help="parallel episode processes")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error("--episodes must be >= 1")
+    if args.workers < 1:
+        parser.error("--workers must be >= 1")
+    if args.seed < 0:
+        parser.error(f"--seed must be >= 0 (a reset seed), got {args.seed}")
+    try:
+        check_out(args.out)
+    except ValueError as exc:
+        parser.error(str(exc))
+    for name in args.policies:
+        if name.startswith(SB3_PREFIX):
+            from policies.sb3 import check_run
+
+            try:
+                check_run(Path(name[len(SB3_PREFIX) :]))
+            except (FileNotFoundError, ValueError) as exc:
+                parser.error(f"{name}: {exc}")
+        elif name not in POLICIES:
+            parser.error(
+                f"unknown policy {name!r}; valid: {', '.join(POLICIES)}, or {SB3_PREFIX}RUN_DIR"
+            )
+    valid = {s for env in args.envs for s in SCENARIOS[env]}
+    for name in args.scenarios or ():
+        if name not in valid:
+            parser.error(f"unknown scenario {name!r} for {args.envs}; valid: {sorted(valid)}")
+    if args.scenarios is None:
+        args.scenarios = [s for env in args.envs for s in DEFAULT_SCENARIOS[env]]
+    return args
+
+
+def episode_specs(args: argparse.Namespace) -> list[EpisodeSpec]:
+    """Return every episode of the run, in a fixed order.
+
+    Args:
+        args: :func:`parse_args` output.
+
+    Returns:
+        One spec per env, scenario, policy and seed (``args.seed`` onwards), in that nesting.
+    """
+    return [
+        EpisodeSpec(env, scenario, policy, args.seed + k, args.randomize, args.others_yield)
+        for env in args.envs
+        for scenario in SCENARIOS[env]
+        if args.scenarios is None or scenario in args.scenarios
+        for policy in args.policies
+        for k in range(args.episodes)
+    ]
+
+
+INTERRUPTS = (signal.SIGINT, signal.SIGTERM)  # stop the run, keep the finished episodes
+
+
+def _run(
+    job: tuple[EpisodeSpec, bool, Path | None],
+) -> tuple[dict, EpisodeRecord | None, list[dict]]:
+    spec, keep, video_dir = job
+    frames: list | None = [] if video_dir is not None else None
+    record = run_episode(spec, frames=frames)
+    if frames:
+        policy = re.sub(r"[^A-Za-z0-9_.-]+", "_", spec.policy)  # sb3:runs/x -> sb3_runs_x
+        _write_gif(frames, video_dir / f"{spec.env}__{spec.scenario}__{policy}__{spec.seed}.gif")
+    row = {
+        "env": spec.env,
+        "scenario": spec.scenario,
+        "policy": spec.policy,
+        "seed": spec.seed,
+        "randomize": spec.randomize,
+        "others_yield": spec.others_yield_to_ego,
+        **record.metrics().as_dict(),
+    }
+    found = false_filters(record)
+    row["false_filters"] = len(found)
+    audit = [
+        {key: row[key] for key in ("env", "scenario", "policy", "seed")} | dataclasses.asdict(f)
+        for f in found
+    ]
+    return row, record if keep else None, audit
+
+
+def _write_gif(frames: list, path: Path, fps: int = 10) -> None:
+    from PIL import Image
+
+    images = [Image.fromarray(frame) for frame in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=1000 // fps, loop=0)
+
+
+class Interrupted(Exception):
+    """Raised in the main process by SIGINT or SIGTERM: stop, keep what is done."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _raise_interrupted(signum: int, frame: object) -> None:
+    raise Interrupted(signum)
+
+
+def _ignore_interrupts() -> None:
+    """Worker initializer: the main process alone handles Ctrl-C and SIGTERM."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+@dataclass
+class RunResult:
+    """What :func:`run` produced: every finished episode, in job order.
+
+    Attributes:
+        rows: One metrics row per finished episode.
+        figures: The records of each scenario's first episode, by policy.
+        audit: Every false filter (:func:`policies.evaluation.audit.false_filters`), rows of
+            :data:`policies.evaluation.report.AUDIT_FIELDS`.
+        planned: The number of episodes the run was to have.
+        interrupted: The signal that stopped the run early, or None.
+    """
+
+    rows: list[dict] = field(default_factory=list)
+    figures: dict[tuple[str, str], dict] = field(default_factory=dict)
+    audit: list[dict] = field(default_factory=list)
+    planned: int = 0
+    interrupted: int | None = None
+
+
+def run(args: argparse.Namespace) -> RunResult:
+    """Run every episode (in parallel with ``--workers``; results equal the serial run).
+
+    Each finished episode's row is appended to ``<out>/episodes.csv`` at once (in job order),
+    so an interrupted run keeps every episode written. SIGINT (Ctrl-C) and SIGTERM stop the
+    run within a few seconds (the workers are terminated) and return what is done, with
+    :attr:`RunResult.interrupted` set.
+
+    Args:
+        args: :func:`parse_args` output.
+
+    Returns:
+        The finished episodes' rows, figure records and false filters.
+    """
+    specs = episode_specs(args)
+    video_dir = args.out / "videos" if args.video else None
+    if video_dir is not None:
+        video_dir.mkdir(parents=True, exist_ok=True)
+    jobs = [(spec, spec.seed == args.seed, video_dir) for spec in specs]
+    result = RunResult(planned=len(jobs))
+    previous = {sig: signal.signal(sig, _raise_interrupted) for sig in INTERRUPTS}
+    bar = tqdm(total=len(jobs), desc="episodes", unit="ep", file=sys.stderr)
+    pool = None
+    try:
+        with open(args.out / "episodes.csv", "w", newline="") as handle:
+            writer: csv.DictWriter | None = None
+            if args.workers == 1:
+                outcomes = map(_run, jobs)
+            else:
+                pool = multiprocessing.get_context("spawn").Pool(
+                    args.workers, initializer=_ignore_interrupts
+                )
+                outcomes = pool.imap(_run, jobs)
+            for (row, record, found), spec in zip(outcomes, specs, strict=False):
+                if writer is None:
+                    writer = csv.DictWriter(handle, fieldnames=list(row))
+                    writer.writeheader()
+                writer.writerow(row)
+                handle.flush()
+                result.rows.append(row)
+                result.audit.extend(found)
+                if record is not None:
+                    result.figures.setdefault((spec.env, spec.scenario), {})[spec.policy] = record
+                bar.update()
+    except Interrupted as stop:
+        result.interrupted = stop.signum
+    finally:
+        if pool is not None:
+            if result.interrupted is None:
+                pool.close()
+            else:
+                pool.terminate()
+            pool.join()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        bar.close()
+    return result
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the evaluation and print the summary table (the ``rs-gym-evaluate`` entry point).
+
+    Args:
+        argv: The arguments (default: ``sys.argv[1:]``).
+
+    Returns:
+        0, or 128 + the signal number when SIGINT (130) or SIGTERM (143) stopped the run;
+        the episodes finished by then are summarized and written all the same.
+    """
+    args = parse_args(argv)
+    result = run(args)
+    if not result.rows:
+        print(f"interrupted before any episode finished; nothing written to {args.out}")
+        return 128 + (result.interrupted or 0)
+    entries = summary_rows(result.rows)
+    write_outputs(args.out, result.rows, entries, result.figures, result.audit)
+    print(format_table(entries))
+    print()
+    print(format_audit(result.rows, result.audit))
+    print(
+        f"\nwrote {args.out}/episodes.csv, summary.csv, summary.json, summary.md,"
+        " false_filters.csv and figures"
+    )
+    if result.interrupted is not None:
+        name = signal.Signals(result.interrupted).name
+        print(
+            f"{name}: stopped after {len(result.rows)} of {result.planned} episodes; the"
+            " finished ones are summarized above",
+            file=sys.stderr,
+        )
+        return 128 + result.interrupted
+    return 0
