@@ -41,7 +41,14 @@ filter) and the planner plans again, at most ``max_plan_checks`` times.
 ``stop_speed``), a stopped ego stays where it stopped beyond the horizon too, so the filter
 runs once more with ``expiring_shadows`` (:func:`rs_gym.reachability.expire_shadows`, constant
 speed) over ``stop_horizon_factor`` horizons: an agent held back only by a blocker that leaves
-its way in that time is seen too.
+its way in that time is seen too. The behaviour model does not replace it (measured on 100
+strict randomized episodes per scenario, seeds 1000-1099, default system with its filter):
+without the stop check, ``turning`` has 1 collision (seed 1004: the oncoming car slows to
+0.4 m/s behind the turning truck, is out of reach while the ego creeps, then pulls away into
+it) and every other scenario is unchanged; letting every slow agent with another just ahead
+pull away as well (``BehaviourModel(stopped=2.0)`` with ``queued_only``) instead gives 9
+collisions in ``turning``, because the planner's worst case over the hypotheses then makes it
+dart ahead of cars it used to wait for.
 
 Example:
     >>> from rs_gym.examples import truck_example
