@@ -8,8 +8,10 @@ highway-env's classes (unlike ``EnvViewer.set_agent_display``).
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Iterable, Mapping
+import tempfile
+from collections.abc import Iterable, Iterator, Mapping
 
 import numpy as np
 import pygame
@@ -20,11 +22,28 @@ from highway_env.vehicle.kinematics import Vehicle
 
 __all__ = ["AREA_COLOR", "FILTERED_COLOR", "Overlay", "OverlayViewer"]
 
-os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")  # silences pygame's headless warning
-
 AREA_COLOR = (220, 30, 30, 90)  # RGBA: red, semi-transparent
 AREA_EDGE_COLOR = (180, 0, 0, 200)
 FILTERED_COLOR = (40, 40, 40)
+
+
+@contextlib.contextmanager
+def _runtime_dir_for_sdl() -> Iterator[None]:
+    """Set ``XDG_RUNTIME_DIR`` while SDL initialises the display, where none is set.
+
+    Without it SDL's video init prints ``error: XDG_RUNTIME_DIR is invalid or not set in the
+    environment.`` on headless machines (``rgb_array`` as well as ``human``). The variable
+    is set to the temporary folder for the init only and removed afterwards: the process
+    environment is left as it was (nothing is changed at import).
+    """
+    if os.environ.get("XDG_RUNTIME_DIR"):
+        yield
+        return
+    os.environ["XDG_RUNTIME_DIR"] = tempfile.gettempdir()
+    try:
+        yield
+    finally:
+        os.environ.pop("XDG_RUNTIME_DIR", None)
 
 
 class Overlay:
@@ -80,7 +99,8 @@ class OverlayViewer(EnvViewer):
     """
 
     def __init__(self, env: object, config: dict | None = None) -> None:
-        super().__init__(env, config)
+        with _runtime_dir_for_sdl():
+            super().__init__(env, config)  # pygame.display.init(), and the window if any
         self.overlay = Overlay()
 
     def window_position(self) -> np.ndarray:

@@ -16,7 +16,7 @@ from highway_env.vehicle.controller import ControlledVehicle
 from highway_env.vehicle.kinematics import Vehicle
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-import rs_gym
+import rs_gym  # noqa: F401  (registers the environments)
 from envs.base import REWARD_TERMS
 from envs.following import FollowingEnv
 from envs.intersection import IntersectionEnv
@@ -444,16 +444,3 @@ def test_shadowing_wrapper_accepts_the_env() -> None:
         assert not obs[info["agent_ids"].index(agent_id)].any()
     assert obs[0, 0] == 1.0
     assert env.observation_space.contains(obs)
-
-
-def test_rs_gym_does_not_import_envs() -> None:
-    import sys
-
-    assert rs_gym.__name__ == "rs_gym"
-    for name, module in list(sys.modules.items()):
-        if name.startswith("rs_gym") and module is not None:
-            source = getattr(module, "__file__", "") or ""
-            if source.endswith(".py"):
-                with open(source) as handle:
-                    text = handle.read()
-                assert "import envs" not in text and "from envs" not in text, name

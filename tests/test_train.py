@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pytest
 import yaml
+from stable_baselines3.common.env_util import is_wrapped, unwrap_wrapper
 
-from policies.rollout import EpisodeSpec, make_env, run_episode
+from policies.evaluation.rollout import EpisodeSpec, make_env, run_episode
 from policies.sb3 import (
     ScenarioMixture,
     check_run,
@@ -23,8 +24,10 @@ from policies.sb3 import (
     resume,
     train,
 )
-from policies.sb3_config import TrainArgs, hyperparams_keys, parse_assignments
-from policies.sb3_train import StopRequest, TrainingInterrupted, latest_model, saved_timesteps
+from policies.sb3.cli import build_parser
+from policies.sb3.config import TrainArgs, hyperparams_keys, parse_assignments
+from policies.sb3.stopping import StopRequest, TrainingInterrupted
+from policies.sb3.training import latest_model, saved_timesteps
 from rs_gym.wrappers import RiskShadowingObservation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -93,7 +96,14 @@ def test_train_reload_evaluate(
     kind = "shadowing" if shadowing else "plain"
     assert run_dir.parent == tmp_path
     assert run_dir.name.startswith(f"intersection-v0__ppo__{kind}__0__")
-    for name in ("model.zip", "args.yml", "hyperparams.yml", "versions.yml", "evaluations.csv"):
+    for name in (
+        "model.zip",
+        "best_model.zip",  # SB3's EvalCallback
+        "args.yml",
+        "hyperparams.yml",
+        "versions.yml",
+        "evaluations.csv",
+    ):
         assert (run_dir / name).is_file(), name
     assert sorted(p.name for p in (run_dir / "checkpoints").iterdir()) == [
         "model_128_steps.zip",
@@ -106,11 +116,18 @@ def test_train_reload_evaluate(
     hyperparams = yaml.safe_load((run_dir / "hyperparams.yml").read_text())
     assert hyperparams["n_steps"] == 64 and hyperparams["gamma"] == 0.99
     monitor = list((run_dir / "monitor").glob("*.monitor.csv"))
-    assert len(monitor) == 1 and "goal_reached" in monitor[0].read_text().splitlines()[1]
+    assert [p.name for p in monitor] == ["0.monitor.csv"]  # SB3's make_vec_env names
+    assert "goal_reached" in monitor[0].read_text().splitlines()[1]
     evaluations = rows(run_dir / "evaluations.csv")
     assert [int(r["timesteps"]) for r in evaluations] == [0, 64, 128]
+    assert {"goal_rate", "collision_rate", "rms_jerk", "mean_reward"} <= set(evaluations[0])
     progress = rows(run_dir / "logs" / "0" / "progress.csv")
-    assert {"eval/collision_rate", "eval/rms_jerk", "eval/goal_rate"} <= set(progress[0])
+    # SB3's eval/* (success_rate from info["is_success"]) and ours
+    keys = {"eval/mean_reward", "eval/success_rate", "eval/collision_rate", "eval/rms_jerk"}
+    assert keys <= set(progress[0])
+    goal_rates = [float(r["goal_rate"]) for r in evaluations]
+    success = [float(r["eval/success_rate"]) for r in progress if r["eval/success_rate"]]
+    assert success == goal_rates
 
     # evaluate.py's code path: the env built and wrapped as in training, the model reloaded
     spec = EpisodeSpec("intersection", "truck_obstruction", f"sb3:{run_dir}", 7, True)
@@ -131,7 +148,11 @@ def test_resume_continues_run(tmp_path: Path, capsys: pytest.CaptureFixture) -> 
     assert Path(capsys.readouterr().out.strip().splitlines()[-1]) == run_dir
     assert len(list(tmp_path.iterdir())) == 1  # no new run folder
     assert (run_dir / "logs" / "1" / "progress.csv").is_file()
-    assert (run_dir / "monitor" / "s1-env0.monitor.csv").is_file()
+    # the resume's env is numbered on after the first segment's
+    assert sorted(p.name for p in (run_dir / "monitor").iterdir()) == [
+        "0.monitor.csv",
+        "1.monitor.csv",
+    ]
     assert [int(r["timesteps"]) for r in rows(run_dir / "evaluations.csv")] == [0, 64, 128]
     assert read_args(run_dir)["timesteps"] == 128
     assert resume(run_dir, progress_bar=False) == run_dir  # already done: a no-op
@@ -144,7 +165,7 @@ def test_subproc_envs_and_progress_bar(tmp_path: Path, capsys: pytest.CaptureFix
     assert "128/128" in train_main.stderr  # the tqdm progress bar
     assert read_args(run_dir)["scenarios"] == ["crossing", "turning"]
     monitors = sorted(p.name for p in (run_dir / "monitor").iterdir())
-    assert monitors == ["s0-env0.monitor.csv", "s0-env1.monitor.csv"]
+    assert monitors == ["0.monitor.csv", "1.monitor.csv"]
     assert "scenario" in (run_dir / "monitor" / monitors[0]).read_text().splitlines()[1]
 
 
@@ -383,13 +404,63 @@ def test_parse_assignments_plain_yaml() -> None:
 def test_scenario_mixture_is_seeded() -> None:
     names = ["truck_obstruction", "crossing", "following", "turning"]
 
-    def draws(seed: int) -> list[str]:
-        env = make_run_env(INTERSECTION, names, randomize=True, shadowing=True)
-        assert isinstance(env.env, ScenarioMixture)
+    def draws(seed: int | None, run_seed: int = 0) -> list[str]:
+        env = make_run_env(INTERSECTION, names, randomize=True, shadowing=True, seed=run_seed)
+        assert is_wrapped(env, ScenarioMixture) and is_wrapped(env, RiskShadowingObservation)
         drawn = [env.reset(seed=seed)[1]["scenario"]]
         drawn += [env.reset()[1]["scenario"] for _ in range(11)]
+        assert unwrap_wrapper(env, ScenarioMixture).scenario == drawn[-1]
         assert env.unwrapped.scenario.name == drawn[-1]
         return drawn
 
     assert draws(3) == draws(3)
     assert len(set(draws(3))) > 1
+    # without a reset seed the draws follow the run's seed: no unseeded generator
+    assert draws(None, run_seed=5) == draws(None, run_seed=5)
+    assert draws(None, run_seed=5) != draws(None, run_seed=6)
+
+
+def test_success_info_for_sb3() -> None:
+    env = make_run_env(INTERSECTION, ["truck_obstruction"], randomize=False, shadowing=False)
+    _, info = env.reset(seed=0)
+    assert info["is_success"] is False
+    done = False
+    while not done:
+        _, _, terminated, truncated, info = env.step([1.0])
+        assert info["is_success"] is info["goal_reached"]
+        done = terminated or truncated
+
+
+def test_options_are_generated_from_train_args() -> None:
+    actions = build_parser()._actions
+    assert all(action.help for action in actions)  # every field has its docstring line
+    flags = {flag for action in actions for flag in action.option_strings}
+    assert flags - {"-h", "--help"} == {
+        "--algo",
+        "--env",
+        "--scenario",
+        "--randomize",
+        "--shadowing",
+        "--shadowing-config",
+        "--timesteps",
+        "--seed",
+        "--n-envs",
+        "--device",
+        "--hp",
+        "--hyperparams-file",
+        "--runs-dir",
+        "--eval-freq",
+        "--eval-episodes",
+        "--checkpoint-freq",
+        "--torch-threads",
+        "--no-progress-bar",
+        "--verbose",
+        "--resume",
+    }
+
+
+def test_resume_rejects_new_run_options(capsys: pytest.CaptureFixture) -> None:
+    with pytest.raises(SystemExit) as info:
+        _train_module().main(["--resume", "runs/x", "--seed", "3"])
+    assert info.value.code == 2
+    assert "not --seed; only --timesteps, --n-envs" in capsys.readouterr().err

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from policies.sb3 import check_run, read_args
-from policies.sb3_train import latest_model, saved_timesteps
+from policies.sb3.training import latest_model, saved_timesteps
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY_PPO = ["n_steps=64", "batch_size=32", "n_epochs=1", "policy_kwargs={net_arch: [16]}"]
@@ -135,7 +135,7 @@ def test_signal_saves_and_resume_continues(tmp_path: Path, signum: int) -> None:
     assert saved_timesteps(check_run(run_dir)) >= steps + 64
     assert read_args(run_dir)["timesteps"] == steps + 64
     assert (run_dir / "logs" / "1" / "progress.csv").is_file()
-    assert (run_dir / "monitor" / "s1-env0.monitor.csv").is_file()
+    assert (run_dir / "monitor" / "1.monitor.csv").is_file()  # numbered on after segment 0
 
 
 def test_sigterm_off_policy_saves_replay_buffer(tmp_path: Path) -> None:

@@ -4,13 +4,18 @@ A run folder ``runs/<env>__<algo>__<shadowing|plain>__<seed>__<time>/`` holds::
 
     args.yml            the resolved arguments (env id, scenarios, full ShadowingConfig, ...)
     hyperparams.yml     the resolved hyperparameters (YAML defaults + overrides)
-    versions.yml        git commit (and dirty flag), python, SB3, torch, gymnasium, numpy
+    versions.yml        git commit and dirty flag (when run from a checkout), rs-gym,
+                        python, SB3, torch, gymnasium, numpy
     model.zip           the final model, written when the run reaches its timesteps
     replay_buffer.pkl   SAC/TD3: the replay buffer of model.zip
+    best_model.zip      the model of the best periodic evaluation (mean reward; SB3's
+                        EvalCallback)
     checkpoints/        model_<steps>_steps.zip every ``checkpoint_freq`` steps and when the
                         run is stopped (SIGINT, SIGTERM); SAC/TD3 also
                         model_replay_buffer_<steps>_steps.pkl
-    monitor/            s<segment>-env<k>.monitor.csv: reward, length, crashed, goal_reached
+    monitor/            <rank>.monitor.csv (SB3's make_vec_env): reward, length, crashed,
+                        goal_reached (and scenario for a mixture); env k of the first
+                        segment is rank k, a resume numbers its envs on after the last
     logs/<segment>/     progress.csv and TensorBoard events (``eval/*``, ``rollout/*``, ...)
     evaluations.csv     one row per periodic evaluation (the eval/* scalars)
 
@@ -22,29 +27,25 @@ value leaves nothing behind). ``model.zip`` exists only for a run that reached i
 timesteps (what ``evaluate.py`` loads, see :func:`policies.sb3.check_run`); a stopped run
 holds checkpoints, and :func:`resume` continues from the newest model of either kind.
 
-Stopping: pass a :class:`StopRequest` (set by :func:`stop_on_signals` on SIGINT or
-SIGTERM); training stops at the next environment step, saves a checkpoint (model, replay
-buffer, step count in the name and the model) and raises :class:`TrainingInterrupted`.
+Stopping: pass a :class:`~policies.sb3.stopping.StopRequest` (set by
+:func:`~policies.sb3.stopping.stop_on_signals` on SIGINT or SIGTERM); training stops at the
+next environment step, saves a checkpoint (model, replay buffer, step count in the name and
+the model) and raises :class:`~policies.sb3.stopping.TrainingInterrupted`.
 """
 
 from __future__ import annotations
 
-import contextlib
-import csv
+import importlib.metadata
 import importlib.util
 import json
-import math
 import os
 import platform
 import shutil
-import signal
 import subprocess
 import sys
-import threading
-import time
 import warnings
 import zipfile
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable
 from datetime import datetime, timezone
 from functools import partial
 from pathlib import Path
@@ -59,10 +60,10 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.vec_env import DummyVecEnv
-from tqdm import tqdm
+from stable_baselines3.common.vec_env import VecEnv
 
-from policies.sb3_config import (
+from policies.sb3.callbacks import EVAL_SEED, ProgressBarCallback, RunEvalCallback, StopCallback
+from policies.sb3.config import (
     ALGOS,
     TrainArgs,
     algorithm_kwargs,
@@ -72,340 +73,44 @@ from policies.sb3_config import (
     resolve_env_id,
     resolve_scenarios,
 )
-from policies.sb3_env import OBSERVATION_CONFIG, make_run_env, make_vec_env
+from policies.sb3.env import OBSERVATION_CONFIG, make_run_vec_env
+from policies.sb3.stopping import StopRequest, TrainingInterrupted
 from rs_gym.config import ShadowingConfig
-from rs_gym.metrics import episode_metrics
 
 __all__ = [
-    "EVAL_SEED",
-    "EvalCallback",
-    "ProgressBarCallback",
-    "StopCallback",
-    "StopRequest",
-    "TrainingInterrupted",
-    "evaluate_model",
     "latest_model",
     "read_args",
     "resume",
     "run_name",
     "saved_timesteps",
-    "stop_on_signals",
     "train",
 ]
 
-EVAL_SEED = 1_000_000  # first reset seed of the periodic evaluations (the same every time)
-EVAL_COLUMNS = (
-    "timesteps",
-    "time",
-    "episodes",
-    "mean_reward",
-    "goal_rate",
-    "collision_rate",
-    "rms_jerk",
-    "time_to_goal",
-)
 
-
-def _env_fn(args: TrainArgs, env_config: dict[str, Any]) -> Callable[[], gym.Env]:
-    return partial(
-        make_run_env,
+def _vec_env(
+    args: TrainArgs,
+    env_config: dict[str, Any],
+    *,
+    n_envs: int,
+    seed: int,
+    monitor_dir: Path | None = None,
+    start_index: int = 0,
+    subprocesses: bool | None = None,
+) -> VecEnv:
+    """Vectorise the run's envs (see :func:`policies.sb3.env.make_run_vec_env`)."""
+    return make_run_vec_env(
         args.env,
         args.scenarios,
         randomize=args.randomize,
         shadowing=args.shadowing,
         shadowing_config=args.shadowing_config,
         env_config=env_config,
+        n_envs=n_envs,
+        seed=seed,
+        monitor_dir=monitor_dir,
+        start_index=start_index,
+        subprocesses=subprocesses,
     )
-
-
-def evaluate_model(
-    model: Any, env: gym.Env, seeds: list[int], stop: Callable[[], bool] | None = None
-) -> dict[str, float]:
-    """Run one deterministic episode per seed and return the mean metrics.
-
-    Args:
-        model: Anything with SB3's ``predict``.
-        env: A single (non-vectorised) env, wrapped as in training.
-        seeds: Reset seeds, one episode each.
-        stop: Checked before every episode: when it returns True the evaluation ends early
-            (the means are over the episodes run; ``episodes`` says how many).
-
-    Returns:
-        ``episodes``, ``mean_reward``, ``goal_rate``, ``collision_rate``, ``rms_jerk`` (mean
-        over episodes, [m/s^3]) and ``time_to_goal`` (mean over the episodes that reached
-        the goal, NaN if none did, [s]).
-    """
-    rewards, goals, crashes, jerks, times = [], [], [], [], []
-    for seed in seeds:
-        if stop is not None and stop():
-            break
-        obs, info = env.reset(seed=seed)
-        series = [info]
-        total, done = 0.0, False
-        while not done:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, reward, terminated, truncated, info = env.step(action)
-            total += float(reward)
-            series.append(info)
-            done = terminated or truncated
-        metrics = episode_metrics(
-            [i["time"] for i in series],
-            [i["speed"] for i in series],
-            [i["acceleration"] for i in series],
-            jerk=[i["jerk"] for i in series],
-            collided=bool(info["crashed"]),
-            goal_reached=bool(info["goal_reached"]),
-        )
-        rewards.append(total)
-        goals.append(metrics.goal_reached)
-        crashes.append(metrics.collided)
-        jerks.append(metrics.rms_jerk)
-        if metrics.goal_reached:
-            times.append(metrics.time_to_goal)
-    if not rewards:
-        keys = ("mean_reward", "goal_rate", "collision_rate", "rms_jerk", "time_to_goal")
-        return {"episodes": 0.0, **dict.fromkeys(keys, math.nan)}
-    return {
-        "episodes": float(len(rewards)),
-        "mean_reward": float(np.mean(rewards)),
-        "goal_rate": float(np.mean(goals)),
-        "collision_rate": float(np.mean(crashes)),
-        "rms_jerk": float(np.nanmean(jerks)),
-        "time_to_goal": float(np.mean(times)) if times else math.nan,
-    }
-
-
-class StopRequest:
-    """A request to stop training at the next environment step (thread- and signal-safe).
-
-    :func:`stop_on_signals` sets it from SIGINT/SIGTERM handlers; anything else may call
-    :meth:`set`. :class:`StopCallback` ends ``learn`` when it is set.
-
-    Example:
-        >>> stop = StopRequest()
-        >>> stop.requested
-        False
-        >>> stop.set(signal.SIGTERM)
-        >>> stop.requested, stop.name, stop.exit_code
-        (True, 'SIGTERM', 143)
-    """
-
-    def __init__(self) -> None:
-        # a plain flag, no lock: a handler interrupting a handler must not wait for it
-        self._requested = False
-        self.signum: int | None = None
-
-    @property
-    def requested(self) -> bool:
-        """Whether a stop was requested."""
-        return self._requested
-
-    @property
-    def name(self) -> str:
-        """The signal's name (``SIGINT``, ``SIGTERM``), ``stop`` without a signal."""
-        return signal.Signals(self.signum).name if self.signum is not None else "stop"
-
-    @property
-    def exit_code(self) -> int:
-        """The conventional exit status: ``128 + signal number`` (130, 143); 130 without one."""
-        return 128 + (self.signum if self.signum is not None else signal.SIGINT)
-
-    def set(self, signum: int | None = None) -> None:
-        """Request the stop (``signum``: the signal that asked for it, if any)."""
-        if signum is not None:
-            self.signum = int(signum)
-        self._requested = True
-
-
-@contextlib.contextmanager
-def stop_on_signals(
-    signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM),
-) -> Iterator[StopRequest]:
-    """Turn the signals into a :class:`StopRequest` for the duration of the block.
-
-    The first signal sets the request (training saves and stops at its next step); a second
-    one raises ``KeyboardInterrupt`` at once (``_learn`` still saves a checkpoint). The
-    previous handlers come back on exit. Outside the main thread (where Python cannot set
-    handlers) the request is only set by hand.
-
-    Yields:
-        The request, to pass to :func:`train` or :func:`resume`.
-    """
-    stop = StopRequest()
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
-
-    def handler(signum: int, frame: Any) -> None:
-        if stop.requested:
-            stop.signum = signum
-            raise KeyboardInterrupt
-        stop.set(signum)
-
-    previous = {signum: signal.signal(signum, handler) for signum in signals}
-    try:
-        yield stop
-    finally:
-        for signum, old in previous.items():
-            signal.signal(signum, old)
-
-
-class TrainingInterrupted(Exception):
-    """Training was stopped by a :class:`StopRequest` before the run reached its timesteps.
-
-    Attributes:
-        run_dir: The run folder (None if stopped before it was created: nothing to resume).
-        saved: The checkpoint written (None if nothing was).
-        timesteps: The step count saved.
-        total: The run's total timesteps.
-        signum: The signal that asked for the stop (None if none did).
-        exit_code: 130 for SIGINT, 143 for SIGTERM (``128 + signum``).
-    """
-
-    def __init__(
-        self,
-        stop: StopRequest,
-        run_dir: Path | None,
-        saved: Path | None = None,
-        timesteps: int = 0,
-        total: int = 0,
-    ) -> None:
-        self.run_dir = run_dir
-        self.saved = saved
-        self.timesteps = timesteps
-        self.total = total
-        self.signum = stop.signum
-        self.exit_code = stop.exit_code
-        if run_dir is None or saved is None:
-            message = f"{stop.name}: stopped before the run folder held a model; nothing to resume"
-        else:
-            message = (
-                f"{stop.name}: saved {saved} at {timesteps} of {total} timesteps;"
-                f" continue with `python train.py --resume {run_dir}`"
-            )
-        super().__init__(message)
-
-
-class StopCallback(BaseCallback):
-    """End ``learn`` at the first step after ``stop`` is set (SB3 then returns normally).
-
-    With PPO the steps of the unfinished rollout are counted in ``num_timesteps`` but not
-    learned from (at most ``n_steps * n_envs``).
-
-    Args:
-        stop: The request to watch.
-    """
-
-    def __init__(self, stop: StopRequest) -> None:
-        super().__init__()
-        self.stop = stop
-
-    def _on_step(self) -> bool:
-        if self.stop.requested:
-            print(
-                f"\n{self.stop.name}: stopping at {self.num_timesteps} timesteps and saving"
-                " (send it again to stop at once)",
-                file=sys.stderr,
-                flush=True,
-            )
-            return False
-        return True
-
-
-class EvalCallback(BaseCallback):
-    """Evaluate the model every ``eval_freq`` steps on a separate env; log ``eval/*``.
-
-    The same seeds are used at every evaluation, so the curve moves with the policy only.
-    Scalars: ``eval/mean_reward``, ``eval/goal_rate``, ``eval/collision_rate``,
-    ``eval/rms_jerk``, ``eval/time_to_goal``; every evaluation is also a row of
-    ``csv_path``.
-
-    Args:
-        env_fn: Builds the evaluation env (wrapped as in training).
-        eval_freq: Environment steps between evaluations (also one at the start and end).
-        n_episodes: Episodes per evaluation.
-        csv_path: CSV file the rows are appended to.
-        seed: First reset seed (``seed + k`` for episode ``k``).
-        stop: Once set, no evaluation starts and a running one ends without a row (a
-            stopped run saves at once).
-    """
-
-    def __init__(
-        self,
-        env_fn: Callable[[], gym.Env],
-        eval_freq: int,
-        n_episodes: int,
-        csv_path: Path,
-        seed: int = EVAL_SEED,
-        stop: StopRequest | None = None,
-    ) -> None:
-        super().__init__()
-        self.stop = stop or StopRequest()
-        self.env = env_fn()
-        self.eval_freq = eval_freq
-        self.seeds = [seed + k for k in range(n_episodes)]
-        self.csv_path = Path(csv_path)
-        self.last: dict[str, float] = {}
-        self._last_eval = -1
-
-    def _evaluate(self) -> None:
-        if self.stop.requested:
-            return
-        self._last_eval = self.num_timesteps
-        result = evaluate_model(self.model, self.env, self.seeds, lambda: self.stop.requested)
-        if self.stop.requested:
-            return
-        self.last = result
-        for key in ("mean_reward", "goal_rate", "collision_rate", "rms_jerk", "time_to_goal"):
-            self.logger.record(f"eval/{key}", result[key])
-        self.logger.dump(self.num_timesteps)
-        new = not self.csv_path.exists()
-        with open(self.csv_path, "a", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=EVAL_COLUMNS)
-            if new:
-                writer.writeheader()
-            writer.writerow({"timesteps": self.num_timesteps, "time": time.time(), **result})
-
-    def _on_training_start(self) -> None:
-        if self.num_timesteps == 0:
-            self._evaluate()
-        else:
-            self._last_eval = self.num_timesteps
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps - self._last_eval >= self.eval_freq:
-            self._evaluate()
-        return True
-
-    def _on_training_end(self) -> None:
-        if self.num_timesteps != self._last_eval:
-            self._evaluate()
-        self.env.close()
-
-
-class ProgressBarCallback(BaseCallback):
-    """A tqdm progress bar over the run's timesteps (SB3's needs ``rich``; this one not).
-
-    Args:
-        total: The run's total timesteps (the bar starts at the model's current count).
-    """
-
-    def __init__(self, total: int) -> None:
-        super().__init__()
-        self.total = total
-        self.bar: tqdm | None = None
-
-    def _on_training_start(self) -> None:
-        self.bar = tqdm(total=self.total, initial=self.num_timesteps, unit="step", file=sys.stderr)
-
-    def _on_step(self) -> bool:
-        if self.bar is not None:
-            self.bar.update(self.num_timesteps - self.bar.n)
-        return True
-
-    def _on_training_end(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 def run_name(args: TrainArgs, now: datetime | None = None) -> str:
@@ -527,11 +232,12 @@ def _callbacks(
     callbacks: list[BaseCallback] = [StopCallback(stop)]
     if args.eval_freq > 0:
         callbacks.append(
-            EvalCallback(
-                _env_fn(args, env_config),
-                args.eval_freq,
-                args.eval_episodes,
-                run_dir / "evaluations.csv",
+            RunEvalCallback(
+                _vec_env(args, env_config, n_envs=1, seed=EVAL_SEED),
+                run_dir,
+                eval_freq=args.eval_freq,
+                n_eval_episodes=args.eval_episodes,
+                n_envs=args.n_envs,
                 stop=stop,
             )
         )
@@ -590,16 +296,13 @@ def _one_line(exc: BaseException) -> str:
     return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
 
 
-def _build_model(
-    args: TrainArgs, hyperparams: dict[str, Any], env_fn: Callable[[], gym.Env]
-) -> BaseAlgorithm:
-    """Build the model on plain in-process envs (no Monitor files): the last validation.
+def _build_model(args: TrainArgs, hyperparams: dict[str, Any], vec_env: VecEnv) -> BaseAlgorithm:
+    """Build the model on ``vec_env``: the last validation.
 
     Raises:
         ValueError: If the algorithm rejects the hyperparameters (SB3's own checks, e.g.
             PPO's ``batch_size > 1``), with SB3's message on one line.
     """
-    vec_env = DummyVecEnv([env_fn] * args.n_envs)
     try:
         kwargs = algorithm_kwargs(args.algo, hyperparams, int(np.prod(vec_env.action_space.shape)))
         return ALGOS[args.algo](
@@ -607,7 +310,7 @@ def _build_model(
         )
     except (AssertionError, TypeError, ValueError, KeyError, RuntimeError) as exc:
         vec_env.close()
-        source = args.hyperparams_file or f"hyperparams/{args.algo}.yml"
+        source = args.hyperparams_file or f"policies/sb3/hyperparams/{args.algo}.yml"
         raise ValueError(
             f"{ALGOS[args.algo].__name__} rejects the hyperparameters ({source}, --hp):"
             f" {_one_line(exc)}"
@@ -639,7 +342,7 @@ def train(args: TrainArgs, stop: StopRequest | None = None) -> Path:
 
     Args:
         args: The run's arguments (``env`` and ``scenarios`` are resolved here).
-        stop: Stop early when set (see :func:`stop_on_signals`).
+        stop: Stop early when set (see :func:`policies.sb3.stopping.stop_on_signals`).
 
     Returns:
         The run folder (see the module docstring).
@@ -658,8 +361,9 @@ def train(args: TrainArgs, stop: StopRequest | None = None) -> Path:
     check_device(args.device)
     hyperparams = load_hyperparams(args.algo, args.env, args.hyperparams_file, args.hp)
     env_config = dict(OBSERVATION_CONFIG)
-    env_fn = _env_fn(args, env_config)
-    model = _build_model(args, hyperparams, env_fn)
+    # in-process envs without Monitor files: nothing is written before the model validates
+    check_env = _vec_env(args, env_config, n_envs=args.n_envs, seed=args.seed, subprocesses=False)
+    model = _build_model(args, hyperparams, check_env)
     model.get_env().close()
     if stop.requested:
         raise TrainingInterrupted(stop, None)
@@ -668,13 +372,15 @@ def train(args: TrainArgs, stop: StopRequest | None = None) -> Path:
         _dump(run_dir / "args.yml", {**args.as_dict(), "env_config": env_config})
         _dump(run_dir / "hyperparams.yml", hyperparams)
         _dump(run_dir / "versions.yml", _versions())
-        vec_env = make_vec_env(env_fn, args.n_envs, run_dir / "monitor" / "s0")
+        # seeded as the constructor seeded the validation envs
+        vec_env = _vec_env(
+            args, env_config, n_envs=args.n_envs, seed=args.seed, monitor_dir=run_dir / "monitor"
+        )
     except BaseException:
         shutil.rmtree(run_dir, ignore_errors=True)  # nothing learned yet: leave no folder
         raise
     try:
         model.set_env(vec_env)
-        vec_env.seed(args.seed)  # as the constructor seeded the validation envs
         _learn(model, args, run_dir, env_config, 0, stop)
     finally:
         vec_env.close()
@@ -703,7 +409,7 @@ def resume(
         n_envs: Parallel envs (default: the run's).
         device: Torch device (default: the run's).
         progress_bar: Show a progress bar (default: the run's setting).
-        stop: Stop early when set (see :func:`stop_on_signals`).
+        stop: Stop early when set (see :func:`policies.sb3.stopping.stop_on_signals`).
 
     Returns:
         The run folder.
@@ -748,10 +454,14 @@ def resume(
         raise TrainingInterrupted(stop, run_dir, model_path, steps, args.timesteps)
     torch.set_num_threads(args.torch_threads)
     segment = len([p for p in (run_dir / "logs").glob("*") if p.is_dir()])
-    vec_env = make_vec_env(
-        _env_fn(args, env_config), args.n_envs, run_dir / "monitor" / f"s{segment}"
+    vec_env = _vec_env(
+        args,
+        env_config,
+        n_envs=args.n_envs,
+        seed=args.seed + 1000 * segment,  # fresh episodes, not those of segment 0
+        monitor_dir=run_dir / "monitor",
+        start_index=len(list((run_dir / "monitor").glob("*.monitor.csv"))),
     )
-    vec_env.seed(args.seed + 1000 * segment)  # fresh episodes, not those of segment 0
     try:
         model = ALGOS[args.algo].load(model_path, env=vec_env, device=args.device)
         replay = ""
@@ -771,7 +481,10 @@ def resume(
 
 
 def _git_state() -> dict[str, str | bool]:
-    root = Path(__file__).resolve().parents[1]
+    """Return the commit of the checkout this package runs from (nothing for an install)."""
+    root = Path(__file__).resolve().parents[2]
+    if not (root / ".git").exists():  # a wheel install: site-packages is no checkout
+        return {}
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
@@ -784,9 +497,17 @@ def _git_state() -> dict[str, str | bool]:
     return {"git_commit": commit, "git_dirty": bool(status.strip())}
 
 
+def _distribution_version() -> str:
+    try:
+        return importlib.metadata.version("rs-gym")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
 def _versions() -> dict[str, str | bool]:
     return {
         **_git_state(),
+        "rs_gym": _distribution_version(),
         "python": platform.python_version(),
         "stable_baselines3": str(stable_baselines3.__version__),
         "torch": str(torch.__version__),

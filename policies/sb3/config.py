@@ -1,9 +1,11 @@
 """Settings of a stable-baselines3 training run: arguments, YAML hyperparameters, environments.
 
-The hyperparameters live in ``hyperparams/<algo>.yml``, rl-baselines3-zoo style: one section
-per gymnasium id plus a ``default:`` section, plain YAML values only (nothing is evaluated
-from strings). An env's hyperparameters are ``default`` updated with its own section, then
-with the command-line overrides; every key is checked against the algorithm's constructor.
+The hyperparameters ship as package data, ``policies/sb3/hyperparams/<algo>.yml`` (read with
+:mod:`importlib.resources`, so a wheel install finds them), rl-baselines3-zoo style: one
+section per gymnasium id plus a ``default:`` section, plain YAML values only (nothing is
+evaluated from strings). An env's hyperparameters are ``default`` updated with its own
+section, then with the command-line overrides; every key is checked against the algorithm's
+constructor.
 """
 
 from __future__ import annotations
@@ -11,11 +13,14 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+import os
 import re
+import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from importlib.resources import files
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -30,13 +35,19 @@ import rs_gym  # noqa: F401  (registers the environments)
 from rs_gym.config import ShadowingConfig
 from rs_gym.registration import ENV_IDS, SHORT_NAMES
 
+if TYPE_CHECKING:
+    if sys.version_info >= (3, 11):
+        from importlib.resources.abc import Traversable
+    else:
+        from importlib.abc import Traversable
+
 __all__ = [
     "ALGOS",
-    "HYPERPARAMS_DIR",
     "SHORT_NAMES",
     "TrainArgs",
     "algorithm_kwargs",
     "check_device",
+    "default_hyperparams_file",
     "env_class",
     "hyperparams_keys",
     "load_hyperparams",
@@ -48,7 +59,6 @@ __all__ = [
 ]
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3}
-HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"
 # Constructor arguments that the run sets itself (not hyperparameters).
 _RUN_SET = {"self", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model"}
 # Constructor arguments that take classes or objects (not plain YAML values).
@@ -103,11 +113,21 @@ def _yaml_problem(exc: yaml.YAMLError) -> str:
     return str(exc).splitlines()[0]
 
 
-def read_yaml(path: str | Path, what: str = "YAML file") -> Any:
+def default_hyperparams_file(algo: str) -> Traversable:
+    """Return the shipped hyperparameters file of ``algo`` (package data, also in a wheel).
+
+    Example:
+        >>> default_hyperparams_file("ppo").name
+        'ppo.yml'
+    """
+    return files(__package__).joinpath("hyperparams", f"{algo}.yml")
+
+
+def read_yaml(path: str | os.PathLike[str] | Traversable, what: str = "YAML file") -> Any:
     """Read and parse a YAML file, with errors that name the file on one line.
 
     Args:
-        path: The file.
+        path: The file (a path, or a package resource from :mod:`importlib.resources`).
         what: What the file holds, for the messages (e.g. ``hyperparameters file``).
 
     Returns:
@@ -118,7 +138,8 @@ def read_yaml(path: str | Path, what: str = "YAML file") -> Any:
         ValueError: If it cannot be read, is not UTF-8 text (e.g. a binary file) or is not
             valid YAML.
     """
-    path = Path(path)
+    if isinstance(path, (str, os.PathLike)):
+        path = Path(path)
     try:
         data = path.read_bytes()
     except FileNotFoundError:
@@ -168,7 +189,12 @@ def check_device(device: str) -> str:
 
 @dataclass
 class TrainArgs:
-    """Arguments of one training run (``train.py`` fills them from the command line).
+    """Arguments of one training run.
+
+    :mod:`policies.sb3.cli` builds the command line of ``train.py`` / ``rs-gym-train`` from
+    these fields: one option per field, ``--<name>`` with dashes (``metadata["flag"]``
+    where it differs), its help the field's line below; a ``bool`` is a switch,
+    a ``list`` takes one or more values, a ``dict`` one or more ``KEY=VALUE``.
 
     Attributes:
         algo: Algorithm: ``ppo``, ``sac`` or ``td3``.
@@ -184,8 +210,8 @@ class TrainArgs:
         n_envs: Parallel training envs (``SubprocVecEnv`` when > 1).
         device: Torch device of the model (``cpu``, ``cuda``, ``auto``).
         hp: Hyperparameter overrides on top of the YAML file (plain values).
-        hyperparams_file: YAML file of the hyperparameters (default
-            ``hyperparams/<algo>.yml``).
+        hyperparams_file: YAML file of the hyperparameters (default: the shipped
+            ``policies/sb3/hyperparams/<algo>.yml``).
         runs_dir: Folder under which the run folder is created.
         eval_freq: Environment steps between two evaluations (0: none).
         eval_episodes: Episodes per evaluation (fixed seeds, deterministic actions).
@@ -195,9 +221,9 @@ class TrainArgs:
         verbose: Verbosity of stable-baselines3 (0, 1, 2).
     """
 
-    algo: str = "ppo"
+    algo: str = field(default="ppo", metadata={"choices": tuple(ALGOS)})
     env: str = "intersection"
-    scenarios: list[str] = field(default_factory=list)
+    scenarios: list[str] = field(default_factory=list, metadata={"flag": "--scenario"})
     randomize: bool = False
     shadowing: bool = False
     shadowing_config: dict[str, float] = field(default_factory=dict)
@@ -545,7 +571,7 @@ def _check_keys(
 def load_hyperparams(
     algo: str,
     env_id: str,
-    path: str | Path | None = None,
+    path: str | os.PathLike[str] | Traversable | None = None,
     overrides: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Return the resolved hyperparameters of ``algo`` on ``env_id``.
@@ -553,7 +579,7 @@ def load_hyperparams(
     Args:
         algo: ``ppo``, ``sac`` or ``td3``.
         env_id: Gymnasium id; its section (if any) updates the ``default`` section.
-        path: YAML file (default ``hyperparams/<algo>.yml``).
+        path: YAML file (default :func:`default_hyperparams_file`, the shipped one).
         overrides: Values that update the file's (e.g. from ``--hp``; messages call them
             ``--hp``).
 
@@ -572,7 +598,10 @@ def load_hyperparams(
     """
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; valid: {', '.join(ALGOS)}")
-    path = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
+    if path is None:
+        path = default_hyperparams_file(algo)
+    elif isinstance(path, (str, os.PathLike)):
+        path = Path(path)
     sections = read_yaml(path, "hyperparameters file") or {}
     if not isinstance(sections, Mapping) or "default" not in sections:
         raise ValueError(f"{path}: needs a 'default:' section, keyed like rl-baselines3-zoo")

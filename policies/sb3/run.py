@@ -1,52 +1,31 @@
-"""Trained stable-baselines3 agents: train them, and load them as the run trained them.
+"""Trained runs, loaded as they were trained (for ``evaluate.py --policies sb3:RUN_DIR``).
 
-:mod:`policies.rollout` (and so ``evaluate.py --policies sb3:RUN_DIR``) calls the three
-loading functions: :func:`observation_config` (env config the observations depend on),
-:func:`wrap_for_run` (the run's wrappers, e.g. risk shadowing with the run's
-:class:`rs_gym.ShadowingConfig`) and :func:`load_policy` (the model, with SB3's
-``predict``); :func:`check_run` checks a run folder before the first episode (a finished
-model, readable settings), with a message that says what is missing. Training lives in
-:mod:`policies.sb3_train`, arguments and hyperparameters in :mod:`policies.sb3_config`, the
-training envs in :mod:`policies.sb3_env`.
+:mod:`policies.evaluation.rollout` calls the three loading functions:
+:func:`observation_config` (env config the observations depend on), :func:`wrap_for_run`
+(the run's wrappers, e.g. risk shadowing with the run's :class:`rs_gym.ShadowingConfig`)
+and :func:`load_policy` (the model, with SB3's ``predict``); :func:`check_run` checks a run
+folder before the first episode (a finished model, readable settings), with a message that
+says what is missing.
 """
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 
-from policies.sb3_config import ALGOS, TrainArgs, load_hyperparams, parse_assignments
-from policies.sb3_env import OBSERVATION_CONFIG, ScenarioMixture, make_run_env
-from policies.sb3_train import (
-    evaluate_model,
-    latest_model,
-    read_args,
-    resume,
-    saved_timesteps,
-    train,
-)
+from policies.sb3.config import ALGOS
+from policies.sb3.env import OBSERVATION_CONFIG
+from policies.sb3.training import latest_model, read_args, saved_timesteps
 from rs_gym.config import ShadowingConfig
 from rs_gym.wrappers import RiskShadowingObservation
 
-__all__ = [
-    "ScenarioMixture",
-    "TrainArgs",
-    "check_run",
-    "evaluate_model",
-    "load_hyperparams",
-    "load_policy",
-    "make_run_env",
-    "observation_config",
-    "parse_assignments",
-    "read_args",
-    "resume",
-    "train",
-    "wrap_for_run",
-]
+__all__ = ["check_run", "load_policy", "observation_config", "wrap_for_run"]
 
-_CACHE: dict[tuple[str, float], Any] = {}
+# Models kept loaded per process (an evaluation worker runs many episodes of a few runs).
+MODEL_CACHE_SIZE = 4
 
 
 def observation_config(run_dir: str) -> dict[str, Any]:
@@ -129,7 +108,8 @@ def load_policy(run_dir: str, env: gym.Env) -> Any:
             :func:`wrap_for_run`.
 
     Returns:
-        The PPO/SAC/TD3 model (on CPU); loaded once per process and reused.
+        The PPO/SAC/TD3 model (on CPU); the :data:`MODEL_CACHE_SIZE` models used last are
+        kept loaded and reused (a changed ``model.zip`` is loaded anew).
 
     Raises:
         FileNotFoundError: If the run has no ``model.zip`` (see :func:`check_run`).
@@ -139,10 +119,7 @@ def load_policy(run_dir: str, env: gym.Env) -> Any:
     folder = Path(run_dir)
     path = check_run(folder)
     algo = read_args(folder)["algo"]
-    key = (str(path.resolve()), path.stat().st_mtime)
-    if key not in _CACHE:
-        _CACHE[key] = ALGOS[algo].load(path, device="cpu")
-    model = _CACHE[key]
+    model = _load_model(algo, str(path.resolve()), path.stat().st_mtime_ns)
     for name in ("observation_space", "action_space"):
         if getattr(model, name) != getattr(env, name):
             raise ValueError(
@@ -150,3 +127,9 @@ def load_policy(run_dir: str, env: gym.Env) -> Any:
                 f" {getattr(model, name)}; build the env with policies.sb3.observation_config"
             )
     return model
+
+
+@functools.lru_cache(maxsize=MODEL_CACHE_SIZE)
+def _load_model(algo: str, path: str, mtime_ns: int) -> Any:
+    """Load a model file (``mtime_ns`` is part of the cache key: a rewrite loads anew)."""
+    return ALGOS[algo].load(path, device="cpu")

@@ -1,0 +1,261 @@
+"""The environments of a training run: scenario mixture, shadowing wrapper, vectorised envs.
+
+Vectorising is stable-baselines3's :func:`~stable_baselines3.common.env_util.make_vec_env`
+(a Monitor per env, ``DummyVecEnv`` or ``SubprocVecEnv``); this module builds the one env it
+copies (:func:`make_run_env`, a picklable :func:`env_factory` for the worker processes) and
+marks the episode's success for SB3 (:class:`SuccessInfo`).
+"""
+
+from __future__ import annotations
+
+import signal
+from collections.abc import Callable, Mapping, Sequence
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv
+
+import rs_gym  # noqa: F401  (registers the environments)
+from rs_gym.config import ShadowingConfig
+from rs_gym.registration import make
+from rs_gym.wrappers import RiskShadowingObservation
+
+__all__ = [
+    "MONITOR_KEYWORDS",
+    "OBSERVATION_CONFIG",
+    "ScenarioMixture",
+    "SuccessInfo",
+    "env_factory",
+    "make_run_env",
+    "make_run_vec_env",
+]
+
+# Env config that a policy's observations depend on: training and evaluation must agree.
+OBSERVATION_CONFIG: dict[str, Any] = {"observation_flatten": True}
+# info keys written to the Monitor CSVs at the end of every episode.
+MONITOR_KEYWORDS = ("crashed", "goal_reached")
+# Second word of the mixture's seed sequence: a stream apart from the env's np_random.
+_MIXTURE_STREAM = 0x5CE4
+
+
+class ScenarioMixture(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Draw the scenario of every episode uniformly from a list of scenario names.
+
+    At each ``reset`` a name is drawn from the wrapper's own generator and passed to the
+    env as ``options={"config": {"scenario": name}}``; ``info["scenario"]`` reports it. The
+    generator is seeded from ``seed`` and reseeded by every ``reset(seed=...)`` (a stream of
+    its own, apart from the env's ``np_random``), so an episode sequence is reproducible
+    with or without reset seeds.
+
+    Args:
+        env: An rs-gym environment (its ``reset`` accepts ``options["config"]``).
+        scenarios: The scenario names; all must have the same agent rows.
+        seed: Seed of the draws until the first ``reset(seed=...)`` (e.g. the run's).
+
+    Raises:
+        ValueError: If ``scenarios`` is empty.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import rs_gym
+        >>> env = ScenarioMixture(gym.make("rs_gym/intersection-v0"), ["crossing", "turning"])
+        >>> _, info = env.reset(seed=0)
+        >>> info["scenario"] in ("crossing", "turning")
+        True
+    """
+
+    def __init__(self, env: gym.Env, scenarios: Sequence[str], seed: int = 0) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, scenarios=list(scenarios), seed=seed)
+        gym.Wrapper.__init__(self, env)
+        if not scenarios:
+            raise ValueError("ScenarioMixture needs at least one scenario name")
+        self.scenarios = list(scenarios)
+        self._rng = np.random.default_rng([seed, _MIXTURE_STREAM])
+        self.scenario = self.scenarios[0]
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Draw a scenario, reconfigure the env with it and reset it."""
+        if seed is not None:
+            self._rng = np.random.default_rng([seed, _MIXTURE_STREAM])
+        self.scenario = self.scenarios[int(self._rng.integers(len(self.scenarios)))]
+        options = dict(options or {})
+        options["config"] = {**options.get("config", {}), "scenario": self.scenario}
+        obs, info = self.env.reset(seed=seed, options=options)
+        return obs, {**info, "scenario": self.scenario}
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        """Step the env; ``info["scenario"]`` names the episode's scenario."""
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated, truncated, {**info, "scenario": self.scenario}
+
+
+class SuccessInfo(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Copy ``info["goal_reached"]`` to ``info["is_success"]``, the key SB3 reads.
+
+    stable-baselines3's :class:`~stable_baselines3.common.callbacks.EvalCallback` logs
+    ``eval/success_rate`` from ``info["is_success"]`` at the end of each episode.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import rs_gym
+        >>> env = SuccessInfo(gym.make("rs_gym/intersection-v0"))
+        >>> _, info = env.reset(seed=0)
+        >>> info["is_success"]
+        False
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Reset the env; ``info["is_success"]`` is False (no goal yet)."""
+        obs, info = self.env.reset(seed=seed, options=options)
+        return obs, {**info, "is_success": bool(info.get("goal_reached", False))}
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        """Step the env; ``info["is_success"]`` is ``info["goal_reached"]``."""
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        success = bool(info.get("goal_reached", False))
+        return obs, reward, terminated, truncated, {**info, "is_success": success}
+
+
+def make_run_env(
+    env_id: str,
+    scenarios: Sequence[str],
+    *,
+    randomize: bool,
+    shadowing: bool,
+    shadowing_config: Mapping[str, float] | None = None,
+    env_config: Mapping[str, Any] | None = None,
+    seed: int = 0,
+    ignore_signals: bool = False,
+) -> gym.Env:
+    """Build one environment as a run trains on it.
+
+    Args:
+        env_id: Gymnasium id.
+        scenarios: One scenario name, or several for a :class:`ScenarioMixture`.
+        randomize: Perturb starts and speeds.
+        shadowing: Wrap with :class:`rs_gym.wrappers.RiskShadowingObservation`.
+        shadowing_config: Fields of its :class:`rs_gym.ShadowingConfig`.
+        env_config: Further env config (default :data:`OBSERVATION_CONFIG`).
+        seed: Seed of the scenario mixture's draws before the first seeded reset.
+        ignore_signals: Ignore SIGINT and SIGTERM in this process (for ``SubprocVecEnv``
+            workers: a Ctrl-C reaches the whole process group, and the main process
+            decides when to stop; the workers end with it).
+
+    Returns:
+        The environment, its ``info`` with ``is_success`` (:class:`SuccessInfo`).
+    """
+    if ignore_signals:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, signal.SIG_IGN)
+    config = {
+        **(OBSERVATION_CONFIG if env_config is None else env_config),
+        "scenario": scenarios[0],
+        "randomize": randomize,
+    }
+    env: gym.Env = SuccessInfo(make(env_id, config=config))
+    if len(scenarios) > 1:
+        env = ScenarioMixture(env, scenarios, seed=seed)
+    if shadowing:
+        env = RiskShadowingObservation(env, ShadowingConfig(**(shadowing_config or {})))
+    return env
+
+
+def env_factory(
+    env_id: str,
+    scenarios: Sequence[str],
+    *,
+    randomize: bool,
+    shadowing: bool,
+    shadowing_config: Mapping[str, float] | None = None,
+    env_config: Mapping[str, Any] | None = None,
+    seed: int = 0,
+    ignore_signals: bool = False,
+) -> Callable[[], gym.Env]:
+    """Return a picklable function that builds :func:`make_run_env` with these arguments."""
+    return partial(
+        make_run_env,
+        env_id,
+        list(scenarios),
+        randomize=randomize,
+        shadowing=shadowing,
+        shadowing_config=dict(shadowing_config or {}),
+        env_config=None if env_config is None else dict(env_config),
+        seed=seed,
+        ignore_signals=ignore_signals,
+    )
+
+
+def make_run_vec_env(
+    env_id: str,
+    scenarios: Sequence[str],
+    *,
+    randomize: bool,
+    shadowing: bool,
+    shadowing_config: Mapping[str, float] | None = None,
+    env_config: Mapping[str, Any] | None = None,
+    n_envs: int = 1,
+    seed: int | None = None,
+    monitor_dir: str | Path | None = None,
+    start_index: int = 0,
+    subprocesses: bool | None = None,
+) -> VecEnv:
+    """Vectorise ``n_envs`` run envs with SB3's ``make_vec_env``, each under a Monitor.
+
+    The first six arguments are those of :func:`make_run_env`.
+
+    Args:
+        env_id: Gymnasium id.
+        scenarios: One scenario name, or several for a :class:`ScenarioMixture` (then the
+            Monitor CSVs also record each episode's ``scenario``).
+        randomize: Perturb starts and speeds.
+        shadowing: Wrap with :class:`rs_gym.wrappers.RiskShadowingObservation`.
+        shadowing_config: Fields of its :class:`rs_gym.ShadowingConfig`.
+        env_config: Further env config (default :data:`OBSERVATION_CONFIG`).
+        n_envs: Number of envs: a ``DummyVecEnv`` for 1, a ``SubprocVecEnv`` (forkserver)
+            above (see ``subprocesses``), whose workers ignore SIGINT and SIGTERM.
+        seed: Env ``k`` is first reset with ``seed + k``, and seeds its mixture with it
+            (None: unseeded resets, mixtures seeded with 0).
+        monitor_dir: Folder of the Monitor CSVs, ``<monitor_dir>/<rank>.monitor.csv`` with
+            ``rank = start_index + k`` (SB3's names; None: no CSV).
+        start_index: Rank of the first env (number the CSVs on after existing ones).
+        subprocesses: A ``SubprocVecEnv`` (True) or a ``DummyVecEnv`` (False); None:
+            ``SubprocVecEnv`` when ``n_envs > 1``.
+
+    Returns:
+        The vectorised env.
+    """
+    if subprocesses is None:
+        subprocesses = n_envs > 1
+    keywords = MONITOR_KEYWORDS + (("scenario",) if len(scenarios) > 1 else ())
+    make_env = env_factory(
+        env_id,
+        scenarios,
+        randomize=randomize,
+        shadowing=shadowing,
+        shadowing_config=shadowing_config,
+        env_config=env_config,
+        seed=0 if seed is None else seed,
+        ignore_signals=subprocesses,
+    )
+    return make_vec_env(
+        make_env,
+        n_envs=n_envs,
+        seed=seed,
+        start_index=start_index,
+        monitor_dir=None if monitor_dir is None else str(monitor_dir),
+        monitor_kwargs={"info_keywords": keywords},
+        vec_env_cls=SubprocVecEnv if subprocesses else None,
+        vec_env_kwargs={"start_method": "forkserver"} if subprocesses else None,
+    )
