@@ -281,7 +281,8 @@ class HypothesisRows:
         """Return every row's speed ``(rows, T)`` at ``times`` [m/s]."""
         t = np.asarray(times, dtype=float)[None, :]
         v, a, c = (x[:, None] for x in (self.speed, self.acceleration, self.cap))
-        return v + a * np.minimum(t, _hold_time(v, a, c))
+        speeds: NDArray[np.float64] = v + a * np.minimum(t, _hold_time(v, a, c))
+        return speeds
 
     @property
     def starts(self) -> NDArray[np.intp]:
@@ -325,4 +326,5 @@ def hypothesis_arclength(
     t = np.asarray(times, dtype=float)[None, :]
     t_end = _hold_time(v, a, c)
     held = np.minimum(t, t_end)
-    return s + v * t + a * (0.5 * held * held + t_end * (t - held))
+    arclength: NDArray[np.float64] = s + v * t + a * (0.5 * held * held + t_end * (t - held))
+    return arclength

@@ -365,7 +365,9 @@ class RiskMapsPlanner:
         """
         cfg = self._config
         ceiling = max(cfg.v_max + cfg.speed_margin, speed)
-        profiles = np.clip(speed + self._candidates[:, :1] * self._held, 0.0, ceiling)
+        profiles: NDArray[np.float64] = np.clip(
+            speed + self._candidates[:, :1] * self._held, 0.0, ceiling
+        )
         if cfg.return_deceleration > 0.0:
             # after its hold, a candidate above v_max comes back down to it (row 0 keeps speed)
             after = np.maximum(self._times[None, :] - self._candidates[1:, 1:], 0.0)
@@ -522,13 +524,17 @@ def followers(ego: Agent, others: Sequence[Agent]) -> NDArray[np.bool_]:
     aligned = np.einsum("ij,ij->i", heading, ego.path.direction(along)) >= _FOLLOWER_COS
     width = np.array([a.width for a in others])
     behind = along < ego.s - 0.5 * ego.length
-    return behind & (lateral < 0.5 * (ego.width + width)) & aligned
+    found: NDArray[np.bool_] = behind & (lateral < 0.5 * (ego.width + width)) & aligned
+    return found
 
 
 def _cumulative_distance(profiles: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
     """Distance travelled since t = 0 by every profile ``(C, T)`` (trapezoidal rule)."""
     steps = 0.5 * dt * (profiles[:, 1:] + profiles[:, :-1])
-    return np.concatenate([np.zeros((len(profiles), 1)), np.cumsum(steps, axis=1)], axis=1)
+    cumulative: NDArray[np.float64] = np.concatenate(
+        [np.zeros((len(profiles), 1)), np.cumsum(steps, axis=1)], axis=1
+    )
+    return cumulative
 
 
 def _progress(
@@ -544,7 +550,8 @@ def _progress(
     credited = _cumulative_distance(np.minimum(profiles, cfg.v_max), cfg.dt)
     goal = ego.path.length
     progress = np.minimum(ego.s + credited, goal) - min(ego.s, goal)
-    return (np.diff(progress, axis=1) * no_event).sum(axis=1)
+    expected: NDArray[np.float64] = (np.diff(progress, axis=1) * no_event).sum(axis=1)
+    return expected
 
 
 def _comfort(
@@ -554,11 +561,12 @@ def _comfort(
     accel = np.diff(profiles, axis=1) / cfg.dt
     jerk = np.diff(accel, axis=1, prepend=acceleration) / cfg.dt
     overspeed = np.maximum(profiles[:, 1:] - cfg.v_max, 0.0)
-    return cfg.dt * (
+    comfort: NDArray[np.float64] = cfg.dt * (
         cfg.acceleration_weight * np.square(accel).sum(axis=1)
         + cfg.jerk_weight * np.square(jerk).sum(axis=1)
         + cfg.overspeed_weight * np.square(overspeed).sum(axis=1)
     )
+    return comfort
 
 
 def _gaps(
@@ -606,6 +614,8 @@ def _gaps(
         speed = np.array([a.speed for a in others])[None, :, None]
         stretch = 2.0 * cfg.speed_uncertainty * speed * times
     else:
+        if speeds is None:
+            raise ValueError("_gaps needs the hypotheses' speeds with their travelled distances")
         arc = np.array([a.s for a in others])[:, None] + travelled
         _, xy, direction = predict_poses(others, times, arc)
         speed = speeds[None]

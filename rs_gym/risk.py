@@ -154,7 +154,8 @@ def collision_severity(
         base: Cost of any contact, even at zero relative speed.
         gain: Cost per (m/s)^2 of relative speed (collision energy per unit mass x 2).
     """
-    return base + gain * np.square(np.asarray(relative_speed, dtype=float))
+    severity: NDArray[np.float64] = base + gain * np.square(np.asarray(relative_speed, dtype=float))
+    return severity
 
 
 def survival_risk(
