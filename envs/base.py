@@ -374,6 +374,16 @@ class RouteEnv(AbstractEnv):
                 " knows only its own action types, and the ego would keep its last command;"
                 " leave it False and send accelerations with step()"
             )
+        return self._validate_scenario(config)
+
+    def _validate_scenario(self, config: Mapping[str, Any]) -> ScenarioSpec:
+        """Validate ``config["scenario"]`` and return its spec.
+
+        A hook: the dense intersection builds its ego-only spec from its own keys instead.
+
+        Raises:
+            ValueError: Naming the agent and its field.
+        """
         _check_event_mappings(config["scenario"])
         spec = resolve_scenario(config["scenario"], self.SCENARIOS)
         for agent in (spec.ego, *spec.others):
@@ -821,12 +831,17 @@ class RouteEnv(AbstractEnv):
         """
         areas = dict(areas or {})
         filtered = tuple(filtered)
-        unknown = sorted((set(areas) | set(filtered)) - set(self.agent_ids))
+        valid = self._overlay_ids()
+        unknown = sorted((set(areas) | set(filtered)) - set(valid))
         if unknown:
-            raise ValueError(f"set_overlay: unknown agent ids {unknown}; valid: {self.agent_ids}")
+            raise ValueError(f"set_overlay: unknown agent ids {unknown}; valid: {valid}")
         self._overlay_state = (areas, filtered)
         if self.viewer is not None:
             self.viewer.overlay = type(self.viewer.overlay)(areas, filtered)
+
+    def _overlay_ids(self) -> tuple[str, ...]:
+        """Ids that :meth:`set_overlay` accepts: the agents of the scenario."""
+        return self.agent_ids
 
     def render(self) -> NDArray[np.uint8] | None:
         """Render a frame (``rgb_array``: an ``(H, W, 3)`` uint8 array; ``human``: a window)."""

@@ -10,11 +10,20 @@ per-frame behaviour of the scripted agents is plain float comparisons:
   merge or the diverging part of a split. It is given, for both agents, as the interval of
   CENTRE positions along their own route over which the vehicle may overlap the other's
   corridor (the geometric overlap extended by half the vehicle length at both ends).
+
+``pair_geometry(..., swept=True)`` (used by the dense intersection, :mod:`envs.dense`) builds
+each corridor from the vehicle's real footprint swept along its route instead of the widened
+centre line: a 12 m truck on the 9 m right turn swings its ends up to 2 m outside the widened
+centre line, into the neighbouring lanes, which the centre-line corridor misses. Each zone's
+interval is then the exact set of centre positions whose footprint touches the overlap,
+sampled every :data:`SWEPT_STEP` metres and widened by one step. The default (``swept=False``)
+is unchanged, so the scenario environments keep their episodes bit for bit.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import shapely
@@ -22,7 +31,16 @@ from numpy.typing import NDArray
 
 from rs_gym import Path
 
-__all__ = ["CLEARANCE", "ConflictZone", "PairGeometry", "SharedStretch", "pair_geometry"]
+__all__ = [
+    "CLEARANCE",
+    "SWEPT_STEP",
+    "ConflictZone",
+    "PairGeometry",
+    "SharedStretch",
+    "footprints",
+    "pair_geometry",
+    "swept_corridor",
+]
 
 CLEARANCE = 0.3  # [m] lateral clearance added to each half width of a corridor
 _SAMPLING = 0.5  # [m] spacing of the samples that detect shared stretches
@@ -30,6 +48,7 @@ _EXTENSION = 150.0  # [m] straight extension of every route beyond both ends
 _SHARED_OFFSET = 0.3  # [m] max centre-line distance of a shared stretch
 _SHARED_COS = float(np.cos(np.radians(15.0)))  # heading agreement of a shared stretch
 _MIN_AREA = 0.05  # [m^2] smaller corridor overlaps are numerical crumbs
+SWEPT_STEP = 0.25  # [m] spacing of the footprint samples of a swept corridor
 
 
 @dataclass(frozen=True)
@@ -108,11 +127,99 @@ def _interval(path: Path, geometry: shapely.Geometry, half_length: float) -> tup
     return float(l_vals.min()) - half_length, float(l_vals.max()) + half_length
 
 
+def footprints(
+    path: Path, l_values: NDArray[np.float64], length: float, width: float
+) -> NDArray[np.object_]:
+    """Return the footprint rectangles of a vehicle centred at arc lengths ``l_values``.
+
+    Each rectangle is ``length`` x ``width``, centred on the path, oriented by the path's
+    (piecewise constant) heading there: exactly where a scripted vehicle of
+    :class:`envs.vehicles.ScriptedCar` stands.
+
+    Args:
+        path: The route.
+        l_values: ``(M,)`` arc lengths [m].
+        length: Footprint length [m].
+        width: Footprint width [m].
+
+    Returns:
+        ``(M,)`` shapely polygons.
+    """
+    centre, direction = path.pose(np.asarray(l_values, dtype=float))
+    normal = np.stack([-direction[:, 1], direction[:, 0]], axis=1)
+    half_l = 0.5 * length * direction
+    half_w = 0.5 * width * normal
+    corners = np.stack(
+        [
+            centre - half_l - half_w,
+            centre + half_l - half_w,
+            centre + half_l + half_w,
+            centre - half_l + half_w,
+        ],
+        axis=1,
+    )
+    return shapely.polygons(corners)
+
+
+def swept_corridor(path: Path, length: float, width: float) -> shapely.Geometry:
+    """Return the region a ``length`` x ``width`` footprint covers along the extended route.
+
+    The widened centre line (flat caps, :data:`CLEARANCE` each side) plus, wherever the route
+    turns, the union of the footprints (also widened by :data:`CLEARANCE` each side) sampled
+    every :data:`SWEPT_STEP` metres from half a length before the first turning vertex to half
+    a length after the last.
+
+    Args:
+        path: The route.
+        length: Vehicle length [m].
+        width: Vehicle width [m].
+
+    Returns:
+        A shapely polygon.
+    """
+    corridor = shapely.buffer(
+        shapely.LineString(_extended(path)), width / 2 + CLEARANCE, cap_style="flat"
+    )
+    span = path.turning_span(-_EXTENSION, path.length + _EXTENSION)
+    if span is None:
+        return corridor
+    lo, hi = span[0] - length / 2 - SWEPT_STEP, span[1] + length / 2 + SWEPT_STEP
+    samples = np.unique(np.concatenate([np.arange(lo, hi, SWEPT_STEP), path.stations]))
+    samples = samples[(samples >= lo) & (samples <= hi)]
+    rects = footprints(path, samples, length, width + 2 * CLEARANCE)
+    # at a vertex the heading jumps: stand there with the heading of the segment before too
+    before = footprints(path, samples - 1e-6, length, width + 2 * CLEARANCE)
+    return shapely.union_all(np.concatenate([[corridor], rects, before]))
+
+
+@lru_cache(maxsize=128)
+def _swept_parts(
+    path: Path, length: float, width: float
+) -> tuple[shapely.Geometry, NDArray[np.float64], NDArray[np.object_]]:
+    """Return a route's swept corridor and its footprint samples (cached per route and size)."""
+    l_values = np.arange(-_EXTENSION, path.length + _EXTENSION, SWEPT_STEP)
+    rects = footprints(path, l_values, length, width + 2 * CLEARANCE)
+    shapely.prepare(rects)
+    return swept_corridor(path, length, width), l_values, rects
+
+
+def _swept_interval(
+    path: Path, l_values: NDArray[np.float64], rects: NDArray[np.object_], part: shapely.Geometry
+) -> tuple[float, float]:
+    """Return the centre positions whose footprint touches ``part``, widened by one step."""
+    touching = l_values[shapely.intersects(rects, part)]
+    if touching.size == 0:  # a sliver between samples: fall back to the projection
+        return _interval(path, part, SWEPT_STEP)
+    return float(touching.min()) - SWEPT_STEP, float(touching.max()) + SWEPT_STEP
+
+
 def pair_geometry(
     path_a: Path,
     size_a: tuple[float, float],
     path_b: Path,
     size_b: tuple[float, float],
+    *,
+    swept: bool = False,
 ) -> tuple[PairGeometry, PairGeometry]:
     """Compute how two routes interact, from both sides.
 
@@ -121,18 +228,24 @@ def pair_geometry(
         size_a: ``(length, width)`` of agent a [m].
         path_b: Route of agent b.
         size_b: ``(length, width)`` of agent b [m].
+        swept: Build the corridors from the footprints swept along the routes (see the
+            module docstring); False: the widened centre lines (the scenario environments).
 
     Returns:
         ``(seen_from_a, seen_from_b)``.
     """
     (len_a, wid_a), (len_b, wid_b) = size_a, size_b
     shared_a = _shared_stretches(path_a, path_b)
-    corridor_a = shapely.buffer(
-        shapely.LineString(_extended(path_a)), wid_a / 2 + CLEARANCE, cap_style="flat"
-    )
-    corridor_b = shapely.buffer(
-        shapely.LineString(_extended(path_b)), wid_b / 2 + CLEARANCE, cap_style="flat"
-    )
+    if swept:
+        corridor_a, l_a, rects_a = _swept_parts(path_a, float(len_a), float(wid_a))
+        corridor_b, l_b, rects_b = _swept_parts(path_b, float(len_b), float(wid_b))
+    else:
+        corridor_a = shapely.buffer(
+            shapely.LineString(_extended(path_a)), wid_a / 2 + CLEARANCE, cap_style="flat"
+        )
+        corridor_b = shapely.buffer(
+            shapely.LineString(_extended(path_b)), wid_b / 2 + CLEARANCE, cap_style="flat"
+        )
     overlap = shapely.intersection(corridor_a, corridor_b)
     cut = (wid_a + wid_b) / 2 + 2 * CLEARANCE + 0.1
     for stretch in shared_a:
@@ -144,8 +257,12 @@ def pair_geometry(
     for part in shapely.get_parts(overlap):
         if part.area < _MIN_AREA:
             continue
-        a_lo, a_hi = _interval(path_a, part, len_a / 2)
-        b_lo, b_hi = _interval(path_b, part, len_b / 2)
+        if swept:
+            a_lo, a_hi = _swept_interval(path_a, l_a, rects_a, part)
+            b_lo, b_hi = _swept_interval(path_b, l_b, rects_b, part)
+        else:
+            a_lo, a_hi = _interval(path_a, part, len_a / 2)
+            b_lo, b_hi = _interval(path_b, part, len_b / 2)
         zones.append(ConflictZone(a_lo, a_hi, b_lo, b_hi))
     zones.sort(key=lambda z: z.a_self)
     shared_b = [SharedStretch(s.lo + s.offset, s.hi + s.offset, -s.offset) for s in shared_a]

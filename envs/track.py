@@ -79,6 +79,11 @@ class Track:
         return self.lanes[k if k > 0 else 0]
 
     @property
+    def lane_starts(self) -> tuple[float, ...]:
+        """Arc length along the path where each lane of :attr:`lanes` begins [m]."""
+        return tuple(self._lane_starts)
+
+    @property
     def route(self) -> list[Any]:
         """The route as highway-env lane indices ``[(from, to, id), ...]`` (a new list)."""
         return [index for index, _ in self.lanes]

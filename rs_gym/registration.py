@@ -17,10 +17,15 @@ __all__ = ["ENV_IDS", "SHORT_NAMES", "make", "register_envs"]
 ENV_IDS: dict[str, str] = {
     "rs_gym/intersection-v0": "envs.intersection:IntersectionEnv",
     "rs_gym/following-v0": "envs.following:FollowingEnv",
+    "rs_gym/intersection-dense-v0": "envs.dense:DenseIntersectionEnv",
 }
 
 # Short names for the command lines: "intersection" -> "rs_gym/intersection-v0".
-SHORT_NAMES: dict[str, str] = {env_id.split("/")[1].split("-")[0]: env_id for env_id in ENV_IDS}
+SHORT_NAMES: dict[str, str] = {
+    "intersection": "rs_gym/intersection-v0",
+    "following": "rs_gym/following-v0",
+    "dense": "rs_gym/intersection-dense-v0",
+}
 
 
 def register_envs() -> None:

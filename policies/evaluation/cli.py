@@ -24,6 +24,7 @@ Examples:
     python evaluate.py --scenarios truck_obstruction --policies risk-maps-shadowing --video
     python evaluate.py --policies risk-maps-paper risk-maps-shadowing-paper --out results/paper
     python evaluate.py --envs intersection --scenarios crowded_20 --randomize --others-yield
+    python evaluate.py --envs dense --randomize --episodes 5 --out results/dense
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from envs.dense import DenseIntersectionEnv
 from envs.following import FollowingEnv
 from envs.intersection import IntersectionEnv
 from policies.evaluation.audit import false_filters
@@ -55,6 +57,7 @@ from policies.evaluation.report import (
 from policies.evaluation.rollout import POLICIES, SB3_PREFIX, EpisodeSpec, run_episode
 
 __all__ = [
+    "DEFAULT_ENVS",
     "DEFAULT_POLICIES",
     "DEFAULT_SCENARIOS",
     "INTERRUPTS",
@@ -67,17 +70,23 @@ __all__ = [
     "run",
 ]
 
-#: Every built-in scenario per environment (what ``--scenarios`` accepts).
+#: Every built-in scenario per environment (what ``--scenarios`` accepts). The dense
+#: intersection's scenarios are its ego routes (``config["ego_route"]``).
 SCENARIOS: dict[str, tuple[str, ...]] = {
     "intersection": tuple(IntersectionEnv.SCENARIOS),
     "following": tuple(FollowingEnv.SCENARIOS),
+    "dense": tuple(DenseIntersectionEnv.SCENARIOS),
 }
 #: The scenarios run when ``--scenarios`` is not given: the paper's experiment (the crowded
-#: intersection scenarios of :mod:`envs.crowded` run only when named).
+#: intersection scenarios of :mod:`envs.crowded` run only when named); for ``--envs dense``
+#: every ego route.
 DEFAULT_SCENARIOS: dict[str, tuple[str, ...]] = {
     "intersection": tuple(IntersectionEnv.PAPER_SCENARIOS),
     "following": tuple(FollowingEnv.SCENARIOS),
+    "dense": tuple(DenseIntersectionEnv.SCENARIOS),
 }
+#: The environments run when ``--envs`` is not given: the paper's (``dense`` only when named).
+DEFAULT_ENVS = ("intersection", "following")
 DEFAULT_POLICIES = ("risk-maps", "risk-maps-shadowing")
 
 
@@ -99,7 +108,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument(
-        "--envs", nargs="+", choices=sorted(SCENARIOS), default=list(SCENARIOS), help="environments"
+        "--envs",
+        nargs="+",
+        choices=sorted(SCENARIOS),
+        default=list(DEFAULT_ENVS),
+        help="environments (default: intersection following; dense: the dense intersection,"
+        " rs_gym/intersection-dense-v0, whose scenarios are the ego routes)",
     )
     parser.add_argument(
         "--scenarios",

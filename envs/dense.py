@@ -1,0 +1,485 @@
+"""``rs_gym/intersection-dense-v0``: the intersection with continuous traffic on every approach."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar, cast
+
+import numpy as np
+from highway_env.road.road import RoadNetwork
+from numpy.typing import NDArray
+
+from envs.base import RouteEnv
+from envs.road import intersection_network, route_lanes, route_points
+from envs.scenarios import AgentSpec, ScenarioSpec
+from envs.spaces import AccelerationAction, AgentRowsObservation
+from envs.traffic import TURNS, FlowRoad, FlowSpec, flow_tables
+from envs.vehicles import MAX_SPEED, EgoVehicle, ScriptedCar
+from rs_gym import Agent, Path
+
+__all__ = [
+    "CLEAR_AHEAD",
+    "CLEAR_BEHIND",
+    "DENSE_SCENARIOS",
+    "EGO_ROUTES",
+    "FLOW_PRESETS",
+    "DenseIntersectionEnv",
+    "background_road",
+    "flow_spec",
+]
+
+#: Arrival rates per approach [vehicles/h] of the named densities (``config["flow_rate"]``).
+#: Measured (4 seeds x 900 s after a 40 s warm-up): ``"medium"``, the default, has 14 other
+#: agents present at the median (5th to 95th percentile 7 to 24), ``"heavy"`` 18 (10 to 36),
+#: close to what the reserved conflict zones let through (about 1600 vehicles/h in all):
+#: queues then come and go on the approaches.
+FLOW_PRESETS: dict[str, float] = {"light": 240.0, "medium": 390.0, "heavy": 420.0}
+#: The ego's routes (``config["ego_route"]``), all from the south approach.
+EGO_ROUTES: dict[str, tuple[str, str, str, str]] = {
+    "straight": ("o0", "ir0", "il2", "o2"),
+    "left": ("o0", "ir0", "il1", "o1"),
+    "right": ("o0", "ir0", "il3", "o3"),
+}
+EGO_START = 55.0  # [m] the ego's nominal start along its route (45 m before the stop line)
+EGO_SPEED = 8.0  # [m/s] the ego's nominal initial (and desired) speed
+EGO_START_RANGE = 5.0  # [m] randomization half-range of the start
+EGO_SPEED_RANGE = 1.0  # [m/s] randomization half-range of the speed
+GOAL_PAST_BOX = 25.0  # [m] the goal lies this far along the exit lane
+#: [m] At reset, background vehicles of the ego's approach whose bumpers come within these
+#: distances behind and ahead of the ego's are removed (the ego enters a gap of the flow).
+CLEAR_BEHIND = 12.0
+CLEAR_AHEAD = 25.0
+_KEYS = (
+    "ego_route",
+    "flow_rate",
+    "truck_share",
+    "turn_shares",
+    "car_speed_range",
+    "truck_speed_range",
+    "warmup",
+    "observation_count",
+    "followers_respect_ego",
+)
+
+
+def _ego_scenario(name: str, route: tuple[str, str, str, str]) -> ScenarioSpec:
+    network = intersection_network()
+    path = Path(route_points(network, route))
+    box_end = route_lanes(network, route, path)[2][2]  # where the exit lane begins
+    turn = {
+        "straight": "crosses south to north",
+        "left": "turns left, south to west",
+        "right": "turns right, south to east",
+    }[name]
+    return ScenarioSpec(
+        name=name,
+        description=f"Dense traffic on every approach; the ego {turn}.",
+        ego=AgentSpec(
+            "ego",
+            route,
+            start=EGO_START,
+            speed=EGO_SPEED,
+            start_range=EGO_START_RANGE,
+            speed_range=EGO_SPEED_RANGE,
+        ),
+        others=(),
+        goal=float(box_end) + GOAL_PAST_BOX,
+    )
+
+
+#: The ego-only scenario spec of every ego route (start, speed, randomization ranges, goal);
+#: the background traffic is not part of it (it comes and goes).
+DENSE_SCENARIOS: dict[str, ScenarioSpec] = {
+    name: _ego_scenario(name, route) for name, route in EGO_ROUTES.items()
+}
+
+
+def _number(value: Any) -> bool:
+    return (
+        isinstance(value, (int, float, np.integer, np.floating))
+        and not isinstance(value, (bool, np.bool_))
+        and math.isfinite(value)
+    )
+
+
+def _numbers(value: Any, count: int) -> list[float] | None:
+    if isinstance(value, (str, bytes, Mapping)):
+        return None
+    try:
+        items = list(value)
+    except TypeError:
+        return None
+    if len(items) != count or not all(_number(v) for v in items):
+        return None
+    return [float(v) for v in items]
+
+
+def _rates(value: Any) -> tuple[float, float, float, float] | None:
+    if isinstance(value, str):
+        rate = FLOW_PRESETS.get(value)
+        return None if rate is None else (rate,) * 4
+    if _number(value):
+        return (float(value),) * 4
+    rates = _numbers(value, 4)
+    return None if rates is None else tuple(rates)  # type: ignore[return-value]
+
+
+def flow_spec(config: Mapping[str, Any], where: str = "DenseIntersectionEnv") -> FlowSpec:
+    """Validate the traffic keys of a config and return the :class:`envs.traffic.FlowSpec`.
+
+    Args:
+        config: A mapping with the keys ``flow_rate``, ``truck_share``, ``turn_shares``,
+            ``car_speed_range`` and ``truck_speed_range`` (see :class:`DenseIntersectionEnv`).
+        where: Prefix of the error messages.
+
+    Returns:
+        The demand.
+
+    Raises:
+        ValueError: Naming the first invalid key, with what it accepts.
+    """
+    rates = _rates(config["flow_rate"])
+    if rates is None or not all(0.0 <= r <= 3600.0 for r in rates):
+        raise ValueError(
+            f"{where}: flow_rate must be a density name ({', '.join(FLOW_PRESETS)}), a rate in"
+            " [0, 3600] vehicles/h per approach, or 4 such rates (south, west, north, east),"
+            f" got {config['flow_rate']!r}"
+        )
+    share = config["truck_share"]
+    if not (_number(share) and 0.0 <= share <= 1.0):
+        raise ValueError(f"{where}: truck_share must be a number in [0, 1], got {share!r}")
+    turns = _numbers(config["turn_shares"], 3)
+    if turns is None or min(turns) < 0.0 or sum(turns) <= 0.0:
+        raise ValueError(
+            f"{where}: turn_shares must be 3 non-negative numbers ({', '.join(TURNS)}) with a"
+            f" positive sum, got {config['turn_shares']!r}"
+        )
+    speeds = {}
+    for key in ("car_speed_range", "truck_speed_range"):
+        pair = _numbers(config[key], 2)
+        if pair is None or not 0.0 < pair[0] <= pair[1] <= MAX_SPEED:
+            raise ValueError(
+                f"{where}: {key} must be (low, high) [m/s] with 0 < low <= high <="
+                f" {MAX_SPEED:g}, got {config[key]!r}"
+            )
+        speeds[key] = (pair[0], pair[1])
+    return FlowSpec(
+        rates=rates,
+        truck_share=float(share),
+        turn_shares=(turns[0], turns[1], turns[2]),
+        car_speed_range=speeds["car_speed_range"],
+        truck_speed_range=speeds["truck_speed_range"],
+    )
+
+
+def background_road(
+    config: Mapping[str, Any] | None = None, seed: int = 0, dt: float = 0.05
+) -> FlowRoad:
+    """Return the background traffic alone (no ego), e.g. to run an hour of it.
+
+    Args:
+        config: Traffic keys of :class:`DenseIntersectionEnv` to change from the defaults.
+        seed: Seed of the arrivals.
+        dt: Time step [s] (the env's default simulation frequency is 20 Hz).
+
+    Returns:
+        A :class:`envs.traffic.FlowRoad` at time 0 with no vehicle; advance it with
+        ``road.act(); road.step(dt)``.
+
+    Raises:
+        ValueError: On an invalid traffic key.
+    """
+    defaults = DenseIntersectionEnv.default_config()
+    merged = {**defaults, **(config or {})}
+    unknown = sorted(set(config or {}) - set(defaults))
+    if unknown:
+        raise ValueError(f"background_road: unknown config keys {unknown}")
+    tables = flow_tables()
+    return FlowRoad(tables.network, tables, flow_spec(merged), dt, np.random.default_rng(seed))
+
+
+class DenseIntersectionEnv(RouteEnv):
+    """Cross or turn at an intersection with continuous traffic on every approach.
+
+    ## Description
+
+    The intersection of ``rs_gym/intersection-v0`` (the stock ``intersection-v0`` geometry:
+    4 m lanes, 100 m approaches, right turns of radius 9 m, left turns of 13 m) with flows of
+    cars (4.5 m x 1.8 m) and trucks (12 m x 2.5 m) on all four approaches: a Poisson
+    process of arrivals per approach (``flow_rate``, vehicles/h), each a truck with
+    probability ``truck_share`` and going straight, left or right by ``turn_shares``, with a
+    desired speed drawn from ``car_speed_range`` or ``truck_speed_range``. A vehicle enters
+    at the map edge (its centre on the approach's outer node) only when there is room for it
+    (IDM gap to the last vehicle of that approach; otherwise the arrival waits at the edge),
+    and is removed once it has left the map. At the default rate 14 other agents are present
+    at the median (7 to 24, 5th to 95th percentile); ``"heavy"``: 18 (10 to 36, with queues).
+
+    The background vehicles never collide with each other (:class:`envs.traffic.FlowRoad`):
+    IDM car following, slowing for the turns, and conflict zones computed from the real
+    footprints (a truck's swing in the turns included) that are reserved first come, first
+    served: a vehicle passes its hold point (before its first conflict zone) only when every
+    vehicle that committed before it will have cleared their common zones by the time it
+    arrives, and it never enters a zone an earlier vehicle has not cleared. Every wait points
+    to an earlier vehicle, so the traffic cannot lock itself: trucks queue, turning cars wait
+    for gaps, and queues form behind them (the filter's group interactions: a car behind a
+    truck, a queue behind a turning car).
+
+    The ego (green) starts on the south approach, 45 m before the stop line, and drives
+    ``ego_route``: ``"straight"`` (to the north), ``"left"`` (to the west) or ``"right"``
+    (to the east); its goal lies 25 m along the exit lane. At reset the traffic has run for
+    ``warmup`` seconds without the ego; the background vehicles of the ego's approach within
+    12 m behind and 25 m ahead of it are removed (it enters a gap). By default the background
+    does not yield to the ego (avoiding it is the ego's job), but vehicles behind it on its
+    route keep a safe gap (``followers_respect_ego``); with ``others_yield_to_ego`` they yield
+    to it as in ``rs_gym/intersection-v0`` (it has the priority at every zone).
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float32)``: the ego's longitudinal acceleration, ``0 -> 0 m/s^2``,
+    ``+1 -> a_max``, ``-1 -> a_min`` (``acceleration_range``), as in
+    :class:`envs.intersection.IntersectionEnv`.
+
+    ## Observation Space
+
+    ``Box(-1, 1, (1 + observation_count, 7), float32)``: the ego's row, then the
+    ``observation_count`` (15) other agents nearest to the ego (centre distance, nearest
+    first); rows without an agent are all zero. ``info["agent_ids"]`` names every row's agent
+    (None for an empty row). Columns as in :class:`envs.intersection.IntersectionEnv`:
+    ``presence, x, y, vx, vy, cos_h, sin_h``, clipped into ``[-1, 1]``
+    (``observation_position_scale`` 120 m covers the whole map). With ``observation_flatten``
+    the shape is ``((1 + observation_count) * 7,)``.
+
+    ``env.unwrapped.agents() -> (ego, others)`` returns EVERY agent present (the filter and
+    the planner see all of them; the observation shows the nearest).
+
+    ## Rewards
+
+    As :class:`envs.intersection.IntersectionEnv`: ``progress_reward``, ``collision_reward``,
+    ``arrival_reward``, ``comfort_reward``.
+
+    ## Starting State
+
+    The traffic after ``warmup`` seconds from an empty map, and the ego at 55 m along its
+    route at 8 m/s; with ``randomize``, the ego's start is shifted by up to 5 m and its
+    speed by up to 1 m/s. Everything (arrivals, kinds, movements, desired speeds, the ego's
+    perturbation) is drawn from the env's ``np_random``: ``reset(seed=...)`` reproduces an
+    episode exactly.
+
+    ## Episode End
+
+    Terminated when the ego collides or reaches its goal; truncated at ``duration`` (40 s).
+
+    ## Arguments
+
+    ``gymnasium.make("rs_gym/intersection-dense-v0", config={...})``; the keys of
+    :class:`envs.intersection.IntersectionEnv` except ``scenario``, plus:
+
+    - ``ego_route`` = ``"straight"``: ``"straight"``, ``"left"`` or ``"right"``.
+    - ``flow_rate`` = ``"medium"``: ``"light"`` (240), ``"medium"`` (390) or ``"heavy"``
+      (420 vehicles/h per approach), a rate [vehicles/h] for every approach, or four rates
+      (south, west, north, east).
+    - ``truck_share`` = 0.15: probability that an arrival is a truck.
+    - ``turn_shares`` = (0.6, 0.2, 0.2): straight, left, right (normalised).
+    - ``car_speed_range`` = (8, 11) [m/s], ``truck_speed_range`` = (6, 8.5) [m/s]: desired
+      speeds, uniform.
+    - ``warmup`` = 40 [s]: traffic simulated before the ego enters.
+    - ``observation_count`` = 15: other agents in the observation.
+    - ``followers_respect_ego`` = True: background vehicles behind the ego on its route
+      keep a safe gap to it (and do not follow it into the intersection before it has left
+      it) even when ``others_yield_to_ego`` is False.
+    - ``duration`` = 40 [s]; rendering: the whole map (``scaling`` 2.7 px/m).
+
+    ``info`` at every step: the keys of :class:`envs.intersection.IntersectionEnv` plus
+    ``agents_present`` (other agents on the map) and ``background_collisions`` (pairs of
+    background vehicles that collided since reset, warm-up included: always 0).
+
+    ## Version History
+
+    - v0: initial version (highway-env 1.12).
+    """
+
+    SCENARIOS: ClassVar[dict[str, ScenarioSpec]] = DENSE_SCENARIOS
+    #: The episode's scenario name is its ego route (what ``evaluate.py --scenarios`` takes).
+    SCENARIO_KEY: ClassVar[str] = "ego_route"
+
+    @classmethod
+    def default_config(cls) -> dict[str, Any]:
+        """Return the default configuration (see the class docstring for every key)."""
+        config = super().default_config()
+        config.pop("scenario", None)
+        config.update(
+            {
+                "ego_route": "straight",  # "straight", "left" or "right"
+                "flow_rate": "medium",  # density name, [veh/h] per approach, or 4 rates
+                "truck_share": 0.15,  # probability that an arrival is a truck
+                "turn_shares": (0.6, 0.2, 0.2),  # straight, left, right
+                "car_speed_range": (8.0, 11.0),  # [m/s] desired speeds of cars
+                "truck_speed_range": (6.0, 8.5),  # [m/s] desired speeds of trucks
+                "warmup": 40.0,  # [s] traffic simulated before the ego enters
+                "observation_count": 15,  # other agents observed (the nearest)
+                "followers_respect_ego": True,  # vehicles behind the ego keep a gap to it
+                "duration": 40.0,  # [s]
+                "scaling": 2.7,  # [px/m] the whole map in 600 px
+            }
+        )
+        return config
+
+    def _validate_scenario(self, config: Mapping[str, Any]) -> ScenarioSpec:
+        """Validate the dense keys and return the ego-only spec of ``ego_route``.
+
+        Raises:
+            ValueError: Naming the first invalid key.
+        """
+        name = type(self).__name__
+        route = config["ego_route"]
+        if not isinstance(route, str) or route not in EGO_ROUTES:
+            raise ValueError(f"{name}: unknown ego_route {route!r}; valid: {', '.join(EGO_ROUTES)}")
+        flow_spec(config, name)
+        warmup = config["warmup"]
+        if not (_number(warmup) and 0.0 <= warmup <= 3600.0):
+            raise ValueError(f"{name}: warmup must be a number in [0, 3600] [s], got {warmup!r}")
+        count = config["observation_count"]
+        if not (isinstance(count, (int, np.integer)) and not isinstance(count, bool)):
+            raise ValueError(f"{name}: observation_count must be an integer >= 1, got {count!r}")
+        if not 1 <= count <= 200:
+            raise ValueError(f"{name}: observation_count must be in [1, 200], got {count!r}")
+        if not isinstance(config["followers_respect_ego"], (bool, np.bool_)):
+            raise ValueError(
+                f"{name}: followers_respect_ego must be a bool,"
+                f" got {config['followers_respect_ego']!r}"
+            )
+        spec = DENSE_SCENARIOS[route]
+        self._check_agent(spec, spec.ego)
+        return spec
+
+    def _make_network(self) -> RoadNetwork:
+        return intersection_network()
+
+    def define_spaces(self) -> None:
+        """Set the spaces: the ego's row plus ``observation_count`` rows."""
+        self.action_type = AccelerationAction(self, self.config["acceleration_range"])
+        self.observation_type = AgentRowsObservation(
+            self,
+            n_rows=1 + int(self.config["observation_count"]),
+            center=self.config["observation_center"],
+            position_scale=self.config["observation_position_scale"],
+            speed_scale=self.config["observation_speed_scale"],
+            flatten=self.config["observation_flatten"],
+        )
+        # keep the space objects while they do not change (a seeded space stays seeded)
+        action_space, observation_space = self.action_type.space(), self.observation_type.space()
+        if self.action_space != action_space:
+            self.action_space = action_space
+        if self.observation_space != observation_space:
+            self.observation_space = observation_space
+
+    # -- scene -----------------------------------------------------------------------------
+
+    def _reset(self) -> None:
+        spec = self._scenario
+        config = self.config
+        tables = flow_tables()
+        dt = 1.0 / config["simulation_frequency"]
+        road = FlowRoad(
+            self._network(),
+            tables,
+            flow_spec(config),
+            dt,
+            self.np_random,
+            yield_to_ego=bool(config["others_yield_to_ego"]),
+            ego_is_leader=bool(config["followers_respect_ego"]),
+            neighbour_vehicles_connected_lanes=bool(config["neighbour_vehicles_connected_lanes"]),
+        )
+        for _ in range(round(float(config["warmup"]) / dt)):
+            road.act()
+            road.step(dt)
+        start, speed, _ = self._draw(spec.ego)
+        route = tables.routes.index(cast(tuple[str, str, str, str], spec.ego.route))
+        ego = EgoVehicle(road, tables.tracks[route], start, speed, spec.ego.id)
+        road.insert_ego(ego, CLEAR_BEHIND, CLEAR_AHEAD)
+        self.road = road
+        self.controlled_vehicles = [ego]
+        self._row_ids: tuple[str | None, ...] = (spec.ego.id,)
+        self._start_s = ego.s
+        self._acceleration = 0.0
+        self._jerk = 0.0
+        self._progress = 0.0
+        self._goal_reached = False
+        self._overlay_state = None
+        if self.viewer is not None:
+            self.viewer.overlay = type(self.viewer.overlay)()
+
+    @property
+    def flow_road(self) -> FlowRoad:
+        """The episode's road: the ego and the background traffic."""
+        return cast(FlowRoad, self.road)
+
+    @property
+    def ego(self) -> EgoVehicle:
+        """The ego vehicle of the episode."""
+        return cast(EgoVehicle, self.flow_road.ego)
+
+    def _info(self, obs: NDArray[np.float32], action: Any = None) -> dict[str, Any]:
+        info = super()._info(obs, action)
+        info["agent_ids"] = self._row_ids
+        info["agents_present"] = len(self.flow_road.background)
+        info["background_collisions"] = len(self.flow_road.background_collisions)
+        return info
+
+    # -- what the filter and the planner see -----------------------------------------------
+
+    def nearest(self, count: int | None = None) -> list[ScriptedCar]:
+        """Return the ``count`` (default ``observation_count``) others nearest to the ego.
+
+        Ordered by centre distance to the ego, nearest first (ties: the earlier arrival).
+        """
+        count = int(self.config["observation_count"]) if count is None else count
+        others = self.flow_road.background
+        if not others:
+            return []
+        xy = np.array([v.position for v in others])
+        distance = np.hypot(*(xy - self.ego.position).T)
+        order = np.argsort(distance, kind="stable")[:count]
+        return [others[k] for k in order.tolist()]
+
+    def observed_vehicles(self) -> list[Any]:
+        """Return the vehicles of the observation rows: the ego, then the nearest others."""
+        vehicles = [self.ego, *self.nearest()]
+        rows = 1 + int(self.config["observation_count"])
+        ids = tuple(v.agent_id for v in vehicles)
+        self._row_ids = ids + (None,) * (rows - len(ids))
+        return vehicles
+
+    @property
+    def agent_ids(self) -> tuple[str | None, ...]:  # type: ignore[override]
+        """Agent ids of the observation rows (None for an empty row), as in ``info``."""
+        return self._row_ids
+
+    def _overlay_ids(self) -> tuple[str, ...]:
+        return (self.ego.agent_id, *(v.agent_id for v in self.flow_road.background))
+
+    def agents(self) -> tuple[Agent, list[Agent]]:
+        """Return ``(ego, others)`` with EVERY other agent present (not only the observed).
+
+        The others come in arrival order; the paths are the routes sampled once per process
+        (:func:`envs.traffic.flow_tables`).
+        """
+        others = self.flow_road.background
+        return self._dense_agent(self.ego), [self._dense_agent(v) for v in others]
+
+    @staticmethod
+    def _dense_agent(vehicle: EgoVehicle | ScriptedCar) -> Agent:
+        return Agent(
+            vehicle.agent_id,
+            vehicle.track.path,
+            s=float(vehicle.s),
+            speed=max(float(vehicle.speed), 0.0),
+            length=float(vehicle.LENGTH),
+            width=float(vehicle.WIDTH),
+            kind=getattr(vehicle, "KIND", "car"),
+        )
+
+    def simplify(self) -> DenseIntersectionEnv:
+        """Return a copy of the environment (every agent kept; see :meth:`RouteEnv.simplify`)."""
+        return cast(DenseIntersectionEnv, super().simplify())
