@@ -15,7 +15,8 @@ Each figure is the median of ``--repeats`` scenes x ``--inner`` calls per scene
 (``time.perf_counter`` around each call). Pinned to one core where the OS allows it.
 
 Run: ``python benchmarks/bench_planner.py [--repeats 40]`` (or ``taskset -c 0 python ...``).
-Targets (one core of the 2-core dev machine): 3 agents at most 5 ms, 20 agents at most 25 ms.
+Targets (one core of the 2-core dev machine): 3 agents at most 5 ms, 20 agents at most 25 ms;
+the filtered system at 50 agents at least 3x faster than ``plan(all)`` (issue 14).
 """
 
 from __future__ import annotations

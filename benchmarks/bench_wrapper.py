@@ -1,11 +1,12 @@
 """Overhead of ``RiskShadowingObservation`` per environment step.
 
 Runs each env with and without the wrapper side by side (same seeds, zero actions, resets
-included) and prints the median step time of both and the wrapper's overhead relative to a
-plain env step. Pinned to one core where the OS allows it.
+included, the two interleaved in rounds so that a busy machine slows both alike) and prints
+the median step time of both, the wrapped step as a multiple of the plain one and the
+wrapper's overhead. Pinned to one core where the OS allows it.
 
-Run: ``python benchmarks/bench_wrapper.py [--steps 2000]``. Target (issue 5): under 20 % of
-an env step.
+Run: ``python benchmarks/bench_wrapper.py [--steps 2000]``. Target (issue 14): a wrapped step
+at most 3x a plain one.
 """
 
 from __future__ import annotations
@@ -31,10 +32,14 @@ CASES = (
 )
 
 
-def step_times(env: gym.Env, steps: int) -> list[float]:
-    """Return the wall time of every step (a reset after each episode end is included)."""
+def step_times(env: gym.Env, steps: int, *, reset: bool = True) -> list[float]:
+    """Return the wall time of every step (a reset after each episode end is included).
+
+    ``reset=False`` goes on from where the env is (the next round of the same run).
+    """
     action = np.zeros(1, dtype=np.float32)
-    env.reset(seed=0)
+    if reset:
+        env.reset(seed=0)
     times = []
     for _ in range(steps):
         start = time.perf_counter()
@@ -53,17 +58,26 @@ def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     print(f"median step time over {args.steps} steps, one core")
-    print(f"{'env':<24} {'scenario':<18} {'plain ms':>9} {'wrapped ms':>11} {'overhead':>9}")
+    print(
+        f"{'env':<24} {'scenario':<18} {'plain ms':>9} {'wrapped ms':>11} {'ratio':>6}"
+        f" {'overhead':>9}"
+    )
+    rounds = 10
     for env_id, scenario in CASES:
         plain = gym.make(env_id, config={"scenario": scenario})
         wrapped = RiskShadowingObservation(gym.make(env_id, config={"scenario": scenario}))
         step_times(plain, 50), step_times(wrapped, 50)  # warm-up
-        t_plain = statistics.median(step_times(plain, args.steps))
-        t_wrapped = statistics.median(step_times(wrapped, args.steps))
+        plain.reset(seed=0), wrapped.reset(seed=0)
+        times_plain, times_wrapped = [], []
+        for _ in range(rounds):
+            times_plain += step_times(plain, args.steps // rounds, reset=False)
+            times_wrapped += step_times(wrapped, args.steps // rounds, reset=False)
+        t_plain = statistics.median(times_plain)
+        t_wrapped = statistics.median(times_wrapped)
         overhead = (t_wrapped - t_plain) / t_plain
         print(
             f"{env_id:<24} {scenario:<18} {1e3 * t_plain:>9.3f} {1e3 * t_wrapped:>11.3f}"
-            f" {100 * overhead:>8.0f}%"
+            f" {t_wrapped / t_plain:>5.1f}x {100 * overhead:>8.0f}%"
         )
 
 

@@ -23,9 +23,11 @@ names it. Whether the leader gets a collision point too is a rule of the reachab
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 import shapely
@@ -36,8 +38,8 @@ from rs_gym.config import ShadowingConfig
 from rs_gym.footprint import (
     footprint_corners,
     footprint_polygons,
-    half_diagonal,
-    separation_lower_bound,
+    rectangle_gaps,
+    separation_gaps,
 )
 from rs_gym.prediction import predict_poses
 
@@ -117,9 +119,25 @@ class Encounter:
                 f" (DCE {self.dce:.2f} m is not below d_thr)"
             )
         return (
-            CollisionPoint(self.b, self.l_a, self.xy_a, self.tce, self.dce),
-            CollisionPoint(self.a, self.l_b, self.xy_b, self.tce, self.dce),
+            _make(CollisionPoint, _POINT_FIELDS, (self.b, self.l_a, self.xy_a, self.tce, self.dce)),
+            _make(CollisionPoint, _POINT_FIELDS, (self.a, self.l_b, self.xy_b, self.tce, self.dce)),
         )
+
+
+_T = TypeVar("_T")
+_POINT_FIELDS = tuple(f.name for f in dataclasses.fields(CollisionPoint))  # positional order
+_ENCOUNTER_FIELDS = tuple(f.name for f in dataclasses.fields(Encounter))
+
+
+def _make(cls: type[_T], names: tuple[str, ...], values: tuple[Any, ...]) -> _T:
+    """Return ``cls(*values)`` for a frozen dataclass whose ``__init__`` only sets ``names``.
+
+    The same instance (fields, ``==``, ``hash``, pickling), built in one dict update instead of
+    one ``object.__setattr__`` per field: the filter builds hundreds per call in dense scenes.
+    """
+    made = object.__new__(cls)
+    made.__dict__.update(zip(names, values, strict=True))
+    return made
 
 
 def _tce_index(dist: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
@@ -224,8 +242,12 @@ def closest_encounter(a: Agent, b: Agent, config: ShadowingConfig | None = None)
     )
 
 
-_SMALL_SCENE = 12  # up to this many agents, test the box pairs in numpy instead of an STRtree
+_TINY_SCENE = 6  # up to this many agents, test the box pairs in plain Python
+_SMALL_SCENE = 256  # up to this many agents, test the box pairs in numpy instead of an STRtree
+_CHUNKED = 4096  # from this many (pair, time) entries on, cull by chunks of the horizon first
+_CHUNK = 9  # time steps per chunk
 _OVERLAP = 1e-9  # [m] a separating-axis gap below -_OVERLAP marks a (surely) overlapping entry
+_SLACK = 1e-9  # x (1 + largest |coordinate|) [m]: rounding allowance of the closed-form values
 
 
 @functools.lru_cache(maxsize=16)
@@ -236,7 +258,7 @@ def _times(config: ShadowingConfig) -> NDArray[np.float64]:
     return times
 
 
-@functools.lru_cache(maxsize=_SMALL_SCENE + 1)
+@functools.lru_cache(maxsize=16)
 def _all_pairs(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """Return ``np.triu_indices(n, 1)``: every pair ``(i < j)`` ordered by (i, j); read-only."""
     left, right = np.triu_indices(n, 1)
@@ -256,20 +278,86 @@ def _candidate_pairs(
     ``STRtree`` (envelope queries only, no exact geometry), so this scales to large scenes; in
     small scenes the same closed-box test runs on every pair in numpy (same boxes, same pairs).
     """
-    pad = (radius + 0.5 * d_thr)[:, None]
-    lo, hi = xy.min(axis=1) - pad, xy.max(axis=1) + pad
-    if len(xy) <= _SMALL_SCENE:
-        # STRtree.query returns the pairs whose envelopes intersect, touching included:
-        # lo_i <= hi_j and lo_j <= hi_i on both axes.
-        left, right = _all_pairs(len(xy))
-        meet = np.all((lo[left] <= hi[right]) & (lo[right] <= hi[left]), axis=1)
+    pad = radius + 0.5 * d_thr
+    x, y = xy[..., 0], xy[..., 1]  # (n, T) each: reductions along the contiguous-ish last axis
+    x_lo, x_hi, y_lo, y_hi = (
+        x.min(axis=1) - pad,
+        x.max(axis=1) + pad,
+        y.min(axis=1) - pad,
+        y.max(axis=1) + pad,
+    )
+    n = len(xy)
+    # STRtree.query returns the pairs whose envelopes intersect, touching included:
+    # lo_i <= hi_j and lo_j <= hi_i on both axes.
+    if n <= _TINY_SCENE:  # a few pairs: plain Python on the boxes
+        boxes = list(zip(x_lo.tolist(), x_hi.tolist(), y_lo.tolist(), y_hi.tolist(), strict=True))
+        found = [
+            (i, j)
+            for i in range(n)
+            for j in range(i + 1, n)
+            if boxes[i][0] <= boxes[j][1]
+            and boxes[j][0] <= boxes[i][1]
+            and boxes[i][2] <= boxes[j][3]
+            and boxes[j][2] <= boxes[i][3]
+        ]
+        pairs = np.array(found, dtype=np.intp).reshape(-1, 2)
+        return pairs[:, 0], pairs[:, 1]
+    if n <= _SMALL_SCENE:
+        left, right = _all_pairs(n)
+        meet = (x_lo[left] <= x_hi[right]) & (x_lo[right] <= x_hi[left])
+        meet &= (y_lo[left] <= y_hi[right]) & (y_lo[right] <= y_hi[left])
         return left[meet], right[meet]
+    lo = np.stack([x_lo, y_lo], axis=1)
+    hi = np.stack([x_hi, y_hi], axis=1)
     boxes = shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1])
     left, right = shapely.STRtree(boxes).query(boxes)
     keep = left < right
     left, right = left[keep], right[keep]
     order = np.lexsort((right, left))
     return left[order], right[order]
+
+
+def _near_entries(
+    z: NDArray[np.complex128],
+    radius: NDArray[np.float64],
+    pi: NDArray[np.intp],
+    pj: NDArray[np.intp],
+    reach: float,
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Return the (pair, time) entries whose centres are closer than both radii plus ``reach``.
+
+    Other entries' footprints are at least ``reach`` apart. ``z`` holds the predicted centres
+    ``(n, T)`` as complex numbers; rows index the pairs ``pi, pj``, sorted by pair, then time.
+    In large scenes the horizon is first cut into chunks of ``_CHUNK`` steps whose padded
+    boxes of centres must meet (the same entries, fewer distances).
+    """
+    lim = radius[pi] + radius[pj] + reach
+    n_times = z.shape[1]
+    if len(pi) * n_times <= _CHUNKED:
+        delta = z[pi] - z[pj]
+        return (delta.real**2 + delta.imag**2 < (lim * lim)[:, None]).nonzero()
+    edges = np.arange(0, n_times, _CHUNK)  # chunk k: steps edges[k] ... edges[k + 1] - 1
+    pad = (radius + 0.5 * reach)[:, None]
+    x, y = z.real, z.imag
+    x_lo = np.minimum.reduceat(x, edges, axis=1) - pad
+    x_hi = np.maximum.reduceat(x, edges, axis=1) + pad
+    y_lo = np.minimum.reduceat(y, edges, axis=1) - pad
+    y_hi = np.maximum.reduceat(y, edges, axis=1) + pad
+    meet = (x_lo[pi] <= x_hi[pj]) & (x_lo[pj] <= x_hi[pi])
+    meet &= (y_lo[pi] <= y_hi[pj]) & (y_lo[pj] <= y_hi[pi])
+    pair, chunk = meet.nonzero()
+    # The entries of the chunks that meet, by flat index into z (1-D takes are the fast ones).
+    col = chunk[:, None] * _CHUNK + np.arange(_CHUNK)  # (K, _CHUNK)
+    ragged = n_times % _CHUNK != 0
+    if ragged:
+        col = np.minimum(col, n_times - 1)  # the last chunk's missing steps: dropped below
+    flat = z.ravel()
+    delta = flat[(pi[pair] * n_times)[:, None] + col] - flat[(pj[pair] * n_times)[:, None] + col]
+    close = delta.real**2 + delta.imag**2 < (lim[pair] ** 2)[:, None]
+    if ragged:
+        close &= chunk[:, None] * _CHUNK + np.arange(_CHUNK) < n_times
+    k, j = close.nonzero()
+    return pair[k], col[k, j]
 
 
 def _footprint_distances(
@@ -288,18 +376,59 @@ def _footprint_distances(
     m = len(cols)
     if m == 0:
         return np.empty(0)
+    n_times = xy.shape[1]
     agent = np.concatenate([a, b])
-    time = np.concatenate([cols, cols])
+    flat = agent * n_times + np.concatenate([cols, cols])
     inverse = None
     if m > 32:
-        keys, inverse = np.unique(agent * xy.shape[1] + time, return_inverse=True)
-        agent, time = keys // xy.shape[1], keys % xy.shape[1]
-    polygons = footprint_polygons(
-        xy[agent, time], direction[agent, time], size[agent, 0], size[agent, 1]
-    )
+        flat, inverse = np.unique(flat, return_inverse=True)
+        agent = flat // n_times
+    # xy[agent, time] and direction[agent, time], gathered as complex numbers (the same values).
+    centre = xy.view(np.complex128).ravel()[flat].view(np.float64).reshape(-1, 2)
+    heading = direction.view(np.complex128).ravel()[flat].view(np.float64).reshape(-1, 2)
+    polygons = footprint_polygons(centre, heading, size[agent, 0], size[agent, 1])
     if inverse is not None:
         polygons = polygons[inverse]
     return shapely.distance(polygons[:m], polygons[m:])
+
+
+def _first_vertex_inside(
+    z_a: NDArray[np.complex128],
+    u_a: NDArray[np.complex128],
+    length_a: NDArray[np.float64],
+    width_a: NDArray[np.float64],
+    z_b: NDArray[np.complex128],
+    u_b: NDArray[np.complex128],
+    length_b: NDArray[np.float64],
+    width_b: NDArray[np.float64],
+    margin: float,
+) -> NDArray[np.bool_]:
+    """Return where one footprint's first corner lies inside the other by more than ``margin``.
+
+    Half sizes; complex centres and headings. The first corner is ``xy - fwd - left``
+    (:func:`rs_gym.footprint.footprint_corners`, the first vertex of the polygon's ring).
+    Where it lies inside the other footprint, GEOS's distance is exactly 0.0: it first tests
+    the first vertex of each geometry against the other with its robust point-in-polygon
+    test (``DistanceOp::computeContainmentDistance``).
+    """
+
+    def inside(
+        z: NDArray[np.complex128],
+        u: NDArray[np.complex128],
+        length: NDArray[np.float64],
+        width: NDArray[np.float64],
+        zo: NDArray[np.complex128],
+        uo: NDArray[np.complex128],
+        length_o: NDArray[np.float64],
+        width_o: NDArray[np.float64],
+    ) -> NDArray[np.bool_]:
+        corner = z - u * length - (1j * u) * width
+        local = (corner - zo) * uo.conjugate()
+        return (np.abs(local.real) < length_o - margin) & (np.abs(local.imag) < width_o - margin)
+
+    return inside(z_a, u_a, length_a, width_a, z_b, u_b, length_b, width_b) | inside(
+        z_b, u_b, length_b, width_b, z_a, u_a, length_a, width_a
+    )
 
 
 def _entry_distances(
@@ -309,6 +438,8 @@ def _entry_distances(
     cols: NDArray[np.intp],
     bound: NDArray[np.float64],
     footprint_distances: Callable[[NDArray[np.bool_]], NDArray[np.float64]],
+    within: float | None = None,
+    proven: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.float64]:
     """Return ``(n_pairs, n_times)`` footprint distances, enough for every pair's DCE and TCE.
 
@@ -323,6 +454,18 @@ def _entry_distances(
     for each pair only entries up to it are computed; where shapely does not confirm the 0
     there (never seen; rounding at a touching contact), the pair's remaining entries are
     computed as well, so the minimum and its first position are always the exhaustive ones.
+
+    With ``within`` (``TCE_TOLERANCE`` plus a rounding allowance), of a pair with such a zero
+    only the entries whose bound is at most ``within`` are measured before it: a bound is at
+    most the distance, so any other entry is more than ``TCE_TOLERANCE`` from the pair's DCE
+    of 0 and cannot be its TCE (the unconfirmed case measures them all, as above).
+
+    ``proven`` marks the pairs with an entry where shapely's distance is 0.0 for certain
+    (:func:`_first_vertex_inside`): their DCE is 0.0, and at the first clearly overlapping
+    entry shapely's distance is at most rounding (GEOS finds the crossing of the boundaries
+    exactly or measures a vertex that lies on the other's edge), within ``TCE_TOLERANCE`` of
+    that DCE, so that entry is their TCE unless an earlier one (measured) is. It is set to
+    0.0 without measuring.
     """
     dist = np.full((n_pairs, n_times), np.inf)
     overlap = bound < -_OVERLAP
@@ -332,17 +475,119 @@ def _entry_distances(
     is_first[1:] = r_over[1:] != r_over[:-1]
     first[r_over[is_first]] = c_over[is_first]
     todo = cols <= first[rows]
-    dist[rows[todo], cols[todo]] = footprint_distances(todo)
+    if within is not None:
+        todo &= (first[rows] == n_times) | (bound <= within)
+    if proven is not None:
+        known = todo & proven[rows] & (cols == first[rows])
+        dist[rows[known], cols[known]] = 0.0
+        todo &= ~known
+    if todo.any():
+        dist[rows[todo], cols[todo]] = footprint_distances(todo)
     stop = first < n_times
     unconfirmed = np.zeros(n_pairs, dtype=bool)
     unconfirmed[stop] = dist[stop, first[stop]] != 0.0
-    if np.any(unconfirmed):
+    if unconfirmed.any():
         rest = ~todo & unconfirmed[rows]
         dist[rows[rest], cols[rest]] = footprint_distances(rest)
     return dist
 
 
-def _colliding_encounters(
+@dataclass
+class _Colliding:
+    """A scene's colliding pairs as arrays: what :func:`collision_encounters` returns, unbuilt.
+
+    The filter needs only the arrays for the reachability intervals (:meth:`first_points`);
+    the :class:`Encounter` objects are built on first use (:meth:`encounters`).
+    """
+
+    agents: Sequence[Agent]
+    i: NDArray[np.intp]
+    j: NDArray[np.intp]
+    dce: NDArray[np.float64]
+    tce: NDArray[np.float64]
+    l_i: NDArray[np.float64]
+    l_j: NDArray[np.float64]
+    xy_i: NDArray[np.float64]
+    xy_j: NDArray[np.float64]
+    hit: NDArray[np.bool_]
+    code: NDArray[np.int8]
+    _built: list[Encounter] | None = None
+
+    def __len__(self) -> int:
+        return len(self.i)
+
+    def encounters(self) -> list[Encounter]:
+        """Return the :class:`Encounter` of every pair, ordered by (i, j) (built once)."""
+        if self._built is None:
+            ids = [a.id for a in self.agents]
+            self._built = [
+                _make(
+                    Encounter,
+                    _ENCOUNTER_FIELDS,
+                    (
+                        ids[a],
+                        ids[b],
+                        d,
+                        t,
+                        la,
+                        lb,
+                        tuple(pa),
+                        tuple(pb),
+                        hit,
+                        _follower_id(ids[a], ids[b], rear),
+                    ),
+                )
+                for a, b, d, t, la, lb, pa, pb, hit, rear in zip(
+                    self.i.tolist(),
+                    self.j.tolist(),
+                    self.dce.tolist(),
+                    self.tce.tolist(),
+                    self.l_i.tolist(),
+                    self.l_j.tolist(),
+                    self.xy_i.tolist(),
+                    self.xy_j.tolist(),
+                    self.hit.tolist(),
+                    self.code.tolist(),
+                    strict=True,
+                )
+            ]
+        return self._built
+
+    def first_points(
+        self, horizon: float, rear_end: str
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], list[str | None]]:
+        """Return ``(lo, hi, blocked_by)`` of the reachability step, from the arrays.
+
+        :func:`rs_gym.reachability.reachability_intervals` of
+        :func:`rs_gym.reachability.collision_points_by_agent`: every agent's first collision
+        point by ``(l, tce, other id)`` as there, the same numbers without building any point.
+        """
+        agents = self.agents
+        lo = np.array([a.s for a in agents], dtype=float)
+        hi = lo + np.array([a.speed for a in agents], dtype=float) * horizon
+        ids = [a.id for a in agents]
+        blocked_by: list[str | None] = [None] * len(agents)
+        if not len(self.i):
+            return lo, hi, blocked_by
+        owner = np.concatenate([self.i, self.j])
+        other = np.concatenate([self.j, self.i])
+        l = np.concatenate([self.l_i, self.l_j])  # noqa: E741
+        tce = np.concatenate([self.tce, self.tce])
+        if rear_end == "follower":  # a rear end's leader gets no point (collision_points_by_agent)
+            keep = np.concatenate([self.code != -1, self.code != 1])
+            owner, other, l, tce = owner[keep], other[keep], l[keep], tce[keep]  # noqa: E741
+        rank = np.empty(len(ids), dtype=np.intp)
+        rank[sorted(range(len(ids)), key=ids.__getitem__)] = np.arange(len(ids))
+        order = np.lexsort((rank[other], tce, l, owner))
+        owner, other, l = owner[order], other[order], l[order]  # noqa: E741
+        first = np.concatenate([[True], owner[1:] != owner[:-1]])
+        hi[owner[first]] = l[first]
+        for k, by in zip(owner[first].tolist(), other[first].tolist(), strict=True):
+            blocked_by[k] = ids[by]
+        return lo, hi, blocked_by
+
+
+def _colliding(
     agents: Sequence[Agent],
     i: NDArray[np.intp],
     j: NDArray[np.intp],
@@ -353,41 +598,45 @@ def _colliding_encounters(
     direction: NDArray[np.float64],
     size: NDArray[np.float64],
     d_thr: float,
-) -> list[Encounter]:
-    """Build the :class:`Encounter` of pairs ``(i, j)`` from their ``d(t)`` rows ``dist``.
+) -> _Colliding:
+    """Gather the encounters of pairs ``(i, j)`` from their ``d(t)`` rows ``dist``.
 
-    The same numbers as :func:`closest_encounter` on each pair, gathered for all pairs at once.
+    The same numbers as :func:`closest_encounter` on each pair, for all pairs at once.
     """
     k, dce = _tce_index(dist)
     code = _followers(xy[i, k], direction[i, k], size[i], xy[j, k], direction[j, k], size[j])
-    fields = zip(
-        i.tolist(),
-        j.tolist(),
-        dce.tolist(),
-        times[k].tolist(),
-        arclength[i, k].tolist(),
-        arclength[j, k].tolist(),
-        xy[i, k].tolist(),
-        xy[j, k].tolist(),
-        (dce < d_thr).tolist(),
-        code.tolist(),
-        strict=True,
+    return _Colliding(
+        agents,
+        i,
+        j,
+        dce,
+        times[k],
+        arclength[i, k],
+        arclength[j, k],
+        xy[i, k],
+        xy[j, k],
+        dce < d_thr,
+        code,
     )
-    return [
-        Encounter(
-            agents[a].id,
-            agents[b].id,
-            d,
-            t,
-            la,
-            lb,
-            tuple(pa),
-            tuple(pb),
-            hit,
-            _follower_id(agents[a].id, agents[b].id, rear),
-        )
-        for a, b, d, t, la, lb, pa, pb, hit, rear in fields
-    ]
+
+
+def _none(agents: Sequence[Agent]) -> _Colliding:
+    """Return the :class:`_Colliding` of a scene without colliding pairs."""
+    empty = np.empty(0)
+    pairs = np.empty(0, dtype=np.intp)
+    return _Colliding(
+        agents,
+        pairs,
+        pairs,
+        empty,
+        empty,
+        empty,
+        empty,
+        np.empty((0, 2)),
+        np.empty((0, 2)),
+        np.empty(0, dtype=bool),
+        np.empty(0, dtype=np.int8),
+    )
 
 
 def collision_encounters(
@@ -400,21 +649,27 @@ def collision_encounters(
     """Return the encounters of every pair of ``agents`` that has a collision point.
 
     Gives the same encounters as :func:`closest_encounter` on every pair (i < j, in input
-    order), but culls cheaply first, exactly (no encounter with ``DCE < d_thr`` is lost):
+    order), bit for bit, but measures shapely distances only where they can matter. Culling,
+    exact (no encounter with ``DCE < d_thr`` is lost):
 
-    1. pairs whose padded bounding boxes of predicted footprints do not meet
-       (:func:`_candidate_pairs`);
-    2. (pair, time) entries whose centre distance minus both half diagonals is at least
-       ``d_thr``;
-    3. entries whose separating-axis gap (:func:`rs_gym.footprint.separation_lower_bound`) is
-       at least ``d_thr``.
+    1. in larger scenes, pairs whose padded bounding boxes of predicted centres do not meet
+       (:func:`_candidate_pairs`), then chunks of the horizon whose boxes do not meet and
+       (pair, time) entries whose centre distance minus both half diagonals is at least
+       ``d_thr`` (:func:`_near_entries`);
+    2. entries whose separating-axis gap (:func:`rs_gym.footprint.separation_gaps`, at most
+       the footprint distance) is at least ``d_thr`` (in small scenes on every entry).
 
-    Culling uses ``d_thr + TCE_TOLERANCE``: every culled entry is at least that far, so the
-    shapely footprint distance is needed only at the remaining entries: if their minimum is
-    below ``d_thr`` it is the true DCE, and no culled entry is within ``TCE_TOLERANCE`` of it,
-    so the first remaining entry within the tolerance is the true TCE. Of a pair whose
-    footprints surely overlap at some entry, only the entries up to the first such one are
-    measured (:func:`_entry_distances`).
+    Culling uses ``d_thr + TCE_TOLERANCE``: every culled entry is at least that far, so it is
+    neither the DCE of a colliding pair nor within ``TCE_TOLERANCE`` of it. Of the rest:
+
+    - a pair whose footprints surely overlap somewhere (gap below ``-1e-9``) has DCE 0; only
+      the entries up to the first such one whose gap is within the tolerance can be its TCE,
+      and where one footprint's first corner lies inside the other somewhere (GEOS then
+      returns exactly 0.0, :func:`_first_vertex_inside`) that first overlap is its TCE
+      without measuring it; else shapely confirms the 0 (:func:`_entry_distances`);
+    - for the other pairs the closed-form rectangle distances (equal to shapely's to
+      rounding, :func:`rs_gym.footprint.rectangle_gaps`) pick the entries within
+      ``TCE_TOLERANCE`` plus the rounding allowance of their minimum, which shapely measures.
 
     Args:
         agents: All agents of the scene (ego included), unique ids.
@@ -427,38 +682,117 @@ def collision_encounters(
     Returns:
         The colliding pairs' encounters, ordered by (i, j).
     """
+    return _collide(agents, config, arclength=arclength, groups=groups).encounters()
+
+
+def _collide(
+    agents: Sequence[Agent],
+    config: ShadowingConfig,
+    *,
+    arclength: NDArray[np.float64] | None = None,
+    groups: NDArray[np.intp] | None = None,
+) -> _Colliding:
+    """Return :func:`collision_encounters` as arrays (:class:`_Colliding`)."""
     if len(agents) < 2:
-        return []
+        return _none(agents)
     times = _times(config)
     d_thr = config.d_thr
     reach = d_thr + TCE_TOLERANCE  # culled entries are at least this far: never the TCE
     arclength, xy, direction = predict_poses(agents, times, arclength)
     size = np.array([[a.length, a.width] for a in agents])
-    radius = half_diagonal(size[:, 0], size[:, 1])
+    radius = 0.5 * np.hypot(size[:, 0], size[:, 1])  # half_diagonal
 
-    pi, pj = _candidate_pairs(xy, radius, reach)
+    if len(agents) <= _TINY_SCENE:  # a few pairs: their entries are culled one by one below
+        pi, pj = _all_pairs(len(agents))
+    else:
+        pi, pj = _candidate_pairs(xy, radius, reach)
     if groups is not None:
         other = groups[pi] != groups[pj]
         pi, pj = pi[other], pj[other]
     if len(pi) == 0:
-        return []
-    centre = np.linalg.norm(xy[pi] - xy[pj], axis=-1)  # (pairs, T)
-    rows, cols = np.nonzero(centre - (radius[pi] + radius[pj])[:, None] < reach)
-    a, b = pi[rows], pj[rows]
-    bound = separation_lower_bound(
-        xy[a, cols], direction[a, cols], size[a], xy[b, cols], direction[b, cols], size[b]
-    )
-    near = bound < reach
-    if not np.any(near):
-        return []
-    rows, cols, a, b, bound = rows[near], cols[near], a[near], b[near], bound[near]
+        return _none(agents)
+    z = xy.view(np.complex128)[..., 0]  # (n, T) centres as x + iy
+    u = direction.view(np.complex128)[..., 0]
+    length, width = 0.5 * size[:, 0], 0.5 * size[:, 1]
+    if len(pi) * len(times) <= _CHUNKED:  # few entries: the separating axes on all of them
+        li, wi, lj, wj = (v[:, None] for v in (length[pi], width[pi], length[pj], width[pj]))
+        gaps = separation_gaps(z[pi], u[pi], li, wi, z[pj], u[pj], lj, wj)
+        rows, cols = (gaps < reach).nonzero()
+        if not len(rows):
+            return _none(agents)
+        bound, a, b = gaps[rows, cols], pi[rows], pj[rows]
+    else:
+        rows, cols = _near_entries(z, radius, pi, pj, reach)
+        a, b = pi[rows], pj[rows]
+        at_a, at_b = a * len(times) + cols, b * len(times) + cols
+        zf, uf = z.ravel(), u.ravel()
+        bound = separation_gaps(
+            zf[at_a], uf[at_a], length[a], width[a], zf[at_b], uf[at_b], length[b], width[b]
+        )
+        near = bound < reach
+        if not near.any():
+            return _none(agents)
+        rows, cols, a, b, bound = rows[near], cols[near], a[near], b[near], bound[near]
+    slack = _SLACK * (1.0 + float(np.abs(xy).max()))
+    # A pair whose footprints surely overlap somewhere has DCE 0: `within` below keeps only
+    # its entries that may be its TCE. For the others the closed-form distances (within
+    # `slack` of shapely's) pick the entries that may be the DCE or the TCE.
+    sure = np.zeros(len(pi), dtype=bool)
+    sure[rows[bound < -_OVERLAP]] = True
+    loose = (~sure[rows]).nonzero()[0]
+    if len(loose):
+        r, ea, eb = rows[loose], a[loose], b[loose]
+        at_a, at_b = ea * len(times) + cols[loose], eb * len(times) + cols[loose]
+        zf, uf = z.ravel(), u.ravel()
+        estimate = rectangle_gaps(
+            zf[at_a], uf[at_a], length[ea], width[ea], zf[at_b], uf[at_b], length[eb], width[eb]
+        )
+        first = np.concatenate([[True], r[1:] != r[:-1]]).nonzero()[0]
+        least = np.empty(len(pi))
+        least[r[first]] = np.minimum.reduceat(estimate, first)
+        least = least[r]
+        drop = (estimate > least + (TCE_TOLERANCE + 2.0 * slack)) | (least >= d_thr + slack)
+        if drop.any():
+            keep = np.ones(len(rows), dtype=bool)
+            keep[loose[drop]] = False
+            rows, cols, a, b, bound = rows[keep], cols[keep], a[keep], b[keep], bound[keep]
+
+    # Only the pairs still holding entries may collide: number them 0, 1, ...
+    if not len(rows):
+        return _none(agents)
+    start = np.concatenate([[True], rows[1:] != rows[:-1]])
+    present = rows[start]
+    rows = np.cumsum(start) - 1
+    pi, pj = pi[present], pj[present]
+
+    proven = None
+    deep = (bound < -_OVERLAP).nonzero()[0]
+    if len(deep):  # pairs shown to be at distance 0.0 somewhere, without shapely
+        da, db, dc = a[deep], b[deep], cols[deep]
+        at_a, at_b = da * len(times) + dc, db * len(times) + dc
+        zf, uf = z.ravel(), u.ravel()
+        inside = _first_vertex_inside(
+            zf[at_a],
+            uf[at_a],
+            length[da],
+            width[da],
+            zf[at_b],
+            uf[at_b],
+            length[db],
+            width[db],
+            _OVERLAP + slack,
+        )
+        proven = np.zeros(len(pi), dtype=bool)
+        proven[rows[deep[inside]]] = True
 
     def footprint_distances(mask: NDArray[np.bool_]) -> NDArray[np.float64]:
         return _footprint_distances(xy, direction, size, a[mask], b[mask], cols[mask])
 
-    dist = _entry_distances(len(pi), len(times), rows, cols, bound, footprint_distances)
-    colliding = np.nonzero(dist.min(axis=1) < d_thr)[0]
-    return _colliding_encounters(
+    dist = _entry_distances(
+        len(pi), len(times), rows, cols, bound, footprint_distances, TCE_TOLERANCE + slack, proven
+    )
+    colliding = (dist.min(axis=1) < d_thr).nonzero()[0]
+    return _colliding(
         agents,
         pi[colliding],
         pj[colliding],

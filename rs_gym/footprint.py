@@ -2,24 +2,46 @@
 
 A footprint is the ``length x width`` rectangle centred on a pose and oriented by its heading.
 All functions are vectorised: numpy for the corners, shapely 2's array functions for polygons.
+
+Where a result is a polygon (an area to draw, a band to intersect) it is exact shapely geometry.
+The filter's hot path measures rectangles in closed form instead
+(:func:`rectangle_distances`, :func:`area_rectangles`): the distance between two oriented
+rectangles is the smallest distance from a corner of one to the other (a point-to-box distance
+in the other's frame) unless they overlap (separating axis test), which agrees with shapely's
+distance to rounding (about 1e-15 of the coordinates). Callers that need shapely's exact
+numbers use these values only to decide which entries to measure with shapely.
 """
 
 from __future__ import annotations
 
+import bisect
+import itertools
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from rs_gym.agent import Agent
+from rs_gym.path import _REGISTRY, Path, path_rows
 
 __all__ = [
+    "AreaRectangles",
+    "AreaScan",
     "agent_footprints",
+    "area_rectangles",
+    "area_scans",
     "footprint_corners",
     "footprint_polygons",
     "half_diagonal",
     "path_bands",
+    "rectangle_distances",
+    "rectangle_gaps",
+    "rectangles_of",
+    "separation_gaps",
     "separation_lower_bound",
     "swept_areas",
     "swept_footprints",
@@ -28,6 +50,15 @@ __all__ = [
 
 CURVE_SPACING = 0.5  # [m] spacing of the footprints added to a swept area along a curve
 _RAGGED_MIN = 16  # from this many footprints on, build them with shapely.from_ragged_array
+MITRE_LIMIT = 5.0  # shapely.buffer's default: a mitred join reaches at most this x the width
+BUFFER_SLACK = 0.05  # x half width: allowance for GEOS's buffer input simplification (1 %)
+_DEGENERATE = 1e-9  # [m] band segments shorter than this have no reliable direction
+_LEFT = np.array([-1.0, 1.0])  # (x, y) -> (-y, x) after swapping: the left normal
+_FORWARD = np.array([[-1.0], [1.0], [1.0], [-1.0]])  # corner signs along the heading
+_SIDEWAYS = np.array([[-1.0], [-1.0], [1.0], [1.0]])  # and along the left normal
+SHARP_TURN = 0.5  # cos(60 deg): a band turning more sharply at a vertex is left to shapely
+_FEW_VERTICES = 4  # a piece with at most this many inner vertices: its segments in Python
+_COLLINEAR = 1e-12  # 1 - cos(theta) below this (theta < 1.4e-6 rad): a join of collinear lanes
 
 
 def footprint_corners(
@@ -42,13 +73,11 @@ def footprint_corners(
         width: Widths, broadcastable to ``xy.shape[:-1]``.
     """
     xy = np.asarray(xy, dtype=float)
-    fwd = np.asarray(direction, dtype=float) * (0.5 * np.asarray(length, dtype=float))[..., None]
     u = np.asarray(direction, dtype=float)
-    left = (
-        np.stack([-u[..., 1], u[..., 0]], axis=-1)
-        * (0.5 * np.asarray(width, dtype=float))[..., None]
-    )
-    return np.stack([xy - fwd - left, xy + fwd - left, xy + fwd + left, xy - fwd + left], axis=-2)
+    fwd = u * (0.5 * np.asarray(length, dtype=float))[..., None]
+    left = u[..., ::-1] * _LEFT * (0.5 * np.asarray(width, dtype=float))[..., None]  # (-uy, ux)
+    # Corner k is (xy + sf * fwd) + sl * left: the same numbers as xy - fwd - left etc.
+    return xy[..., None, :] + _FORWARD * fwd[..., None, :] + _SIDEWAYS * left[..., None, :]
 
 
 def footprint_polygons(
@@ -56,7 +85,7 @@ def footprint_polygons(
 ) -> NDArray[np.object_]:
     """Return shapely footprint polygons, an object array of shape ``xy.shape[:-1]``."""
     corners = footprint_corners(xy, direction, length, width)
-    count = int(np.prod(corners.shape[:-2]))
+    count = math.prod(corners.shape[:-2])
     if count < _RAGGED_MIN:
         return shapely.polygons(corners)
     # The same polygons (closed rings of the same coordinates), built faster in bulk.
@@ -96,19 +125,138 @@ def separation_lower_bound(
     Returns:
         ``(m,)`` lower bounds [m] (negative when the projections overlap on every axis).
     """
-    ax, ay = dir_a[:, 0], dir_a[:, 1]  # a's heading; its normal is (-ay, ax)
-    bx, by = dir_b[:, 0], dir_b[:, 1]
-    dx, dy = xy_b[:, 0] - xy_a[:, 0], xy_b[:, 1] - xy_a[:, 1]
-    la, wa = 0.5 * size_a[:, 0], 0.5 * size_a[:, 1]
-    lb, wb = 0.5 * size_b[:, 0], 0.5 * size_b[:, 1]
-    cos_ab = np.abs(ax * bx + ay * by)  # |heading_a . heading_b| = |normal_a . normal_b|
-    sin_ab = np.abs(ax * by - ay * bx)  # |heading_a . normal_b| = |normal_a . heading_b|
-    # Gap along each axis: |delta . axis| minus both rectangles' half extents on it.
-    along_a = np.abs(dx * ax + dy * ay) - la - lb * cos_ab - wb * sin_ab
-    across_a = np.abs(dy * ax - dx * ay) - wa - lb * sin_ab - wb * cos_ab
-    along_b = np.abs(dx * bx + dy * by) - lb - la * cos_ab - wa * sin_ab
-    across_b = np.abs(dy * bx - dx * by) - wb - la * sin_ab - wa * cos_ab
-    return np.maximum(np.maximum(along_a, across_a), np.maximum(along_b, across_b))
+    half_a, half_b = 0.5 * np.asarray(size_a, dtype=float), 0.5 * np.asarray(size_b, dtype=float)
+    return separation_gaps(
+        _complex(xy_a),
+        _complex(dir_a),
+        half_a[:, 0],
+        half_a[:, 1],
+        _complex(xy_b),
+        _complex(dir_b),
+        half_b[:, 0],
+        half_b[:, 1],
+    )
+
+
+def rectangle_distances(
+    xy_a: NDArray[np.float64],
+    dir_a: NDArray[np.float64],
+    half_a: NDArray[np.float64],
+    xy_b: NDArray[np.float64],
+    dir_b: NDArray[np.float64],
+    half_b: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Return the Euclidean distances between pairs of oriented rectangles (0 where they meet).
+
+    Closed form, no polygons: two rectangles overlap iff no edge normal separates them (the
+    separating axis test); otherwise the closest pair of points has a corner of one of them
+    at one end, so the distance is the smallest of the eight corner-to-rectangle distances,
+    each a point-to-box distance in the other rectangle's own frame. The value equals
+    ``shapely.distance`` between the two polygons up to rounding (a few ulps of the
+    coordinates), not bit for bit.
+
+    Args:
+        xy_a: Centres of the first rectangles ``(m, 2)``.
+        dir_a: Their unit headings ``(m, 2)``.
+        half_a: Their half ``(length, width)`` ``(m, 2)``.
+        xy_b: Centres of the second rectangles ``(m, 2)``.
+        dir_b: Their unit headings ``(m, 2)``.
+        half_b: Their half ``(length, width)`` ``(m, 2)``.
+
+    Returns:
+        ``(m,)`` distances [m].
+
+    Example:
+        >>> east, north = np.array([[1.0, 0.0]]), np.array([[0.0, 1.0]])
+        >>> half = np.array([[2.0, 1.0]])
+        >>> rectangle_distances(np.zeros((1, 2)), east, half, np.array([[6.0, 0.0]]), north, half)
+        array([3.])
+    """
+    half_a, half_b = np.asarray(half_a, dtype=float), np.asarray(half_b, dtype=float)
+    return rectangle_gaps(
+        _complex(xy_a),
+        _complex(dir_a),
+        half_a[:, 0],
+        half_a[:, 1],
+        _complex(xy_b),
+        _complex(dir_b),
+        half_b[:, 0],
+        half_b[:, 1],
+    )
+
+
+def _complex(xy: ArrayLike) -> NDArray[np.complex128]:
+    """Return ``(..., 2)`` points as complex ``x + iy``, shape ``(...)`` (a view where it can)."""
+    return np.ascontiguousarray(xy, dtype=float).view(np.complex128)[..., 0]
+
+
+def separation_gaps(
+    z_a: NDArray[np.complex128],
+    u_a: NDArray[np.complex128],
+    length_a: NDArray[np.float64],
+    width_a: NDArray[np.float64],
+    z_b: NDArray[np.complex128],
+    u_b: NDArray[np.complex128],
+    length_b: NDArray[np.float64],
+    width_b: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Return the separating-axis gaps of pairs of rectangles in complex form (the hot path).
+
+    Centres ``z`` and unit headings ``u`` are complex numbers ``x + iy``; ``length`` and
+    ``width`` are HALF sizes. Multiplying by ``conj(u)`` rotates into a rectangle's frame, so
+    the other's centre and its turn there are one product each. Gap ``<= 0``: the rectangles
+    overlap; else it is a lower bound on their distance (:func:`separation_lower_bound`).
+    """
+    delta = z_b - z_a
+    back_a, back_b = u_a.conjugate(), u_b.conjugate()
+    turn = u_b * back_a
+    cos, sin = np.abs(turn.real), np.abs(turn.imag)
+    in_a = delta * back_a  # b's centre in a's frame
+    in_b = delta * back_b  # a's centre in b's frame (negated: the gaps take absolute values)
+    return np.maximum(
+        np.maximum(
+            np.abs(in_a.real) - length_a - length_b * cos - width_b * sin,
+            np.abs(in_a.imag) - width_a - length_b * sin - width_b * cos,
+        ),
+        np.maximum(
+            np.abs(in_b.real) - length_b - length_a * cos - width_a * sin,
+            np.abs(in_b.imag) - width_b - length_a * sin - width_a * cos,
+        ),
+    )
+
+
+_SIGNS = np.array([1.0 + 1.0j, 1.0 - 1.0j, -1.0 + 1.0j, -1.0 - 1.0j])  # the corners of a box
+
+
+def rectangle_gaps(
+    z_a: NDArray[np.complex128],
+    u_a: NDArray[np.complex128],
+    length_a: NDArray[np.float64],
+    width_a: NDArray[np.float64],
+    z_b: NDArray[np.complex128],
+    u_b: NDArray[np.complex128],
+    length_b: NDArray[np.float64],
+    width_b: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Return :func:`rectangle_distances` in the complex form of :func:`separation_gaps`."""
+    delta = z_b - z_a
+    back_a, back_b = u_a.conjugate(), u_b.conjugate()
+    turn = u_b * back_a
+    in_a, in_b = delta * back_a, delta * back_b
+    least = None
+    for centre, rotate, length, width, box_l, box_w in (
+        (in_a, turn, length_b, width_b, length_a, width_a),  # b's corners in a's frame
+        (in_b, turn.conjugate(), length_a, width_a, length_b, width_b),
+    ):
+        corners = centre[:, None] + (
+            (length[:, None] * _SIGNS.real + 1j * (width[:, None] * _SIGNS.imag)) * rotate[:, None]
+        )
+        out_x = np.maximum(np.abs(corners.real) - box_l[:, None], 0.0)
+        out_y = np.maximum(np.abs(corners.imag) - box_w[:, None], 0.0)
+        square = (out_x * out_x + out_y * out_y).min(axis=1)
+        least = square if least is None else np.minimum(least, square)
+    gap = separation_gaps(z_a, u_a, length_a, width_a, z_b, u_b, length_b, width_b)
+    return np.where(gap <= 0.0, 0.0, np.sqrt(least))
 
 
 def swept_areas(
@@ -248,3 +396,352 @@ def swept_footprints_batch(
         polygons[end - count : end] if count else empty
         for count, end in zip(counts, np.cumsum(counts), strict=True)
     ]
+
+
+@dataclass(frozen=True)
+class AreaRectangles:
+    """Rectangles that cover agents' swept areas, for closed-form distance bounds.
+
+    An agent's area (:func:`swept_areas` plus :func:`swept_footprints`) is, up to the slacks
+    below, the union of its rectangles: one per segment of its band's path piece (the segment
+    widened by the half width, flat ends: shapely's band of a single segment exactly) and its
+    curve footprints (exactly). For the distance ``D`` between two agents' areas and ``d``
+    between two of their rectangles ``p`` and ``q``:
+
+    - ``D >= min over all pairs of (d - grow_p - grow_q)``: a band reaches beyond its segment
+      rectangles only by its mitred joins, ``tan(theta / 2)`` half widths at a turn by
+      ``theta`` (a join past the mitre limit is cut within ``MITRE_LIMIT`` half widths of the
+      vertex), and by GEOS's buffer input simplification (1 % of the half width, allowed:
+      ``BUFFER_SLACK``);
+    - ``D <= d + shrink_p + shrink_q`` for any pair: a rectangle lies within its area but for
+      ``shrink``: 0 for a footprint and a single-segment band, ``BUFFER_SLACK`` half widths
+      for a band along collinear segments, and a whole half width (its centre line, which
+      the band contains unless it turns sharply) for a band that turns, where GEOS's joins
+      and caps of short segments may leave parts of the segment rectangles out.
+
+    These hold for bands that turn by at most 60 degrees at any vertex (roads sampled along
+    their curves; checked against GEOS on random curves, lanes and zigzags in
+    ``tests/test_fast_paths.py``); a sharper band is not ``exact``.
+
+    Attributes:
+        xy: Rectangle centres ``(k,)`` as complex numbers ``x + iy``.
+        direction: Unit headings ``(k,)``, complex.
+        length: Half lengths ``(k,)`` [m].
+        width: Half widths ``(k,)`` [m].
+        radius: Half diagonals ``(k,)`` (centre to corner) [m].
+        owner: Index of the agent of every rectangle ``(k,)``.
+        grow: How far the agent's area may reach beyond the rectangle ``(k,)`` [m].
+        shrink: How much of the rectangle the agent's area may miss ``(k,)`` [m].
+        exact: Per agent ``(n,)``, False where a band segment is too short to give its
+            direction or the band turns sharply (:attr:`AreaScan.sharp`): the bounds do not
+            hold there, measure that agent with shapely.
+    """
+
+    xy: NDArray[np.complex128]
+    direction: NDArray[np.complex128]
+    length: NDArray[np.float64]
+    width: NDArray[np.float64]
+    radius: NDArray[np.float64]
+    owner: NDArray[np.intp]
+    grow: NDArray[np.float64]
+    shrink: NDArray[np.float64]
+    exact: NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class _Band:
+    """A path's data for :func:`area_scans` and :func:`rectangles_of`.
+
+    Python lists for scalar look-ups, and the segments as rectangles' centres, headings and
+    half lengths for slicing.
+    """
+
+    stations: list[float]
+    x: list[float]
+    y: list[float]
+    dx: list[float]  # per vertex: its segment's direction (the last vertex: the last segment's)
+    dy: list[float]
+    turning: list[float]  # arc lengths of the turning vertices (Path.turning_stations)
+    wedge: list[float]  # per vertex: how far a mitred join there reaches [half widths]
+    bends: list[int]  # per vertex: how many non-collinear joins come before it
+    sharps: list[int]  # per vertex: how many sharp joins (SHARP_TURN) come before it
+    centre: NDArray[np.complex128]  # per segment: the midpoint
+    heading: NDArray[np.complex128]  # per segment: the unit direction
+    half: NDArray[np.float64]  # per segment: half its length
+
+
+def _band(path: Path) -> _Band:
+    """Return ``path``'s :class:`_Band`, built on first use and kept on the path."""
+    band = path.__dict__.get("_band")
+    if band is None:
+        points, heading = path._complex
+        cos, sin = path.joins[:, 0], path.joins[:, 1]
+        within = 1.0 + cos >= 2.0 / MITRE_LIMIT**2  # mitre ratio 1 / cos(theta / 2) <= the limit
+        wedge = np.where(within, sin / np.where(within, 1.0 + cos, 1.0), MITRE_LIMIT)
+        stations, x, y, dx, dy = path.lists
+        band = _Band(
+            stations=stations,
+            x=x,
+            y=y,
+            dx=dx,
+            dy=dy,
+            turning=path.turning_list,
+            wedge=wedge.tolist(),
+            bends=np.concatenate([[0], np.cumsum(1.0 - cos > _COLLINEAR)]).astype(int).tolist(),
+            sharps=np.concatenate([[0], np.cumsum(cos < SHARP_TURN)]).astype(int).tolist(),
+            centre=0.5 * (points[:-1] + points[1:]),
+            heading=heading[:-1],
+            half=0.5 * np.abs(points[1:] - points[:-1]),
+        )
+        path.__dict__["_band"] = band
+    return band
+
+
+def area_rectangles(
+    agents: Sequence[Agent],
+    lo: ArrayLike,
+    hi: ArrayLike,
+    margin: float = 0.0,
+    spacing: float = CURVE_SPACING,
+) -> AreaRectangles:
+    """Return the rectangles covering every agent's area over ``[lo, hi]`` (see the class).
+
+    The band segments are those of the path piece :func:`swept_areas` buffers and the curve
+    footprints those of :func:`swept_footprints_batch` (the same centres, to rounding,
+    duplicates kept), so the bounds are about the areas of
+    :attr:`rs_gym.ShadowingResult.area_parts`. The per-agent work is scalar Python
+    (:func:`area_scans`); a piece's inner segments are slices of its path's segments, built
+    once per path, and the curve footprints are placed for all agents in one gather.
+
+    Args:
+        agents: The agents.
+        lo: ``(n,)`` start of each centre interval [m].
+        hi: ``(n,)`` end of each centre interval [m], ``hi >= lo``.
+        margin: Extra safety margin [m], >= 0.
+        spacing: Largest distance between the curve footprints' centres [m].
+
+    Returns:
+        The :class:`AreaRectangles`.
+    """
+    return rectangles_of(agents, area_scans(agents, lo, hi, margin, spacing))
+
+
+class AreaScan(NamedTuple):
+    """One agent's area in a few numbers (:func:`area_scans`), for a cheap cull and its rectangles.
+
+    Attributes:
+        tail: The band's path piece starts here (complex ``x + iy``).
+        head: And ends here.
+        first: Its inner vertices are the path's vertices ``first ... stop - 1``.
+        stop: See ``first``.
+        grown: Half length of its curve footprints (half the length plus the margin) [m].
+        width: Half width of its band and footprints (plus the margin) [m].
+        grow: How far the band may reach beyond its segment rectangles [m].
+        shrink: How much of its segment rectangles the band may miss [m].
+        box: ``(x_min, y_min, x_max, y_max)`` that contains the whole area.
+        curve: ``(from, to, count, lo, hi)`` of the curve footprints' centres (``count``
+            from ``from`` to ``to``, and ``lo``, ``hi``), or None.
+        sharp: The piece turns by more than 60 degrees at a vertex (``SHARP_TURN``), where
+            GEOS's buffer leaves even parts of the centre line out: no bounds from its
+            rectangles (measure it with shapely).
+    """
+
+    tail: complex
+    head: complex
+    first: int
+    stop: int
+    grown: float
+    width: float
+    grow: float
+    shrink: float
+    box: tuple[float, float, float, float]
+    curve: tuple[float, float, int, float, float] | None
+    sharp: bool
+
+
+def area_scans(
+    agents: Sequence[Agent],
+    lo: ArrayLike,
+    hi: ArrayLike,
+    margin: float = 0.0,
+    spacing: float = CURVE_SPACING,
+) -> list[AreaScan]:
+    """Return every agent's :class:`AreaScan` over ``[lo, hi]``: scalar Python, no numpy calls.
+
+    The box holds the band (a single segment's rectangle exactly; else the piece's vertices
+    padded by how far the mitred joins and the buffer slack reach) and the curve footprints
+    (centres on the piece, padded by their half diagonal).
+    """
+    scans = []
+    bisect_left, bisect_right, hypot, ceil = (
+        bisect.bisect_left,
+        bisect.bisect_right,
+        math.hypot,
+        math.ceil,
+    )
+    for agent, low, high in zip(
+        agents,
+        np.asarray(lo, dtype=float).tolist(),
+        np.asarray(hi, dtype=float).tolist(),
+        strict=True,
+    ):
+        band = agent.path.__dict__.get("_band") or _band(agent.path)
+        stations, px, py, dx, dy = band.stations, band.x, band.y, band.dx, band.dy
+        half = 0.5 * agent.length
+        grown = half + margin
+        width = 0.5 * agent.width + margin
+        start, end = low - grown, high + grown
+        top = len(stations) - 2  # the last segment
+        i = bisect_right(stations, start)  # the piece's inner vertices: i ... stop - 1
+        stop = bisect_left(stations, end)
+        g = i - 1 if 0 < i <= top else (0 if i <= 0 else top)  # the segment of `start`
+        off = start - stations[g]  # (as Path.position)
+        ax, ay = px[g] + off * dx[g], py[g] + off * dy[g]
+        g = bisect_right(stations, end) - 1
+        g = g if 0 <= g <= top else (0 if g < 0 else top)
+        off = end - stations[g]
+        bx, by = px[g] + off * dx[g], py[g] + off * dy[g]
+        sharp = False
+        if stop <= i:  # one segment: the band is exactly this rectangle
+            grow = shrink = 0.0
+            ux, uy = bx - ax, by - ay
+            norm = hypot(ux, uy)
+            ox, oy = (
+                (width * abs(uy) / norm, width * abs(ux) / norm) if norm > 0.0 else (width, width)
+            )
+            x0, x1 = (ax, bx) if ax < bx else (bx, ax)
+            y0, y1 = (ay, by) if ay < by else (by, ay)
+        else:  # its vertices, and how far the joins reach out of them
+            reach = max(band.wedge[i:stop])
+            grow = width * (reach + BUFFER_SLACK)
+            straight = band.bends[stop] == band.bends[i]
+            shrink = width * (BUFFER_SLACK if straight else 1.0)
+            sharp = band.sharps[stop] != band.sharps[i]
+            xs, ys = px[i:stop], py[i:stop]
+            x0, x1 = min(ax, bx, min(xs)), max(ax, bx, max(xs))
+            y0, y1 = min(ay, by, min(ys)), max(ay, by, max(ys))
+            ox = oy = width + grow
+        curve = None
+        turning = band.turning  # curve footprints, as _curve_centres
+        if turning:
+            a = bisect_left(turning, low - half)
+            b = bisect_right(turning, high + half)
+            if b > a:
+                near, far = max(low, turning[a] - half), min(high, turning[b - 1] + half)
+                curve = (near, far, max(2, ceil((far - near) / spacing) + 1), low, high)
+                pad = 0.5 * hypot(agent.length + 2.0 * margin, agent.width + 2.0 * margin)
+                ox, oy = max(ox, pad), max(oy, pad)  # footprints centred on the piece
+        scans.append(
+            AreaScan(
+                complex(ax, ay),
+                complex(bx, by),
+                i,
+                stop,
+                grown,
+                width,
+                grow,
+                shrink,
+                (x0 - ox, y0 - oy, x1 + ox, y1 + oy),
+                curve,
+                sharp,
+            )
+        )
+    return scans
+
+
+def rectangles_of(agents: Sequence[Agent], scans: Sequence[AreaScan]) -> AreaRectangles:
+    """Return the :class:`AreaRectangles` of ``agents`` from their :func:`area_scans`."""
+    n = len(agents)
+    # Rectangles from Python numbers: (centre, heading, half length, half width, owner, grow,
+    # shrink); and slices of the paths' segments with their owner's half width, grow, shrink.
+    single: list[tuple[complex, complex, float, float, int, float, float]] = []
+    inner_centre, inner_heading, inner_half = [], [], []
+    inner_info: list[tuple[float, int, int, float, float]] = []  # width, owner, count, grow, shrink
+    arcs, rows = [], []
+    curve_info: list[tuple[float, float, int, int]] = []  # half length, width, owner, count
+    exact = np.ones(n, dtype=bool)
+    for k, (agent, scan) in enumerate(zip(agents, scans, strict=True)):
+        path = agent.path
+        tail, head, i, stop, grown, width, grow, shrink, _, curve, sharp = scan
+        if sharp:
+            exact[k] = False
+        if stop <= i:  # one segment: the band is exactly its rectangle
+            pieces: list[tuple[complex, complex]] = [(tail, head)]
+        elif stop - i <= _FEW_VERTICES:  # a few segments: as Python numbers too
+            band = _band(path)
+            corners = [tail, *map(complex, band.x[i:stop], band.y[i:stop]), head]
+            pieces = list(itertools.pairwise(corners))
+        else:
+            band = _band(path)
+            first, last = complex(band.x[i], band.y[i]), complex(band.x[stop - 1], band.y[stop - 1])
+            pieces = [(tail, first), (last, head)]
+            inner_centre.append(band.centre[i : stop - 1])
+            inner_heading.append(band.heading[i : stop - 1])
+            inner_half.append(band.half[i : stop - 1])
+            inner_info.append((width, k, stop - 1 - i, grow, shrink))
+        for a, b in pieces:
+            delta = b - a
+            length = abs(delta)
+            if length < _DEGENERATE:
+                exact[k] = False
+                length = 1.0
+            single.append((0.5 * (a + b), delta / length, 0.5 * length, width, k, grow, shrink))
+        if curve is not None:
+            near, far, count, low, high = curve
+            arc = np.arange(count + 2) * ((far - near) / (count - 1)) + near  # np.linspace
+            arc[count - 1 :] = (far, low, high)
+            arcs.append(arc)
+            rows.append(path._segment(arc) + path_rows(path))  # Path.pose's segments
+            curve_info.append((grown, width, k, count + 2))
+    table = np.array(single)  # complex: (centre, heading, half length, half width, owner, ...)
+    real = table.real
+    parts = [
+        (
+            table[:, 0],
+            table[:, 1],
+            real[:, 2],
+            real[:, 3],
+            real[:, 4].astype(np.intp),
+            real[:, 5],
+            real[:, 6],
+        )
+    ]
+    if inner_info:
+        w, o, c, g, sh = (np.array(column) for column in zip(*inner_info, strict=True))
+        parts.append(
+            (
+                np.concatenate(inner_centre),
+                np.concatenate(inner_heading),
+                np.concatenate(inner_half),
+                np.repeat(w, c),
+                np.repeat(o, c),
+                np.repeat(g, c),
+                np.repeat(sh, c),
+            )
+        )
+    if curve_info:  # Path.pose of every footprint centre at once, in complex numbers
+        arc, seg = np.concatenate(arcs), np.concatenate(rows)
+        unit = _REGISTRY.directions[seg]
+        centres = _REGISTRY.points[seg] + (arc - _REGISTRY.stations[seg]) * unit
+        h, w, o, c = (np.array(column) for column in zip(*curve_info, strict=True))
+        zeros = np.zeros(len(arc))
+        parts.append(
+            (centres, unit, np.repeat(h, c), np.repeat(w, c), np.repeat(o, c), zeros, zeros)
+        )
+    if len(parts) > 1:
+        centre, heading, length, width, owner, grow, shrink = (
+            np.concatenate(column) for column in zip(*parts, strict=True)
+        )
+    else:
+        centre, heading, length, width, owner, grow, shrink = parts[0]
+    return AreaRectangles(
+        xy=centre,
+        direction=heading,
+        length=length,
+        width=width,
+        radius=np.hypot(length, width),
+        owner=owner,
+        grow=grow,
+        shrink=shrink,
+        exact=exact,
+    )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from functools import cached_property
 
 import numpy as np
@@ -83,6 +84,60 @@ class Path:
         """Total arc length [m]."""
         return float(self._stations[-1])
 
+    @property
+    def directions(self) -> NDArray[np.float64]:
+        """Unit direction of every segment, ``(N - 1, 2)`` (read-only)."""
+        return self._dirs
+
+    @cached_property
+    def joins(self) -> NDArray[np.float64]:
+        """``(cos, |sin|)`` of the turn at every vertex, ``(N, 2)``; ``(1, 0)`` at both ends.
+
+        The turn between the segments before and after an inner vertex (dot and absolute cross
+        product of their directions), built once.
+        """
+        joins = np.zeros((len(self._points), 2))
+        joins[:, 0] = 1.0
+        before, after = self._dirs[:-1], self._dirs[1:]
+        joins[1:-1, 0] = before[:, 0] * after[:, 0] + before[:, 1] * after[:, 1]
+        joins[1:-1, 1] = np.abs(before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0])
+        joins.setflags(write=False)
+        return joins
+
+    @property
+    def turning_stations(self) -> NDArray[np.float64]:
+        """Arc lengths of the turning vertices (see :meth:`turning_span`), increasing."""
+        return self._turning_stations
+
+    @cached_property
+    def lists(self) -> tuple[list[float], list[float], list[float], list[float], list[float]]:
+        """``(stations, x, y, dx, dy)`` as Python lists, built once.
+
+        For scalar queries in Python (``bisect`` on the stations, then the same arithmetic as
+        :meth:`position`), which beat numpy calls on one value.
+        """
+        d = np.concatenate([self._dirs, self._dirs[-1:]])  # the last vertex: its segment's
+        return (
+            self._stations.tolist(),
+            self._points[:, 0].tolist(),
+            self._points[:, 1].tolist(),
+            d[:, 0].tolist(),
+            d[:, 1].tolist(),
+        )
+
+    @cached_property
+    def _complex(self) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+        # Vertices and segment directions (the last vertex repeats the last) as x + iy: the
+        # same bits, reinterpreted (no arithmetic, so even the signs of zeros are kept).
+        points = np.ascontiguousarray(self._points).view(np.complex128)[:, 0]
+        directions = np.concatenate([self._dirs, self._dirs[-1:]]).view(np.complex128)[:, 0]
+        return points, directions
+
+    @cached_property
+    def turning_list(self) -> list[float]:
+        """:attr:`turning_stations` as a Python list, built once."""
+        return self._turning_stations.tolist()
+
     @cached_property
     def line(self) -> shapely.LineString:
         """The path as a shapely ``LineString`` (built once)."""
@@ -112,7 +167,7 @@ class Path:
         # The segment containing l, clamped to the end segments beyond the ends: the number of
         # inner vertices at or before l. Equal to clip(searchsorted(stations, l, "right") - 1,
         # 0, n_segments - 1) (the stations increase strictly), without np.clip's overhead.
-        return np.searchsorted(self._inner_stations, l_arr, side="right")
+        return self._inner_stations.searchsorted(l_arr, side="right")
 
     def position(self, l: ArrayLike) -> NDArray[np.float64]:  # noqa: E741
         """Return the point at arc length ``l``.
@@ -218,6 +273,66 @@ class Path:
         Returns:
             ``(M, 2)`` vertices, M >= 2 (two equal points when ``start == end``).
         """
-        inner = (self._stations > start) & (self._stations < end)
+        stations = self._stations
+        first = stations.searchsorted(start, "right")  # the vertices strictly inside
+        stop = stations.searchsorted(end, "left")
         ends = self.position(np.array([start, end]))
-        return np.concatenate([ends[:1], self._points[inner], ends[1:]])
+        return np.concatenate([ends[:1], self._points[first:stop], ends[1:]])
+
+
+class _Registry:
+    """Every path's vertices, directions and stations laid end to end (see :func:`path_rows`).
+
+    One gather then serves many agents on different paths. Paths are added on first use and
+    keep their rows; past ``_REGISTRY_LIMIT`` rows the registry starts afresh (a new
+    generation) and paths add themselves again when next used.
+    """
+
+    def __init__(self) -> None:
+        self.points = np.empty(0, dtype=np.complex128)
+        self.directions = np.empty(0, dtype=np.complex128)
+        self.stations = np.empty(0)
+        self.size = 0
+        self.generation = object()  # a new token per generation (a pickled copy never matches)
+        self.lock = threading.Lock()
+
+    def add(self, path: Path) -> int:
+        """Append ``path`` and return its first row."""
+        points, directions = path._complex
+        count = len(points)
+        with self.lock:
+            if self.size + count > _REGISTRY_LIMIT:
+                self.size, self.generation = 0, object()
+            end = self.size + count
+            if end > len(self.points):
+                capacity = max(2 * len(self.points), end, 1024)
+                for name in ("points", "directions", "stations"):
+                    old = getattr(self, name)
+                    new = np.empty(capacity, dtype=old.dtype)
+                    new[: self.size] = old[: self.size]
+                    setattr(self, name, new)
+            row = self.size
+            self.points[row:end] = points
+            self.directions[row:end] = directions
+            self.stations[row:end] = path.stations
+            self.size = end
+            path._rows = (self.generation, row)
+            return row
+
+
+_REGISTRY_LIMIT = 1 << 20  # rows (16 + 16 + 8 bytes each): about 40 MB at most
+_REGISTRY = _Registry()
+
+
+def path_rows(path: Path) -> int:
+    """Return the registry row of ``path``'s first vertex (adding the path on first use).
+
+    After the rows of all the paths of a computation are known, ``_REGISTRY.points[row + k]``
+    is vertex ``k`` of that path (complex ``x + iy``), ``_REGISTRY.directions[row + k]`` the
+    direction of its segment ``k`` (the last row repeats the last segment's) and
+    ``_REGISTRY.stations[row + k]`` its arc length: the same numbers as the path's own arrays.
+    """
+    rows = path.__dict__.get("_rows")
+    if rows is not None and rows[0] is _REGISTRY.generation:
+        return rows[1]
+    return _REGISTRY.add(path)

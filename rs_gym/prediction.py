@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rs_gym._validation import check_positive
 from rs_gym.agent import Agent
+from rs_gym.path import _REGISTRY, Path, path_rows
 
 __all__ = ["predict_arclength", "predict_poses", "time_grid"]
 
@@ -60,6 +61,9 @@ def predict_poses(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Predict every agent at constant speed along its own path.
 
+    One segment look-up per distinct path for all of its agents, then the arithmetic of
+    :meth:`rs_gym.Path.pose` (the same numbers as agent by agent).
+
     Args:
         agents: The agents to predict.
         times: ``(T,)`` prediction times [s].
@@ -74,8 +78,23 @@ def predict_poses(
         arclength = predict_arclength(agents, times)
     else:
         arclength = np.asarray(arclength, dtype=float)
-    xy = np.empty((*arclength.shape, 2))
-    direction = np.empty((*arclength.shape, 2))
+    members: dict[Path, list[int]] = {}
     for k, agent in enumerate(agents):
-        xy[k], direction[k] = agent.path.pose(arclength[k])
+        members.setdefault(agent.path, []).append(k)
+    # Every (agent, time)'s segment as a registry row, then one gather for all paths.
+    seg = np.empty(arclength.shape, dtype=np.intp)
+    for path, rows in members.items():
+        at = rows[0] if len(rows) == 1 else np.array(rows)
+        seg[at] = path._segment(arclength[at]) + path_rows(path)
+    registry = _REGISTRY
+    vertex, unit = registry.points[seg], registry.directions[seg]
+    # The arithmetic of Path.pose (the same numbers), coordinate by coordinate; centres and
+    # headings as x + iy, the same memory as (..., 2) arrays of x, y.
+    offset = arclength - registry.stations[seg]
+    centre = np.empty(arclength.shape, dtype=np.complex128)
+    centre.real = vertex.real + offset * unit.real
+    centre.imag = vertex.imag + offset * unit.imag
+    heading = unit
+    xy = centre.view(np.float64).reshape(*arclength.shape, 2)
+    direction = heading.view(np.float64).reshape(*arclength.shape, 2)
     return arclength, xy, direction

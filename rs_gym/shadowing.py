@@ -22,14 +22,23 @@ keep the hypotheses they have in the scene (a queued agent may still pull away a
 holds it back is the agent it waits for, so it is shadowed). Where neither area is cut by a
 third agent the areas are the same as in the scene, so no geometry is built; otherwise the two
 alone areas are measured once.
+
+Speed (what a call pays for): the overlap check decides in closed form where it can
+(:func:`_areas_near`: boxes, then rectangle bounds from :func:`rs_gym.footprint.area_rectangles`)
+and measures the exact shapely areas only where the bounds cannot decide; the results are the
+same as measuring every area with shapely. What only explanations need is worked out on first
+access: the reasons, the areas' distances and polygons (:attr:`ShadowingResult.areas`) and, in
+scenes with many colliding pairs, the collision point objects. A filter call that only needs
+``filtered`` / ``relevant`` (the planner's input, the gymnasium wrapper) pays for none of them.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache, cached_property
+from typing import Any, TypeVar
 
 import numpy as np
 import shapely
@@ -37,8 +46,17 @@ import shapely
 from rs_gym.agent import Agent, check_agents
 from rs_gym.behaviour import HypothesisRows
 from rs_gym.config import ShadowingConfig
-from rs_gym.encounter import CollisionPoint, Encounter, collision_encounters
-from rs_gym.footprint import half_diagonal, swept_areas, swept_footprints_batch
+from rs_gym.encounter import CollisionPoint, Encounter, _collide, collision_encounters
+from rs_gym.footprint import (
+    AreaScan,
+    area_scans,
+    half_diagonal,
+    rectangle_gaps,
+    rectangles_of,
+    separation_gaps,
+    swept_areas,
+    swept_footprints_batch,
+)
 from rs_gym.reachability import (
     collision_points_by_agent,
     expire_shadows,
@@ -49,6 +67,55 @@ from rs_gym.reachability import (
 __all__ = ["REASONS", "ShadowingResult", "risk_shadowing"]
 
 REASONS = ("relevant", "shadowed", "out_of_reach")  # values of ShadowingResult.reason
+_SLACK = 1e-9  # x (1 + largest |coordinate|) [m]: rounding allowance of the closed-form bounds
+_FEW_ENCOUNTERS = 4  # up to this many colliding pairs, build the points (cheaper than arrays)
+
+_V = TypeVar("_V")
+
+
+class _Lazy(Mapping[str, _V]):
+    """A read-only mapping built on first use (a field of :class:`ShadowingResult`).
+
+    Reads, ``len``, iteration, ``==`` (with any mapping) and ``repr`` behave as the dict it
+    builds; a copy or a pickle is that plain dict.
+    """
+
+    __slots__ = ("_build", "_data")
+
+    def __init__(self, build: Callable[[], dict[str, _V]]) -> None:
+        self._build: Callable[[], dict[str, _V]] | None = build
+        self._data: dict[str, _V] | None = None
+
+    def _get(self) -> dict[str, _V]:
+        if self._data is None:
+            assert self._build is not None
+            self._data, self._build = self._build(), None
+        return self._data
+
+    def __getitem__(self, key: str) -> _V:
+        return self._get()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._get())
+
+    def __len__(self) -> int:
+        return len(self._get())
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._get()
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, _Lazy):
+            other = other._get()
+        return self._get() == other if isinstance(other, Mapping) else NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]  # a mapping, like dict
+
+    def __repr__(self) -> str:
+        return repr(self._get())
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return dict, (self._get(),)
 
 
 @dataclass(frozen=True)
@@ -61,21 +128,30 @@ class ShadowingResult:
         relevant: Ids of the other agents to keep for the planner, in input order.
         reachability: 1-D reachability interval ``(lo, hi)`` along its own path of every agent,
             ego included [m].
-        collision_points: Every agent's collision points, sorted along its path.
+        collision_points: Every agent's collision points, sorted along its path (in scenes
+            with many colliding pairs built on first access: the intervals come from arrays).
         blocked_by: Per agent, the id whose collision point ends its reachability area (None:
             the area ends at the prediction horizon).
         distances: Per other agent, the distance between its 2-D reachability area and the
-            ego's [m]; filtered iff ``>= d_thr``.
+            ego's [m] (shapely); filtered iff ``>= d_thr``. Where the areas' bands are far
+            enough apart to prove this, the bands' distance. Measured on first access (the
+            filter decides with closed-form bounds, module docstring).
         area_parts: Per agent, the pieces whose union is its 2-D reachability area: the band
             swept along its path and, where the path curves, the footprints that stick out of
-            it (:mod:`rs_gym.footprint`); the overlap check measures distances between them.
+            it (:mod:`rs_gym.footprint`); exact shapely polygons, built on first access.
         config: The settings used.
         cleared: With ``config.expiring_shadows``: ``{agent id: (blocker id, t_clear)}`` for
             every agent whose first collision point did not end its area because the blocker
             leaves its way at ``t_clear`` [s] (:func:`rs_gym.reachability.expire_shadows`).
         reason: Per other agent, in input order: ``"relevant"``, ``"shadowed"`` (filtered,
             but relevant if it were alone with the ego) or ``"out_of_reach"`` (filtered even
-            alone with the ego); see the module docstring.
+            alone with the ego); see the module docstring. Worked out on first access (a
+            filter call that only needs ``filtered`` does not pay for it).
+
+    ``distances``, ``area_parts``, ``reason`` and (with many colliding pairs)
+    ``collision_points`` are read-only mappings that behave as dicts (reads, iteration,
+    ``==``, ``repr``; a copy or pickle is a plain dict); ``==`` and ``repr`` of the result
+    build them.
     """
 
     ego: str
@@ -84,11 +160,11 @@ class ShadowingResult:
     reachability: dict[str, tuple[float, float]]
     collision_points: dict[str, tuple[CollisionPoint, ...]]
     blocked_by: dict[str, str | None]
-    distances: dict[str, float]
-    area_parts: dict[str, tuple[shapely.Polygon, ...]] = field(repr=False, compare=False)
+    distances: Mapping[str, float]
+    area_parts: Mapping[str, tuple[shapely.Polygon, ...]] = field(repr=False, compare=False)
     config: ShadowingConfig = field(default_factory=ShadowingConfig)
     cleared: dict[str, tuple[str, float]] = field(default_factory=dict)
-    reason: dict[str, str] = field(default_factory=dict)
+    reason: Mapping[str, str] = field(default_factory=dict)
 
     @property
     def shadowed(self) -> tuple[str, ...]:
@@ -193,35 +269,68 @@ def risk_shadowing(
     others = check_agents(ego, others)
     agents = (ego, *others)
     rows = None
+    points: Mapping[str, tuple[CollisionPoint, ...]]
     if config.behaviour is None:
-        encounters = collision_encounters(agents, config)
+        colliding = _collide(agents, config)
+        encounters: Callable[[], Sequence[Encounter]] = colliding.encounters
+        if config.expiring_shadows or len(colliding) <= _FEW_ENCOUNTERS:
+            lo, hi, blocked_by, cleared, points = _intervals(agents, encounters(), config)
+        else:  # the intervals from the arrays; the points only when asked for
+            lo, hi, blocked_by = colliding.first_points(config.horizon, config.rear_end)
+            cleared = {}
+            points = _Lazy(lambda: collision_points_by_agent(agents, encounters(), config.rear_end))
     else:
         rows = config.behaviour.rows(agents, fixed=1, d_thr=config.d_thr)
         row_agents = [
             dataclasses.replace(agents[k], id=key)
             for k, key in zip(rows.owner.tolist(), rows.ids, strict=True)
         ]
-        encounters = collision_encounters(
+        found = collision_encounters(
             row_agents, config, arclength=rows.arclength(config.times), groups=rows.owner
         )
-    lo, hi, blocked_by, cleared, points = _intervals(agents, encounters, config, rows)
-    parts = _area_parts(agents, lo, hi, config.margin)
-    gaps = _area_gaps(agents, parts, config)
-    far = gaps >= config.d_thr
-    reason = _reasons(agents, encounters, hi, far, config, parts, rows)
-    return ShadowingResult(
+        encounters = lambda: found  # noqa: E731
+        lo, hi, blocked_by, cleared, points = _intervals(agents, found, config, rows)
+    far = ~_areas_near(agents, lo, hi, config)
+    geometry = _Geometry(agents, lo, hi, config)
+    ids = [a.id for a in agents]
+    out = far.tolist()
+    result = ShadowingResult(
         ego=ego.id,
-        filtered=tuple(a.id for a, out in zip(others, far, strict=True) if out),
-        relevant=tuple(a.id for a, out in zip(others, far, strict=True) if not out),
-        reachability={a.id: (float(lo[k]), float(hi[k])) for k, a in enumerate(agents)},
+        filtered=tuple(key for key, gone in zip(ids[1:], out, strict=True) if gone),
+        relevant=tuple(key for key, gone in zip(ids[1:], out, strict=True) if not gone),
+        reachability=dict(zip(ids, zip(lo.tolist(), hi.tolist(), strict=True), strict=True)),
         collision_points=points,
-        blocked_by={a.id: blocked_by[k] for k, a in enumerate(agents)},
-        distances={a.id: float(gap) for a, gap in zip(others, gaps, strict=True)},
-        area_parts={a.id: parts[k] for k, a in enumerate(agents)},
+        blocked_by=dict(zip(ids, blocked_by, strict=True)),
+        distances=_Lazy(geometry.distances),
+        area_parts=_Lazy(geometry.parts_by_id),
         config=config,
         cleared=cleared,
-        reason=reason,
+        reason=_Lazy(lambda: _reasons(agents, encounters(), hi, far, config, rows)),
     )
+    return result
+
+
+class _Geometry:
+    """The exact shapely areas of one filter call and their distances, built when asked."""
+
+    def __init__(
+        self, agents: Sequence[Agent], lo: np.ndarray, hi: np.ndarray, config: ShadowingConfig
+    ) -> None:
+        self.agents, self.lo, self.hi, self.config = agents, lo, hi, config
+
+    @cached_property
+    def parts(self) -> list[tuple[shapely.Polygon, ...]]:
+        """Every agent's area pieces (:func:`_area_parts`)."""
+        return _area_parts(self.agents, self.lo, self.hi, self.config.margin)
+
+    def parts_by_id(self) -> dict[str, tuple[shapely.Polygon, ...]]:
+        """Return :attr:`parts` keyed by agent id."""
+        return {a.id: self.parts[k] for k, a in enumerate(self.agents)}
+
+    def distances(self) -> dict[str, float]:
+        """Return every other agent's distance to the ego's area (:func:`_area_gaps`)."""
+        gaps = _area_gaps(self.agents, self.parts, self.config)
+        return {a.id: float(gap) for a, gap in zip(self.agents[1:], gaps, strict=True)}
 
 
 def _intervals(
@@ -260,7 +369,6 @@ def _reasons(
     hi: np.ndarray,
     far: np.ndarray,
     config: ShadowingConfig,
-    parts: list[tuple[shapely.Polygon, ...]],
     rows: HypothesisRows | None = None,
 ) -> dict[str, str]:
     """Return every other agent's reason: relevant, shadowed or out of reach.
@@ -268,7 +376,8 @@ def _reasons(
     A filtered agent is shadowed iff, alone with the ego (only their mutual encounter, the
     same rules), the two areas come within ``d_thr``. Alone, areas only get longer; where
     both alone intervals equal the scene's, the areas are the same and the agent is out of
-    reach without any geometry.
+    reach without any geometry. The others are measured with :func:`_areas_near`, grouped by
+    the ego's alone end (most share one: the ego's free end or its scene end).
     """
     ego = agents[0]
     with_ego: dict[int, list[Encounter]] = {}
@@ -284,10 +393,6 @@ def _reasons(
             if 0 in (a, b):
                 with_ego.setdefault(b if a == 0 else a, []).append(e)
     reason: dict[str, str] = {}
-    # Filtered agents whose alone areas differ from the scene's, grouped by the ego's alone
-    # end (most share one: the ego's free end or its scene end), so that each group's
-    # distances are one vectorised call; an agent's own alone area reuses its scene parts
-    # where its interval is unchanged.
     groups: dict[float, list[tuple[int, float]]] = {}
     for k, agent in enumerate(agents[1:], start=1):
         if not far[k - 1]:
@@ -297,77 +402,126 @@ def _reasons(
         mutual = with_ego.get(k, [])
         pair_rows = None if rows is None else rows.restrict([0, k])
         _, hi2, *_ = _intervals(pair, mutual, config, pair_rows)
-        if hi2[0] == hi[0] and hi2[1] == hi[k]:
-            reason[agent.id] = "out_of_reach"
-            continue
-        reason[agent.id] = "out_of_reach"  # until its alone areas are measured below
-        groups.setdefault(float(hi2[0]), []).append((k, float(hi2[1])))
-    # A cheap exact prune first: an area lies within its box (below); boxes at least d_thr
-    # apart prove the alone areas apart (out of reach) without building them.
-    ego_boxes = {end: _area_box(ego, ego.s, end, config.margin) for end in groups}
-    for ego_end in list(groups):
-        near = [
-            (k, end)
-            for k, end in groups[ego_end]
-            if _box_gap(ego_boxes[ego_end], _area_box(agents[k], agents[k].s, end, config.margin))
-            < config.d_thr
-        ]
-        if near:
-            groups[ego_end] = near
-        else:
-            del groups[ego_end]
-    if not groups:
-        return reason
-    ends = {k: end for members in groups.values() for k, end in members}
-    redo = [k for k in sorted(ends) if ends[k] != hi[k]]
-    fresh: dict[int, tuple[shapely.Polygon, ...]] = {}
-    if redo:
-        start = np.array([agents[k].s for k in redo], dtype=float)
-        end = np.array([ends[k] for k in redo])
-        fresh = dict(
-            zip(
-                redo, _area_parts([agents[k] for k in redo], start, end, config.margin), strict=True
-            )
-        )
+        reason[agent.id] = "out_of_reach"  # unless its alone areas meet below
+        if hi2[0] != hi[0] or hi2[1] != hi[k]:
+            groups.setdefault(float(hi2[0]), []).append((k, float(hi2[1])))
     for ego_end, members in groups.items():
-        ego_parts = (
-            parts[0]
-            if ego_end == hi[0]
-            else _area_parts([ego], np.array([ego.s]), np.array([ego_end]), config.margin)[0]
-        )
         scene = [ego, *(agents[k] for k, _ in members)]
-        own = [fresh[k] if end != hi[k] else parts[k] for k, end in members]
-        gaps = _area_gaps(scene, [ego_parts, *own], config)
-        for (k, _), gap in zip(members, gaps, strict=True):
-            if gap < config.d_thr:
+        lo = np.array([a.s for a in scene])
+        ends = np.array([ego_end, *(end for _, end in members)])
+        for (k, _), near in zip(members, _areas_near(scene, lo, ends, config), strict=True):
+            if near:
                 reason[agents[k].id] = "shadowed"
     return reason
 
 
-_MITRE_LIMIT = 5.0  # shapely.buffer's default: a mitred join reaches at most this x the width
+def _areas_near(
+    agents: Sequence[Agent], lo: np.ndarray, hi: np.ndarray, config: ShadowingConfig
+) -> np.ndarray:
+    """Return per other agent (``agents[1:]``) whether its area comes within ``d_thr`` of the ego's.
 
+    Exactly ``_area_gaps(...) < d_thr`` on the shapely areas of ``[lo, hi]``, decided where
+    it can be in closed form (:func:`rs_gym.footprint.area_rectangles`): the distance between
+    two areas is the least distance between their pieces, so with ``d`` the distance between
+    a rectangle ``p`` of the ego and a rectangle ``q`` of the agent,
+    ``min (d - grow_p - grow_q) >= d_thr`` proves the areas apart and
+    ``min (d + shrink_p + shrink_q) < d_thr`` proves them near (each with a rounding
+    allowance). In three rounds, each on what the previous one left open:
 
-def _area_box(agent: Agent, lo: float, hi: float, margin: float) -> np.ndarray:
-    """Return ``(xmin, ymin, xmax, ymax)`` containing the agent's area over ``[lo, hi]``.
+    1. an area lies within the box of :func:`rs_gym.footprint.area_scans` (the band's
+       rectangle, or its piece's vertices padded by the mitred joins' reach, and the curve
+       footprints' centres padded by their half diagonal): boxes ``d_thr`` apart prove the
+       areas apart, without any numpy call;
+    2. rectangle pairs: the separating-axis gap (at most ``d``) for the lower bound, and 0
+       where it shows an overlap for the upper one;
+    3. the exact rectangle distances.
 
-    The band is the path piece ``[lo - length/2 - margin, hi + length/2 + margin]`` buffered by
-    ``width/2 + margin`` with mitred joins (reaching at most ``_MITRE_LIMIT`` times that), and
-    a curve footprint lies within its half diagonal (+ margin) of a centre on ``[lo, hi]``.
+    Only an agent that none decides (an area ending within a few centimetres of ``d_thr``
+    from the ego's, or next to a band that turns) is measured with shapely, as
+    :func:`_area_gaps` always did.
     """
-    extra = 0.5 * agent.length + margin
-    points = agent.path.piece(lo - extra, hi + extra)
-    pad = max(
-        _MITRE_LIMIT * (0.5 * agent.width + margin),
-        float(half_diagonal(agent.length, agent.width)) + margin,
+    n = len(agents)
+    if n < 2:
+        return np.zeros(0, dtype=bool)
+    d_thr = config.d_thr
+    scans = area_scans(agents, lo, hi, config.margin)
+    ex0, ey0, ex1, ey1 = scans[0].box
+    scale = max(abs(ex0), abs(ey0), abs(ex1), abs(ey1))
+    ask = []
+    for k, scan in enumerate(scans[1:], start=1):
+        x0, y0, x1, y1 = scan.box
+        gx, gy = max(0.0, x0 - ex1, ex0 - x1), max(0.0, y0 - ey1, ey0 - y1)
+        scale = max(scale, abs(x0), abs(y0), abs(x1), abs(y1))
+        if gx * gx + gy * gy < (d_thr + _SLACK * (1.0 + scale)) ** 2:  # else: boxes apart
+            ask.append(k)
+    near = np.zeros(n - 1, dtype=bool)
+    if not ask:
+        return near
+    pick = [0, *ask]
+    chosen = [agents[k] for k in pick]
+    picked = np.array(pick)
+    near[picked[1:] - 1] = _rectangles_near(
+        chosen, lo[picked], hi[picked], config, [scans[k] for k in pick], _SLACK * (1.0 + scale)
     )
-    return np.concatenate([points.min(axis=0) - pad, points.max(axis=0) + pad])
+    return near
 
 
-def _box_gap(a: np.ndarray, b: np.ndarray) -> float:
-    """Return the distance between two axis-aligned boxes (0 when they meet)."""
-    dx = max(0.0, a[0] - b[2], b[0] - a[2])
-    dy = max(0.0, a[1] - b[3], b[1] - a[3])
-    return float(np.hypot(dx, dy))
+def _rectangles_near(
+    agents: Sequence[Agent],
+    lo: np.ndarray,
+    hi: np.ndarray,
+    config: ShadowingConfig,
+    scans: Sequence[AreaScan],
+    slack: float,
+) -> np.ndarray:
+    """Rounds 2, 3 and shapely of :func:`_areas_near`, on the agents the boxes left open.
+
+    ``slack``: the rounding allowance for coordinates as large as the areas' boxes.
+    """
+    n = len(agents)
+    d_thr = config.d_thr
+    rects = rectangles_of(agents, scans)
+    near = np.zeros(n - 1, dtype=bool)
+    xy, grow, radius, owner = rects.xy, rects.grow, rects.radius, rects.owner
+    mine = owner == 0
+    p, q = mine.nonzero()[0], (~mine).nonzero()[0]
+    # Every (other, ego) rectangle pair whose centres are close enough for d < d_thr + grow.
+    reach = (radius[q] + grow[q] + (d_thr + slack))[:, None] + (radius[p] + grow[p])
+    delta = xy[q][:, None] - xy[p]
+    other, ego = (delta.real**2 + delta.imag**2 < reach * reach).nonzero()
+    open_ = ~(rects.exact[1:] & rects.exact[0])
+    if len(other):
+        p, q = p[ego], q[other]
+        u, length, width, shrink = rects.direction, rects.length, rects.width, rects.shrink
+        pieces = (xy[p], u[p], length[p], width[p], xy[q], u[q], length[q], width[q])
+        gap = separation_gaps(*pieces)
+        # The separating-axis gap is at most the rectangles' distance d, and d = 0 where it
+        # shows an overlap: bounds for every agent at once.
+        owner, grow = owner[q] - 1, grow[p] + grow[q]
+        lower = np.full(n - 1, np.inf)
+        upper = np.full(n - 1, np.inf)
+        np.minimum.at(lower, owner, gap - grow)
+        meet = gap < -slack
+        np.minimum.at(upper, owner[meet], shrink[p[meet]] + shrink[q[meet]])
+        near = upper < d_thr - slack
+        undecided = ~near & (lower < d_thr + slack)
+        if undecided.any():  # round 3: the exact rectangle distances of the agents still open
+            again = undecided[owner]
+            dist = rectangle_gaps(*(piece[again] for piece in pieces))
+            owner, p, q = owner[again], p[again], q[again]
+            lower[undecided] = np.inf
+            np.minimum.at(lower, owner, dist - grow[again])
+            np.minimum.at(upper, owner, dist + shrink[p] + shrink[q])
+            near = upper < d_thr - slack
+            undecided &= ~near & (lower < d_thr + slack)
+        open_ |= undecided
+    if open_.any():
+        ask = open_.nonzero()[0]
+        scene = [agents[0], *(agents[k + 1] for k in ask)]
+        pick = np.concatenate([[0], ask + 1])
+        parts = _area_parts(scene, lo[pick], hi[pick], config.margin)
+        near[ask] = _area_gaps(scene, parts, config) < d_thr
+    return near
 
 
 @cache
