@@ -20,7 +20,7 @@ import numpy as np
 import shapely
 from highway_env import utils
 from highway_env.envs.common.abstract import AbstractEnv
-from highway_env.road.road import RoadNetwork
+from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
 from numpy.typing import ArrayLike, NDArray
 
@@ -190,7 +190,17 @@ class RouteEnv(AbstractEnv):
     """
 
     SCENARIOS: ClassVar[Mapping[str, ScenarioSpec]] = {}
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+    # An instance attribute with a class default, as gymnasium declares it (not a ClassVar):
+    # update_metadata gives each instance its own dict and never mutates this one.
+    metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012
+    # AbstractEnv's attributes that this class assigns (highway-env does not declare them).
+    # road: a TrafficRoad (the dense env's: a FlowRoad); None before the first reset.
+    road: Road
+    time: float  # [s] since the reset
+    viewer: OverlayViewer | None
+    action_space: gym.spaces.Box
+    observation_space: gym.spaces.Box
+    _overlay_state: tuple[dict[str, shapely.Geometry], tuple[str, ...]] | None
 
     # -- configuration ---------------------------------------------------------------------
 

@@ -52,7 +52,12 @@ __all__ = [
 
 CROWDED_SIZES = (10, 20, 40)  # numbers of other agents of the built-in crowded scenarios
 SOUTH, WEST, NORTH, EAST = 0, 1, 2, 3
-SPACING = {("car", "car"): 10.0, ("car", "truck"): 14.0, ("truck", "truck"): 18.0}  # [m]
+# [m] keyed by the sorted pair of kinds (looked up with tuple(sorted(...)))
+SPACING: dict[tuple[str, ...], float] = {
+    ("car", "car"): 10.0,
+    ("car", "truck"): 14.0,
+    ("truck", "truck"): 18.0,
+}
 
 
 def intersection_route(origin: int, destination: int) -> tuple[str, str, str, str]:
@@ -158,7 +163,7 @@ def crowded_scenario(n_others: int, name: str | None = None) -> ScenarioSpec:
         if origin in last:
             previous, previous_kind = last[origin]
             key = tuple(sorted((kind, previous_kind)))
-            start = previous - SPACING[key]  # type: ignore[index]
+            start = previous - SPACING[key]
         else:
             start = lead
         if origin == SOUTH and k == 0:

@@ -122,6 +122,7 @@ def _rates(value: Any) -> tuple[float, float, float, float] | None:
     if _number(value):
         return (float(value),) * 4
     rates = _numbers(value, 4)
+    # _numbers checked the length (four rates); mypy sees tuple[float, ...]
     return None if rates is None else tuple(rates)  # type: ignore[return-value]
 
 
@@ -452,6 +453,8 @@ class DenseIntersectionEnv(RouteEnv):
         return vehicles
 
     @property
+    # Wider than RouteEnv's on purpose (hence ignore[override]): its rows are the scenario's
+    # agents, these the ego and the nearest others, with None for an empty row.
     def agent_ids(self) -> tuple[str | None, ...]:  # type: ignore[override]
         """Agent ids of the observation rows (None for an empty row), as in ``info``."""
         return self._row_ids

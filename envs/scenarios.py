@@ -151,8 +151,7 @@ class AgentSpec:
                     f"{where}: events[{k}] must be a ScriptedEvent or a mapping of its fields"
                     f" (time, acceleration, until_speed), got {event!r}"
                 )
-        events = tuple(events)
-        object.__setattr__(self, "events", events)
+        object.__setattr__(self, "events", tuple(events))
         for name in ("start_range", "speed_range"):
             value = _finite(f"{where}: {name}", getattr(self, name), minimum=0.0)
             object.__setattr__(self, name, value)

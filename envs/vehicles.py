@@ -16,7 +16,7 @@ is computed per frame, so the dynamics and the speed of the simulation are uncha
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from highway_env.road.road import Road
 from highway_env.vehicle.controller import ControlledVehicle
@@ -25,6 +25,10 @@ from highway_env.vehicle.kinematics import Vehicle
 from envs.scenarios import ScriptedEvent
 from envs.track import Track
 from rs_gym.agent import CAR_LENGTH, CAR_WIDTH, TRUCK_LENGTH, TRUCK_WIDTH
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
 
 __all__ = [
     "EGO_COLOR",
@@ -58,6 +62,11 @@ class OnRoute:
 
     track: Track
     s: float
+    agent_id: str
+    # highway-env's vehicle state (set by its RoadObject), read and written by the subclasses
+    speed: float  # [m/s]
+    crashed: bool
+    impact: NDArray[np.float64] | None  # a collision's push, applied at the next step
 
     @property
     def lane_index(self) -> tuple[str, str, int] | None:

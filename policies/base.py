@@ -2,13 +2,51 @@
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["EnvPolicy"]
+if TYPE_CHECKING:  # for annotations only: importing policies.base imports nothing more
+    import shapely
+
+    from rs_gym.agent import Agent
+
+__all__ = ["EnvPolicy", "SceneEnv"]
+
+
+class SceneEnv(Protocol):
+    """What the agents and the evaluation read from an rs-gym env's ``unwrapped``.
+
+    :class:`envs.base.RouteEnv` offers it; ``gym.Env`` does not declare it, so the code that
+    reads it casts ``env.unwrapped`` (:class:`EnvPolicy` checks the methods at construction).
+    """
+
+    @property
+    def ego_acceleration(self) -> float:
+        """The ego's current acceleration [m/s^2]."""
+        ...
+
+    @property
+    def ego_desired_speed(self) -> float:
+        """The ego's desired speed in this scenario [m/s]."""
+        ...
+
+    def agents(self) -> tuple[Agent, Sequence[Agent]]:
+        """Return ``(ego, others)`` as :class:`rs_gym.Agent` objects."""
+        ...
+
+    def acceleration_to_action(self, acceleration: float) -> NDArray[np.float32]:
+        """Return the action that commands ``acceleration`` [m/s^2]."""
+        ...
+
+    def set_overlay(
+        self, areas: Mapping[str, shapely.Geometry] | None = None, filtered: Iterable[str] = ()
+    ) -> None:
+        """Show reachability areas and filtered agents on the rendered frames."""
+        ...
 
 
 class EnvPolicy:
@@ -64,7 +102,8 @@ class EnvPolicy:
                 vectorised env: SB3's ``evaluate_policy`` on a VecEnv with ``n_envs > 1``).
         """
         self._check_single_env(observation, episode_start)
-        return self.env.unwrapped.acceleration_to_action(self.acceleration()), None
+        env = cast("SceneEnv", self.env.unwrapped)  # checked in __init__
+        return env.acceleration_to_action(self.acceleration()), None
 
     def _check_single_env(self, observation: Any, episode_start: Any) -> None:
         """Refuse a batch of several envs: the agent reads its one env's scene."""

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import cast
 
 import gymnasium as gym
 
-from policies.base import EnvPolicy
+from policies.base import EnvPolicy, SceneEnv
 from rs_gym.pipeline import Decision, PipelineConfig, ShadowedPlanner
 from rs_gym.planner import Plan
 from rs_gym.shadowing import ShadowingResult
@@ -133,7 +134,7 @@ class RiskMapsPolicy(EnvPolicy):
 
     def acceleration(self) -> float:
         """Decide (filter if enabled, plan, check) and return the acceleration [m/s^2]."""
-        env = self.env.unwrapped
+        env = cast(SceneEnv, self.env.unwrapped)  # checked in EnvPolicy.__init__
         ego, others = env.agents()
         self.last_decision = self.pipeline.decide(
             ego,

@@ -174,7 +174,8 @@ def _followers(
     ) -> NDArray[np.bool_]:
         along = np.einsum("...i,...i->...", offset, heading)
         across = offset[..., 0] * heading[..., 1] - offset[..., 1] * heading[..., 0]
-        return (along < -0.5 * length) & (np.abs(across) < reach)
+        is_behind: NDArray[np.bool_] = (along < -0.5 * length) & (np.abs(across) < reach)
+        return is_behind
 
     offset = xy_a - xy_b
     a_behind = behind(offset, dir_b, size_b[..., 0])
@@ -335,7 +336,8 @@ def _near_entries(
     n_times = z.shape[1]
     if len(pi) * n_times <= _CHUNKED:
         delta = z[pi] - z[pj]
-        return (delta.real**2 + delta.imag**2 < (lim * lim)[:, None]).nonzero()
+        rows, times = (delta.real**2 + delta.imag**2 < (lim * lim)[:, None]).nonzero()
+        return rows, times
     edges = np.arange(0, n_times, _CHUNK)  # chunk k: steps edges[k] ... edges[k + 1] - 1
     pad = (radius + 0.5 * reach)[:, None]
     x, y = z.real, z.imag
@@ -389,7 +391,8 @@ def _footprint_distances(
     polygons = footprint_polygons(centre, heading, size[agent, 0], size[agent, 1])
     if inverse is not None:
         polygons = polygons[inverse]
-    return shapely.distance(polygons[:m], polygons[m:])
+    distance: NDArray[np.float64] = shapely.distance(polygons[:m], polygons[m:])
+    return distance
 
 
 def _first_vertex_inside(

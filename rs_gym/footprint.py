@@ -77,7 +77,10 @@ def footprint_corners(
     fwd = u * (0.5 * np.asarray(length, dtype=float))[..., None]
     left = u[..., ::-1] * _LEFT * (0.5 * np.asarray(width, dtype=float))[..., None]  # (-uy, ux)
     # Corner k is (xy + sf * fwd) + sl * left: the same numbers as xy - fwd - left etc.
-    return xy[..., None, :] + _FORWARD * fwd[..., None, :] + _SIDEWAYS * left[..., None, :]
+    corners: NDArray[np.float64] = (
+        xy[..., None, :] + _FORWARD * fwd[..., None, :] + _SIDEWAYS * left[..., None, :]
+    )
+    return corners
 
 
 def footprint_polygons(
@@ -86,8 +89,10 @@ def footprint_polygons(
     """Return shapely footprint polygons, an object array of shape ``xy.shape[:-1]``."""
     corners = footprint_corners(xy, direction, length, width)
     count = math.prod(corners.shape[:-2])
+    polygons: NDArray[np.object_]
     if count < _RAGGED_MIN:
-        return shapely.polygons(corners)
+        polygons = shapely.polygons(corners)
+        return polygons
     # The same polygons (closed rings of the same coordinates), built faster in bulk.
     rings = np.concatenate([corners, corners[..., :1, :]], axis=-2).reshape(-1, 2)
     offsets = (np.arange(0, 5 * count + 1, 5), np.arange(count + 1))
@@ -97,7 +102,10 @@ def footprint_polygons(
 
 def half_diagonal(length: ArrayLike, width: ArrayLike) -> NDArray[np.float64]:
     """Return the circumradius of a ``length x width`` rectangle (centre to corner) [m]."""
-    return 0.5 * np.hypot(np.asarray(length, dtype=float), np.asarray(width, dtype=float))
+    radius: NDArray[np.float64] = 0.5 * np.hypot(
+        np.asarray(length, dtype=float), np.asarray(width, dtype=float)
+    )
+    return radius
 
 
 def separation_lower_bound(
@@ -243,7 +251,7 @@ def rectangle_gaps(
     back_a, back_b = u_a.conjugate(), u_b.conjugate()
     turn = u_b * back_a
     in_a, in_b = delta * back_a, delta * back_b
-    least = None
+    squares: list[NDArray[np.float64]] = []
     for centre, rotate, length, width, box_l, box_w in (
         (in_a, turn, length_b, width_b, length_a, width_a),  # b's corners in a's frame
         (in_b, turn.conjugate(), length_a, width_a, length_b, width_b),
@@ -253,8 +261,8 @@ def rectangle_gaps(
         )
         out_x = np.maximum(np.abs(corners.real) - box_l[:, None], 0.0)
         out_y = np.maximum(np.abs(corners.imag) - box_w[:, None], 0.0)
-        square = (out_x * out_x + out_y * out_y).min(axis=1)
-        least = square if least is None else np.minimum(least, square)
+        squares.append((out_x * out_x + out_y * out_y).min(axis=1))
+    least = np.minimum(squares[0], squares[1])
     gap = separation_gaps(z_a, u_a, length_a, width_a, z_b, u_b, length_b, width_b)
     return np.where(gap <= 0.0, 0.0, np.sqrt(least))
 
@@ -309,7 +317,10 @@ def path_bands(
     end = np.asarray(end, dtype=float)
     lines = [shapely.LineString(a.path.piece(start[k], end[k])) for k, a in enumerate(agents)]
     half_width = np.asarray(half_width, dtype=float)
-    return shapely.buffer(lines, half_width, cap_style="flat", join_style="mitre")
+    bands: NDArray[np.object_] = shapely.buffer(
+        lines, half_width, cap_style="flat", join_style="mitre"
+    )
+    return bands
 
 
 def agent_footprints(agents: Sequence[Agent]) -> NDArray[np.object_]:
@@ -377,7 +388,10 @@ def swept_footprints_batch(
     xy, direction, size, counts = [], [], [], []
     for k, agent in enumerate(agents):
         centres = _curve_centres(agent, lo[k], hi[k], spacing)
-        count = 0 if centres is None else len(centres)
+        if centres is None:
+            counts.append(0)
+            continue
+        count = len(centres)
         counts.append(count)
         if count:
             pos, heading = agent.path.pose(centres)
@@ -728,20 +742,21 @@ def rectangles_of(agents: Sequence[Agent], scans: Sequence[AreaScan]) -> AreaRec
         parts.append(
             (centres, unit, np.repeat(h, c), np.repeat(w, c), np.repeat(o, c), zeros, zeros)
         )
+    # New names: length, width, grow and shrink above are one piece's Python floats.
     if len(parts) > 1:
-        centre, heading, length, width, owner, grow, shrink = (
+        centre, heading, half_length, half_width, owner, grows, shrinks = (
             np.concatenate(column) for column in zip(*parts, strict=True)
         )
     else:
-        centre, heading, length, width, owner, grow, shrink = parts[0]
+        centre, heading, half_length, half_width, owner, grows, shrinks = parts[0]
     return AreaRectangles(
         xy=centre,
         direction=heading,
-        length=length,
-        width=width,
-        radius=np.hypot(length, width),
+        length=half_length,
+        width=half_width,
+        radius=np.hypot(half_length, half_width),
         owner=owner,
-        grow=grow,
-        shrink=shrink,
+        grow=grows,
+        shrink=shrinks,
         exact=exact,
     )

@@ -114,7 +114,7 @@ def risk_shadowing_multipath(
         scene = [options[k][index] for k, index in enumerate(choice)]
         results.append(risk_shadowing(ego, scene, config))
         combinations.append(dict(zip(ids, choice, strict=True)))
-    witness = {}
+    witness: dict[str, int] = {}
     for index, result in enumerate(results):
         for key in result.relevant:
             witness.setdefault(key, index)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 import shapely
@@ -44,6 +45,9 @@ class Path:
         3.0
     """
 
+    # (registry generation, first row), set by _Registry.add on first use (see path_rows).
+    _rows: tuple[object, int]
+
     def __init__(self, points: ArrayLike) -> None:
         try:
             pts = np.array(points, dtype=float)
@@ -63,7 +67,7 @@ class Path:
         self._points = pts
         self._points.setflags(write=False)
         self._seg_len = seg_len
-        self._dirs = delta / seg_len[:, None]
+        self._dirs: NDArray[np.float64] = delta / seg_len[:, None]
         self._stations = np.concatenate([[0.0], np.cumsum(seg_len)])
 
     def __repr__(self) -> str:
@@ -136,7 +140,8 @@ class Path:
     @cached_property
     def turning_list(self) -> list[float]:
         """:attr:`turning_stations` as a Python list, built once."""
-        return self._turning_stations.tolist()
+        turning: list[float] = self._turning_stations.tolist()
+        return turning
 
     @cached_property
     def line(self) -> shapely.LineString:
@@ -163,7 +168,7 @@ class Path:
         # Arc lengths of the turning vertices (see turning_span), built once.
         return self._stations[np.abs(self._vertex_curvature) > _STRAIGHT_TOL]
 
-    def _segment(self, l_arr: NDArray[np.float64]) -> NDArray[np.intp]:
+    def _segment(self, l_arr: NDArray[np.floating[Any]]) -> NDArray[np.intp]:
         # The segment containing l, clamped to the end segments beyond the ends: the number of
         # inner vertices at or before l. Equal to clip(searchsorted(stations, l, "right") - 1,
         # 0, n_segments - 1) (the stations increase strictly), without np.clip's overhead.
@@ -181,7 +186,8 @@ class Path:
         l_arr = np.asarray(l, dtype=float)
         idx = self._segment(l_arr)
         offset = (l_arr - self._stations[idx])[..., None]
-        return self._points[idx] + offset * self._dirs[idx]
+        position: NDArray[np.float64] = self._points[idx] + offset * self._dirs[idx]
+        return position
 
     def heading(self, l: ArrayLike) -> NDArray[np.float64] | float:  # noqa: E741
         """Return the heading [rad], ``atan2(dy, dx)``, of the segment containing ``l``.
@@ -332,7 +338,7 @@ def path_rows(path: Path) -> int:
     direction of its segment ``k`` (the last row repeats the last segment's) and
     ``_REGISTRY.stations[row + k]`` its arc length: the same numbers as the path's own arrays.
     """
-    rows = path.__dict__.get("_rows")
+    rows: tuple[object, int] | None = path.__dict__.get("_rows")
     if rows is not None and rows[0] is _REGISTRY.generation:
         return rows[1]
     return _REGISTRY.add(path)

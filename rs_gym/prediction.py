@@ -45,7 +45,8 @@ def time_grid(horizon: float, dt: float, *, owner: str = "config") -> NDArray[np
             f"{owner}.horizon ({horizon}) must be a multiple of {owner}.dt ({dt});"
             f" e.g. horizon={steps * dt:g}"
         )
-    return np.arange(steps + 1) * dt
+    # A float arange holds the same integers 0..steps exactly, so the product is unchanged.
+    return np.arange(steps + 1, dtype=np.float64) * dt
 
 
 def predict_arclength(agents: Sequence[Agent], times: ArrayLike) -> NDArray[np.float64]:
@@ -53,7 +54,8 @@ def predict_arclength(agents: Sequence[Agent], times: ArrayLike) -> NDArray[np.f
     t = np.asarray(times, dtype=float)
     s = np.array([a.s for a in agents], dtype=float)
     v = np.array([a.speed for a in agents], dtype=float)
-    return s[:, None] + v[:, None] * t[None, :]
+    arclength: NDArray[np.float64] = s[:, None] + v[:, None] * t[None, :]
+    return arclength
 
 
 def predict_poses(

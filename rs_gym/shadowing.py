@@ -42,6 +42,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 import shapely
+from numpy.typing import NDArray
 
 from rs_gym.agent import Agent, check_agents
 from rs_gym.behaviour import HypothesisRows
@@ -158,7 +159,7 @@ class ShadowingResult:
     filtered: tuple[str, ...]
     relevant: tuple[str, ...]
     reachability: dict[str, tuple[float, float]]
-    collision_points: dict[str, tuple[CollisionPoint, ...]]
+    collision_points: Mapping[str, tuple[CollisionPoint, ...]]
     blocked_by: dict[str, str | None]
     distances: Mapping[str, float]
     area_parts: Mapping[str, tuple[shapely.Polygon, ...]] = field(repr=False, compare=False)
@@ -553,7 +554,7 @@ def _area_gaps(
     if len(agents) < 2:
         return np.empty(0)
     margin = config.margin
-    gaps = shapely.distance(parts[0][0], [p[0] for p in parts[1:]])
+    gaps: NDArray[np.float64] = shapely.distance(parts[0][0], [p[0] for p in parts[1:]])
     curved = np.array([len(p) > 1 for p in parts])
     if not np.any(curved):
         return gaps

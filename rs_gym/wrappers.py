@@ -23,15 +23,25 @@ The rs-gym observations are already scaled into ``[-1, 1]`` (``observation_posit
 
 from __future__ import annotations
 
-from typing import Any, SupportsFloat
+from collections.abc import Sequence
+from typing import Any, Protocol, SupportsFloat, cast
 
 import gymnasium as gym
 import numpy as np
 
+from rs_gym.agent import Agent
 from rs_gym.config import ShadowingConfig
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
 
 __all__ = ["RiskShadowingObservation"]
+
+
+class _SupportsAgents(Protocol):
+    """An unwrapped environment that offers its agents (checked in the wrapper's ``__init__``)."""
+
+    def agents(self) -> tuple[Agent, Sequence[Agent]]:
+        """Return ``(ego, others)`` as :class:`rs_gym.Agent` objects."""
+        ...
 
 
 class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
@@ -114,7 +124,8 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
                 " every observation row"
             )
         self._row_ids = list(ids)
-        ego, others = self.env.unwrapped.agents()
+        # __init__ checked that the unwrapped env has agents(); gym.Env does not declare it.
+        ego, others = cast("_SupportsAgents", self.env.unwrapped).agents()
         self.last_result = risk_shadowing(ego, others, self.config)
         return obs
 

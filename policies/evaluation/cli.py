@@ -36,7 +36,7 @@ import multiprocessing
 import re
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -202,7 +202,7 @@ def _run(
     spec, keep, video_dir = job
     frames: list | None = [] if video_dir is not None else None
     record = run_episode(spec, frames=frames)
-    if frames:
+    if frames and video_dir is not None:  # frames is None without a video_dir
         policy = re.sub(r"[^A-Za-z0-9_.-]+", "_", spec.policy)  # sb3:runs/x -> sb3_runs_x
         _write_gif(frames, video_dir / f"{spec.env}__{spec.scenario}__{policy}__{spec.seed}.gif")
     row = {
@@ -294,6 +294,7 @@ def run(args: argparse.Namespace) -> RunResult:
     try:
         with open(args.out / "episodes.csv", "w", newline="") as handle:
             writer: csv.DictWriter | None = None
+            outcomes: Iterator[tuple[dict, EpisodeRecord | None, list[dict]]]
             if args.workers == 1:
                 outcomes = map(_run, jobs)
             else:

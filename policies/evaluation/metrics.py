@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -73,6 +74,10 @@ def sign_changes(values: ArrayLike, deadband: float = ACCEL_DEADBAND) -> int:
     return int(np.count_nonzero(signs[1:] != signs[:-1]))
 
 
+@overload
+def _series(name: str, values: ArrayLike, length: int) -> NDArray[np.float64]: ...
+@overload
+def _series(name: str, values: None, length: int) -> None: ...
 def _series(name: str, values: ArrayLike | None, length: int) -> NDArray[np.float64] | None:
     if values is None:
         return None

@@ -5,12 +5,13 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import gymnasium as gym
 import numpy as np
 
 import rs_gym  # noqa: F401  (registers the environments)
+from policies.base import SceneEnv
 from policies.evaluation.records import EpisodeRecord
 from policies.reference import ConstantSpeedPolicy
 from policies.risk_maps import RiskMapsPolicy
@@ -165,7 +166,7 @@ def run_episode(
     record = EpisodeRecord(spec.policy, spec.scenario, spec.seed)
 
     def add(info: dict[str, Any], state: tuple[ShadowingResult | None, tuple[str, ...]]) -> None:
-        ego, others = env.unwrapped.agents()
+        ego, others = cast(SceneEnv, env.unwrapped).agents()
         record.add(
             time=info["time"],
             speed=info["speed"],
@@ -186,8 +187,8 @@ def run_episode(
         add(info, state)
         if frames is not None:
             if state[0] is not None:
-                env.unwrapped.set_overlay(state[0].areas, state[1])
-            frames.append(env.render())
+                cast(SceneEnv, env.unwrapped).set_overlay(state[0].areas, state[1])
+            frames.append(cast(np.ndarray, env.render()))  # an rgb_array env: one frame
         observation, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
             break
@@ -219,7 +220,7 @@ def _filter_state(
     if result is None:
         return None, ()
     if final:
-        ego, others = env.unwrapped.agents()
+        ego, others = cast(SceneEnv, env.unwrapped).agents()
         result = risk_shadowing(ego, others, result.config)
         return result, result.filtered
     return result, tuple(getattr(policy, "last_filtered", result.filtered))

@@ -41,6 +41,8 @@ if TYPE_CHECKING:
     else:
         from importlib.abc import Traversable
 
+    from envs.base import RouteEnv
+
 __all__ = [
     "ALGOS",
     "SHORT_NAMES",
@@ -226,7 +228,7 @@ class TrainArgs:
     scenarios: list[str] = field(default_factory=list, metadata={"flag": "--scenario"})
     randomize: bool = False
     shadowing: bool = False
-    shadowing_config: dict[str, float] = field(default_factory=dict)
+    shadowing_config: dict[str, Any] = field(default_factory=dict)
     timesteps: int = 100_000
     seed: int = 0
     n_envs: int = 1
@@ -284,8 +286,10 @@ def resolve_env_id(env: str) -> str:
     return env_id
 
 
-def env_class(env_id: str) -> type[gym.Env]:
+def env_class(env_id: str) -> type[RouteEnv]:
     """Return the environment class registered under ``env_id`` (without building an env)."""
+    # gymnasium types the loaded entry point as an env-creating callable; an rs-gym id's entry
+    # point (rs_gym.registration.ENV_IDS) is a RouteEnv subclass.
     return load_env_creator(str(gym.spec(env_id).entry_point))  # type: ignore[return-value]
 
 
@@ -301,9 +305,9 @@ def resolve_scenarios(env_id: str, names: Sequence[str]) -> list[str]:
             observation shapes differ (they cannot share one policy).
     """
     cls = env_class(env_id)
-    valid = dict(cls.SCENARIOS)  # type: ignore[attr-defined]
+    valid = dict(cls.SCENARIOS)
     if not names:
-        return [str(cls.default_config()["scenario"])]  # type: ignore[attr-defined]
+        return [str(cls.default_config()["scenario"])]
     every = dict(getattr(cls, "PAPER_SCENARIOS", valid))
     resolved = list(every) if list(names) == ["all"] else list(dict.fromkeys(names))
     for name in resolved:

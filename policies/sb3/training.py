@@ -49,7 +49,7 @@ from collections.abc import Callable
 from datetime import datetime, timezone
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -304,7 +304,8 @@ def _build_model(args: TrainArgs, hyperparams: dict[str, Any], vec_env: VecEnv) 
             PPO's ``batch_size > 1``), with SB3's message on one line.
     """
     try:
-        kwargs = algorithm_kwargs(args.algo, hyperparams, int(np.prod(vec_env.action_space.shape)))
+        shape = cast("tuple[int, ...]", vec_env.action_space.shape)  # the envs' Box actions
+        kwargs = algorithm_kwargs(args.algo, hyperparams, int(np.prod(shape)))
         return ALGOS[args.algo](
             env=vec_env, seed=args.seed, device=args.device, verbose=args.verbose, **kwargs
         )
@@ -364,7 +365,7 @@ def train(args: TrainArgs, stop: StopRequest | None = None) -> Path:
     # in-process envs without Monitor files: nothing is written before the model validates
     check_env = _vec_env(args, env_config, n_envs=args.n_envs, seed=args.seed, subprocesses=False)
     model = _build_model(args, hyperparams, check_env)
-    model.get_env().close()
+    cast(VecEnv, model.get_env()).close()  # the model keeps the env it was built on
     if stop.requested:
         raise TrainingInterrupted(stop, None)
     run_dir = _make_run_dir(args)
