@@ -26,7 +26,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from rs_gym.agent import Agent
-from rs_gym.path import _REGISTRY, Path, path_rows
+from rs_gym.path import Path, registry_rows
 
 __all__ = [
     "AreaRectangles",
@@ -671,7 +671,7 @@ def rectangles_of(agents: Sequence[Agent], scans: Sequence[AreaScan]) -> AreaRec
     single: list[tuple[complex, complex, float, float, int, float, float]] = []
     inner_centre, inner_heading, inner_half = [], [], []
     inner_info: list[tuple[float, int, int, float, float]] = []  # width, owner, count, grow, shrink
-    arcs, rows = [], []
+    arcs, rows, row_paths = [], [], []
     curve_info: list[tuple[float, float, int, int]] = []  # half length, width, owner, count
     exact = np.ones(n, dtype=bool)
     for k, (agent, scan) in enumerate(zip(agents, scans, strict=True)):
@@ -705,7 +705,8 @@ def rectangles_of(agents: Sequence[Agent], scans: Sequence[AreaScan]) -> AreaRec
             arc = np.arange(count + 2) * ((far - near) / (count - 1)) + near  # np.linspace
             arc[count - 1 :] = (far, low, high)
             arcs.append(arc)
-            rows.append(path._segment(arc) + path_rows(path))  # Path.pose's segments
+            rows.append(path._segment(arc))  # Path.pose's segments, rows added below
+            row_paths.append(path)
             curve_info.append((grown, width, k, count + 2))
     table = np.array(single)  # complex: (centre, heading, half length, half width, owner, ...)
     real = table.real
@@ -734,9 +735,11 @@ def rectangles_of(agents: Sequence[Agent], scans: Sequence[AreaScan]) -> AreaRec
             )
         )
     if curve_info:  # Path.pose of every footprint centre at once, in complex numbers
-        arc, seg = np.concatenate(arcs), np.concatenate(rows)
-        unit = _REGISTRY.directions[seg]
-        centres = _REGISTRY.points[seg] + (arc - _REGISTRY.stations[seg]) * unit
+        firsts, (points, directions, stations) = registry_rows(row_paths)
+        arc = np.concatenate(arcs)
+        seg = np.concatenate([local + first for local, first in zip(rows, firsts, strict=True)])
+        unit = directions[seg]
+        centres = points[seg] + (arc - stations[seg]) * unit
         h, w, o, c = (np.array(column) for column in zip(*curve_info, strict=True))
         zeros = np.zeros(len(arc))
         parts.append(

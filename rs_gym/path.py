@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+from collections.abc import Sequence
 from functools import cached_property
 from typing import Any
 
@@ -295,20 +296,24 @@ class _Registry:
     """
 
     def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.restart()
+
+    def restart(self) -> None:
+        """Start a new generation with new arrays (earlier tables stay valid for their users)."""
         self.points = np.empty(0, dtype=np.complex128)
         self.directions = np.empty(0, dtype=np.complex128)
         self.stations = np.empty(0)
         self.size = 0
         self.generation = object()  # a new token per generation (a pickled copy never matches)
-        self.lock = threading.Lock()
 
     def add(self, path: Path) -> int:
         """Append ``path`` and return its first row."""
         points, directions = path._complex
         count = len(points)
         with self.lock:
-            if self.size + count > _REGISTRY_LIMIT:
-                self.size, self.generation = 0, object()
+            if self.size and self.size + count > _REGISTRY_LIMIT:
+                self.restart()
             end = self.size + count
             if end > len(self.points):
                 capacity = max(2 * len(self.points), end, 1024)
@@ -330,10 +335,37 @@ _REGISTRY_LIMIT = 1 << 20  # rows (16 + 16 + 8 bytes each): about 40 MB at most
 _REGISTRY = _Registry()
 
 
+RegistryTables = tuple[NDArray[np.complex128], NDArray[np.complex128], NDArray[np.float64]]
+
+
+def registry_rows(paths: Sequence[Path]) -> tuple[list[int], RegistryTables]:
+    """Return every path's first registry row, all of one generation, and the tables they index.
+
+    The tables are ``(points, directions, stations)`` as described in :func:`path_rows`. A
+    generation that starts while the rows are collected (the registry was full) would leave
+    the earlier paths' rows pointing into the old tables, so the rows are then collected
+    again; a restart replaces the arrays, so tables once returned are never overwritten.
+
+    Raises:
+        RuntimeError: If the paths alone hold more than ``_REGISTRY_LIMIT`` vertices.
+    """
+    for _ in range(2):
+        generation = _REGISTRY.generation
+        rows = [path_rows(path) for path in paths]
+        with _REGISTRY.lock:
+            if _REGISTRY.generation is generation:
+                return rows, (_REGISTRY.points, _REGISTRY.directions, _REGISTRY.stations)
+    raise RuntimeError(
+        f"the paths of one computation hold more than {_REGISTRY_LIMIT} vertices"
+        " (rs_gym.path._REGISTRY_LIMIT)"
+    )
+
+
 def path_rows(path: Path) -> int:
     """Return the registry row of ``path``'s first vertex (adding the path on first use).
 
-    After the rows of all the paths of a computation are known, ``_REGISTRY.points[row + k]``
+    Use :func:`registry_rows` for the paths of one computation: it makes sure that all rows
+    belong to the same tables. Given those, ``_REGISTRY.points[row + k]``
     is vertex ``k`` of that path (complex ``x + iy``), ``_REGISTRY.directions[row + k]`` the
     direction of its segment ``k`` (the last row repeats the last segment's) and
     ``_REGISTRY.stations[row + k]`` its arc length: the same numbers as the path's own arrays.

@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rs_gym._validation import check_positive
 from rs_gym.agent import Agent
-from rs_gym.path import _REGISTRY, Path, path_rows
+from rs_gym.path import Path, registry_rows
 
 __all__ = ["predict_arclength", "predict_poses", "time_grid"]
 
@@ -85,14 +85,14 @@ def predict_poses(
         members.setdefault(agent.path, []).append(k)
     # Every (agent, time)'s segment as a registry row, then one gather for all paths.
     seg = np.empty(arclength.shape, dtype=np.intp)
-    for path, rows in members.items():
+    firsts, (points, directions, stations) = registry_rows(list(members))
+    for (path, rows), first in zip(members.items(), firsts, strict=True):
         at = rows[0] if len(rows) == 1 else np.array(rows)
-        seg[at] = path._segment(arclength[at]) + path_rows(path)
-    registry = _REGISTRY
-    vertex, unit = registry.points[seg], registry.directions[seg]
+        seg[at] = path._segment(arclength[at]) + first
+    vertex, unit = points[seg], directions[seg]
     # The arithmetic of Path.pose (the same numbers), coordinate by coordinate; centres and
     # headings as x + iy, the same memory as (..., 2) arrays of x, y.
-    offset = arclength - registry.stations[seg]
+    offset = arclength - stations[seg]
     centre = np.empty(arclength.shape, dtype=np.complex128)
     centre.real = vertex.real + offset * unit.real
     centre.imag = vertex.imag + offset * unit.imag

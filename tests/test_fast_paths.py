@@ -651,3 +651,53 @@ def test_parts_distance_equals_the_distance_between_collections() -> None:
             shapely.geometrycollections(list(curve[:5])),
             shapely.geometrycollections(list(curve[5:])),
         )
+
+
+@pytest.mark.parametrize("room", [3, 20, 60])
+def test_a_registry_restart_within_one_call_changes_no_pose_nor_result(
+    monkeypatch: pytest.MonkeyPatch, room: int
+) -> None:
+    # A registry that fills up while one computation collects its paths' rows starts a new
+    # generation; the rows collected before it must not be used with the new tables
+    # (regression: predict_poses gathered other paths' vertices then).
+    import rs_gym.path
+
+    rng = np.random.default_rng(5)
+    paths = [*grid_paths(blocks=1)[:6], *_wiggly_paths(rng, 6)]
+    agents = [
+        Agent(f"a{k}", paths[k % len(paths)], s=float(rng.uniform(0, 40)), speed=float(v))
+        for k, v in enumerate(rng.uniform(2.0, 12.0, 12))
+    ]
+    times = ShadowingConfig().times
+    reference = risk_shadowing(agents[0], agents[1:])
+    total = sum(len(p.points) for p in paths)
+    limit = 2 * total
+    monkeypatch.setattr(rs_gym.path, "_REGISTRY_LIMIT", limit)
+
+    def nearly_full() -> None:  # a fresh generation with ``room`` rows left
+        rs_gym.path._REGISTRY.restart()
+        filler = Path(np.c_[np.arange(limit - room, dtype=float), np.zeros(limit - room)])
+        path_rows(filler)
+
+    nearly_full()
+    _, xy, direction = predict_poses(agents, times)
+    for k, agent in enumerate(agents):
+        position, heading = agent.path.pose(agent.s + agent.speed * times)
+        assert _bits(xy[k].tolist()) == _bits(position.tolist())
+        assert _bits(direction[k].tolist()) == _bits(heading.tolist())
+    nearly_full()
+    again = risk_shadowing(agents[0], agents[1:])
+    assert again.filtered == reference.filtered
+    assert again.reachability == reference.reachability
+    assert dict(again.distances) == dict(reference.distances)
+    assert again.collision_points == reference.collision_points
+
+
+def test_paths_beyond_the_registry_limit_raise(monkeypatch: pytest.MonkeyPatch) -> None:
+    import rs_gym.path
+    from rs_gym.path import registry_rows
+
+    paths = [Path(np.c_[np.arange(30.0) + k, np.zeros(30)]) for k in range(3)]
+    monkeypatch.setattr(rs_gym.path, "_REGISTRY_LIMIT", 50)
+    with pytest.raises(RuntimeError, match="more than 50 vertices"):
+        registry_rows(paths)
