@@ -25,8 +25,8 @@ def test_the_default_baseline_survives_the_dense_episode(route: str, seed: int) 
 FAILURES = {
     1049: "a false filter: w16, shadowed (its area ends at its collision point with the ego, "
     "past the ego's own area), comes within 0.92 m of the ego 8 s later; the ego collides",
-    1053: "no false filter: the ego collides with an agent it planned with, after driving "
-    "differently from its baseline because of earlier filtering",
+    1053: "no false filter is counted in this episode, yet the shadowing ego collides and "
+    "its baseline does not; the mechanism is not analysed yet",
 }
 
 
