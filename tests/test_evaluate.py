@@ -113,3 +113,38 @@ def test_main_runs_from_any_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPat
     assert main(args) == 0
     summary = json.loads((tmp_path / "results" / "summary.json").read_text())
     assert [entry["policy"] for entry in summary] == ["constant-speed"]
+    # A baseline's per-decision counts: both others present and relevant, nothing filtered.
+    (row,) = csv.DictReader(open(tmp_path / "results" / "episodes.csv"))
+    counts = ("present", "shadowed", "out_of_reach", "relevant")
+    assert [float(row[f"{name}_per_decision"]) for name in counts] == [2.0, 0.0, 0.0, 2.0]
+    assert summary[0]["present_per_decision_mean"] == 2.0
+    assert summary[0]["relevant_per_decision_mean"] == 2.0
+
+
+def test_per_decision_counts_in_the_summary_and_table() -> None:
+    from policies.evaluation.report import format_table, summary_rows
+
+    base = {"env": "dense", "scenario": "left", "policy": "p", "seed": 0, "randomize": True}
+    rows = [
+        base
+        | {
+            "collided": False,
+            "goal_reached": True,
+            "shadowed_fraction": 0.1,
+            "out_of_reach_fraction": 0.4,
+            "present_per_decision": present,
+            "shadowed_per_decision": 1.0,
+            "out_of_reach_per_decision": 6.0,
+            "relevant_per_decision": present - 7.0,
+        }
+        for present in (12.0, 14.0)
+    ]
+    (entry,) = summary_rows(rows)
+    assert entry["present_per_decision_mean"] == 13.0
+    assert entry["present_per_decision_std"] == pytest.approx(2**0.5)
+    assert entry["relevant_per_decision_mean"] == 6.0
+    assert entry["shadowed_per_decision_std"] == 0.0
+    header, _, line = format_table([entry]).splitlines()
+    for label in ("present", "n shadowed", "n out reach", "relevant", "shadowed", "out of reach"):
+        assert label in header
+    assert "13.00±1.41" in line and "6.00±0.00" in line and "1.00±0.00" in line

@@ -22,6 +22,8 @@ def test_constant_speed_episode() -> None:
     assert m.duration == pytest.approx(10.0)
     assert math.isnan(m.min_gap) and math.isnan(m.shadowed_fraction)
     assert math.isnan(m.out_of_reach_fraction)
+    assert math.isnan(m.present_per_decision) and math.isnan(m.relevant_per_decision)
+    assert math.isnan(m.shadowed_per_decision) and math.isnan(m.out_of_reach_per_decision)
 
 
 def test_accelerate_then_brake() -> None:
@@ -58,6 +60,55 @@ def test_given_jerk_gap_and_filtering() -> None:
     assert m.min_gap == 2.25
     assert m.shadowed_fraction == pytest.approx(2.0 / 8.0)
     assert m.out_of_reach_fraction == pytest.approx(1.0 / 8.0)
+    # Without the presence only the filtered counts are defined: (1 + 1 + 0 + 0) / 4 decisions.
+    assert m.shadowed_per_decision == pytest.approx(0.5)
+    assert m.out_of_reach_per_decision == pytest.approx(0.25)
+    assert math.isnan(m.present_per_decision) and math.isnan(m.relevant_per_decision)
+
+
+def test_per_decision_counts() -> None:
+    # Three other agents over four decisions; agent c arrives at the third, a leaves after it.
+    present = [[True, True, False], [True, True, False], [True, True, True], [False, True, True]]
+    shadowed = [[True, False, False], [False, False, False], [False, False, True], [False] * 3]
+    far = [[False, True, False], [False, True, False], [False, False, False], [False] * 3]
+    m = episode_metrics(
+        [0.0, 1.0, 2.0, 3.0],
+        [5.0] * 4,
+        [0.0] * 4,
+        shadowed=shadowed,
+        out_of_reach=far,
+        present=present,
+        collided=False,
+        goal_reached=False,
+    )
+    # Per decision: present 2, 2, 3, 2; shadowed 1, 0, 1, 0; out of reach 1, 1, 0, 0;
+    # relevant 0, 1, 2, 2.
+    assert m.present_per_decision == pytest.approx(9 / 4)
+    assert m.shadowed_per_decision == pytest.approx(2 / 4)
+    assert m.out_of_reach_per_decision == pytest.approx(2 / 4)
+    assert m.relevant_per_decision == pytest.approx(5 / 4)
+    # The fractions are unchanged: over every (decision, agent seen in the episode) entry.
+    assert m.shadowed_fraction == pytest.approx(2 / 12)
+    assert m.out_of_reach_fraction == pytest.approx(2 / 12)
+    # A baseline: present only, relevant = present.
+    base = episode_metrics(
+        [0.0, 1.0], [5.0] * 2, [0.0] * 2, present=[True, False], collided=False, goal_reached=False
+    )
+    assert base.present_per_decision == 0.5 and base.relevant_per_decision == 0.5
+    # No other agents at all: zero counts, NaN fractions.
+    none = np.zeros((2, 0), dtype=bool)
+    m = episode_metrics(
+        [0.0, 1.0],
+        [5.0] * 2,
+        [0.0] * 2,
+        shadowed=none,
+        out_of_reach=none,
+        present=none,
+        collided=False,
+        goal_reached=False,
+    )
+    assert m.present_per_decision == 0.0 and m.relevant_per_decision == 0.0
+    assert m.shadowed_per_decision == 0.0 and math.isnan(m.shadowed_fraction)
 
 
 def test_sign_changes_respect_the_deadband() -> None:
@@ -91,6 +142,15 @@ def test_single_sample() -> None:
         (
             {"shadowed": [[True], [False]], "out_of_reach": [[True], [False]]},
             "must not both be True",
+        ),
+        ({"present": [[True]]}, "present must have one row per time sample"),
+        (
+            {"present": [[True, True], [True, True]], "shadowed": [[True], [False]]},
+            "present and shadowed must have the same shape",
+        ),
+        (
+            {"present": [[False], [True]], "out_of_reach": [[True], [False]]},
+            "out_of_reach must be True only where present is True",
         ),
         ({"deadband": -0.1}, "deadband must be >= 0"),
     ],

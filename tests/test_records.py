@@ -58,6 +58,14 @@ def test_record_metrics_and_filtering_matrix() -> None:
     assert metrics.min_gap == pytest.approx(record.series("gap").min())
     baseline = _record(shadowing=False).metrics()
     assert baseline.shadowed_fraction == 0.0 and baseline.out_of_reach_fraction == 0.0
+    # Per decision the baseline sees both others: present = relevant = 2, nothing filtered.
+    assert baseline.present_per_decision == 2.0 and baseline.relevant_per_decision == 2.0
+    assert baseline.shadowed_per_decision == 0.0 and baseline.out_of_reach_per_decision == 0.0
+    assert metrics.present_per_decision == 2.0
+    assert metrics.shadowed_per_decision + metrics.out_of_reach_per_decision == pytest.approx(
+        flags.sum(axis=1).mean()
+    )
+    assert metrics.relevant_per_decision == pytest.approx(2.0 - flags.sum(axis=1).mean())
 
 
 def _far_car() -> Agent:
@@ -91,6 +99,10 @@ def test_filtering_is_split_by_reason() -> None:
     # Normalised over every (step, other agent) entry: 4 steps x 3 others.
     assert metrics.shadowed_fraction == pytest.approx(4 / 12)
     assert metrics.out_of_reach_fraction == pytest.approx(4 / 12)
+    # Per decision: 3 present, 1 shadowed (the car), 1 out of reach (far), 1 relevant (truck).
+    assert metrics.present_per_decision == 3.0
+    assert metrics.shadowed_per_decision == 1.0 and metrics.out_of_reach_per_decision == 1.0
+    assert metrics.relevant_per_decision == 1.0
     with pytest.raises(ValueError, match="reason must be one of"):
         record.filtered_matrix("relevant")
 
@@ -115,6 +127,47 @@ def test_an_agent_the_planner_saw_counts_in_no_reason() -> None:
     assert metrics.shadowed_fraction == 0.0 and metrics.out_of_reach_fraction == pytest.approx(
         1 / 3
     )
+    # The kept car counts as relevant: 3 present, 0 shadowed, 1 out of reach, 2 relevant.
+    assert (metrics.present_per_decision, metrics.relevant_per_decision) == (3.0, 2.0)
+    assert (metrics.shadowed_per_decision, metrics.out_of_reach_per_decision) == (0.0, 1.0)
+
+
+def test_per_decision_counts_are_not_diluted_by_agents_that_come_and_go() -> None:
+    # Four decisions; the far car is on the map at the first two only, and out of reach there.
+    ego, others = truck_example()
+    far = _far_car()
+    record = EpisodeRecord("rs", "truck_example", 0)
+    for k in range(4):
+        scene = [*others, far] if k < 2 else list(others)
+        result = risk_shadowing(ego, scene)
+        record.add(
+            time=0.1 * k,
+            speed=8.0,
+            acceleration=0.0,
+            jerk=0.0,
+            ego=ego,
+            others=scene,
+            result=result,
+        )
+    assert record.present_matrix().tolist() == [[True, True, True]] * 2 + [[True, True, False]] * 2
+    metrics = record.metrics()
+    # The fraction's entries are 4 decisions x 3 agents seen in the episode: 2 / 12 ...
+    assert metrics.out_of_reach_fraction == pytest.approx(2 / 12)
+    # ... per decision: present 3, 3, 2, 2; out of reach 1, 1, 0, 0; the car shadowed at each.
+    assert metrics.present_per_decision == pytest.approx(2.5)
+    assert metrics.out_of_reach_per_decision == pytest.approx(0.5)
+    assert metrics.shadowed_per_decision == 1.0
+    assert metrics.relevant_per_decision == 1.0  # the truck
+
+
+def test_an_episode_without_others_has_zero_counts() -> None:
+    ego, _ = truck_example()
+    record = EpisodeRecord("rs", "alone", 0)
+    for k in range(2):
+        record.add(time=0.1 * k, speed=8.0, acceleration=0.0, jerk=0.0, ego=ego, others=[])
+    metrics = record.metrics()
+    assert math.isnan(metrics.shadowed_fraction) and math.isnan(metrics.out_of_reach_fraction)
+    assert metrics.present_per_decision == 0.0 and metrics.relevant_per_decision == 0.0
 
 
 def test_filtered_ids_need_the_filters_reason() -> None:

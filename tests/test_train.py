@@ -14,7 +14,7 @@ import pytest
 import yaml
 from stable_baselines3.common.env_util import is_wrapped, unwrap_wrapper
 
-from policies.evaluation.rollout import EpisodeSpec, make_env, run_episode
+from policies.evaluation.rollout import EpisodeSpec, make_env, make_policy, run_episode
 from policies.sb3 import (
     ScenarioMixture,
     check_run,
@@ -25,13 +25,20 @@ from policies.sb3 import (
     train,
 )
 from policies.sb3.cli import build_parser
-from policies.sb3.config import TrainArgs, hyperparams_keys, parse_assignments
+from policies.sb3.config import (
+    TrainArgs,
+    hyperparams_keys,
+    parse_assignments,
+    resolve_scenarios,
+    scenario_key,
+)
 from policies.sb3.stopping import StopRequest, TrainingInterrupted
 from policies.sb3.training import latest_model, saved_timesteps
 from rs_gym.wrappers import RiskShadowingObservation
 
 ROOT = Path(__file__).resolve().parents[1]
 INTERSECTION = "rs_gym/intersection-v0"
+DENSE = "rs_gym/intersection-dense-v0"
 # a tiny PPO: 64-step rollouts, one epoch, a small net
 pytestmark = pytest.mark.filterwarnings("ignore:tensorboard is not installed")
 TINY = ["n_steps=64", "batch_size=32", "n_epochs=1", "policy_kwargs={net_arch: [16]}"]
@@ -167,6 +174,49 @@ def test_subproc_envs_and_progress_bar(tmp_path: Path, capsys: pytest.CaptureFix
     monitors = sorted(p.name for p in (run_dir / "monitor").iterdir())
     assert monitors == ["0.monitor.csv", "1.monitor.csv"]
     assert "scenario" in (run_dir / "monitor" / monitors[0]).read_text().splitlines()[1]
+
+
+@pytest.mark.parametrize("shadowing", [False, True], ids=["plain", "shadowing"])
+def test_train_on_dense(tmp_path: Path, capsys: pytest.CaptureFixture, shadowing: bool) -> None:
+    # The dense intersection selects by config["ego_route"]: --scenario names the ego route.
+    argv = ["--env", "dense", "--scenario", "left", "--randomize", "--timesteps", "256"]
+    argv += ["--runs-dir", str(tmp_path), "--eval-freq", "128", "--eval-episodes", "1"]
+    argv += ["--checkpoint-freq", "0", "--no-progress-bar", "--hp", *TINY]
+    assert _train_module().main(argv + (["--shadowing"] if shadowing else [])) == 0
+    run_dir = Path(capsys.readouterr().out.strip().splitlines()[-1])
+    kind = "shadowing" if shadowing else "plain"
+    assert run_dir.name.startswith(f"intersection-dense-v0__ppo__{kind}__0__")
+    assert (run_dir / "model.zip").is_file()
+    args = read_args(run_dir)
+    assert args["env"] == DENSE and args["scenarios"] == ["left"]
+    assert [int(r["timesteps"]) for r in rows(run_dir / "evaluations.csv")] == [0, 128, 256]
+    # evaluate.py's path: the env built as in training, on the route asked for
+    env = make_env(EpisodeSpec("dense", "left", f"sb3:{run_dir}", 0))
+    assert isinstance(env, RiskShadowingObservation) is shadowing
+    assert env.unwrapped.config["ego_route"] == "left"
+    observation, _ = env.reset(seed=0)
+    action, _ = make_policy(f"sb3:{run_dir}", env).predict(observation)
+    assert env.action_space.contains(action)
+
+
+def test_dense_scenarios_are_ego_routes() -> None:
+    assert scenario_key(DENSE) == "ego_route" and scenario_key(INTERSECTION) == "scenario"
+    # all: every ego route; none: the default route
+    assert resolve_scenarios(DENSE, ["all"]) == ["straight", "left", "right"]
+    assert resolve_scenarios(DENSE, []) == ["straight"]
+    with pytest.raises(ValueError, match=r"unknown scenario 'crossing'.*straight, left, right"):
+        resolve_scenarios(DENSE, ["crossing"])
+    env = make_run_env(DENSE, ["right"], randomize=False, shadowing=False)
+    env.reset(seed=0)
+    assert env.unwrapped.config["ego_route"] == "right"
+    env = make_run_env(DENSE, resolve_scenarios(DENSE, ["all"]), randomize=True, shadowing=False)
+    drawn = []
+    for k in range(6):
+        _, info = env.reset(seed=k)
+        assert env.unwrapped.config["ego_route"] == info["scenario"]
+        assert env.unwrapped.scenario.name == info["scenario"]
+        drawn.append(info["scenario"])
+    assert len(set(drawn)) > 1
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])

@@ -7,7 +7,8 @@ from its nominal start, Risk Maps without ("risk-maps", the baseline) and with r
 ``--policies risk-maps-paper risk-maps-shadowing-paper``.
 
 The filtering columns ``shadowed`` and ``out of reach`` are fractions of (decision, other agent)
-entries in which the planner did not see the agent, by the filter's reason (see
+entries in which the planner did not see the agent, by the filter's reason; ``present``,
+``n shadowed``, ``n out reach`` and ``relevant`` are mean numbers of agents per decision (see
 :mod:`policies.evaluation.report`).
 
 This module is the command line (``evaluate.py`` and the ``rs-gym-evaluate`` console script

@@ -41,6 +41,21 @@ class EpisodeMetrics:
             alone with the ego). ``shadowed_fraction + out_of_reach_fraction`` is the fraction
             of entries the planner did not see.
         duration: Time from the first to the last sample [s].
+        present_per_decision: Mean over the recorded decisions (every sample) of the number
+            of other agents *present* at that decision: the ``others`` the filter received
+            there (for a system without the filter: the agents it saw). Unlike the fractions
+            above it does not depend on how many agents came and went over the episode.
+            NaN when the presence was not given.
+        shadowed_per_decision: Mean over the decisions of the number of agents filtered as
+            shadowed at that decision (0 without the filter; NaN when the shadowed flags were
+            not given).
+        out_of_reach_per_decision: Mean over the decisions of the number of agents filtered
+            as out of reach at that decision (0 without the filter; NaN when not given).
+        relevant_per_decision: Mean over the decisions of the number of present agents the
+            planner saw: present minus shadowed minus out of reach (an agent the filter
+            dropped but the policy's plan check kept counts as relevant; without the filter
+            it equals ``present_per_decision``). The four are per-decision means, so
+            ``present = shadowed + out_of_reach + relevant`` holds for them too.
     """
 
     collided: bool
@@ -56,6 +71,10 @@ class EpisodeMetrics:
     shadowed_fraction: float
     out_of_reach_fraction: float
     duration: float
+    present_per_decision: float = math.nan
+    shadowed_per_decision: float = math.nan
+    out_of_reach_per_decision: float = math.nan
+    relevant_per_decision: float = math.nan
 
     def as_dict(self) -> dict[str, float | int | bool]:
         """Return the metrics as a flat dict (for CSV/JSON)."""
@@ -104,6 +123,13 @@ def _fraction(flags: NDArray[np.bool_] | None) -> float:
     return float(np.mean(flags)) if flags is not None and flags.size else math.nan
 
 
+def _per_decision(flags: NDArray[np.bool_] | None) -> float:
+    """Mean over the samples of the number of True entries per sample (NaN if omitted)."""
+    if flags is None:
+        return math.nan
+    return float(np.mean(flags.reshape(len(flags), -1).sum(axis=1)))
+
+
 def _rms(values: NDArray[np.float64]) -> float:
     return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
 
@@ -123,6 +149,7 @@ def episode_metrics(
     gap: ArrayLike | None = None,
     shadowed: ArrayLike | None = None,
     out_of_reach: ArrayLike | None = None,
+    present: ArrayLike | None = None,
     deadband: float = ACCEL_DEADBAND,
 ) -> EpisodeMetrics:
     """Compute the metrics of one episode.
@@ -142,6 +169,12 @@ def episode_metrics(
         out_of_reach: ``(T, n_others)`` booleans, True where an agent was filtered as out of
             reach; NaN ``out_of_reach_fraction`` if omitted. Where both are given they have
             the same shape and no entry is True in both.
+        present: ``(T, n_others)`` booleans, True where an agent was present at the decision
+            (among the others the filter received; the same columns as ``shadowed`` and
+            ``out_of_reach``, which may be True only where it is); NaN
+            ``present_per_decision`` and ``relevant_per_decision`` if omitted. The
+            per-decision counts of shadowed and out-of-reach agents need only their own
+            matrix; ``relevant`` counts an omitted one as nothing filtered.
         deadband: Deadband of ``accel_sign_changes`` [m/s^2].
 
     Returns:
@@ -149,7 +182,8 @@ def episode_metrics(
 
     Raises:
         ValueError: If a series has the wrong length, holds NaN/inf, ``time`` does not
-            increase strictly, or an entry is both shadowed and out of reach.
+            increase strictly, an entry is both shadowed and out of reach, or an entry is
+            filtered but not present.
     """
     t = np.asarray(time, dtype=float)
     if t.ndim != 1 or t.size == 0:
@@ -175,6 +209,21 @@ def episode_metrics(
             )
         if np.any(hidden & far):
             raise ValueError("shadowed and out_of_reach must not both be True for an entry")
+    here = _flags("present", present, len(t))
+    relevant = None
+    if here is not None:
+        relevant = here.copy()
+        for name, flags in (("shadowed", hidden), ("out_of_reach", far)):
+            if flags is None:
+                continue
+            if flags.shape != here.shape:
+                raise ValueError(
+                    f"present and {name} must have the same shape, got {here.shape} and"
+                    f" {flags.shape}"
+                )
+            if np.any(flags & ~here):
+                raise ValueError(f"{name} must be True only where present is True")
+            relevant &= ~flags
     duration = float(t[-1] - t[0])
     mean_speed = float(np.trapezoid(v, t) / duration) if duration > 0 else float(v[0])
     return EpisodeMetrics(
@@ -191,4 +240,8 @@ def episode_metrics(
         shadowed_fraction=_fraction(hidden),
         out_of_reach_fraction=_fraction(far),
         duration=duration,
+        present_per_decision=_per_decision(here),
+        shadowed_per_decision=_per_decision(hidden),
+        out_of_reach_per_decision=_per_decision(far),
+        relevant_per_decision=_per_decision(relevant),
     )

@@ -7,6 +7,15 @@ filter dropped, never the reverse. So every id in ``filtered`` is filtered in ``
 well, and its reason (:attr:`rs_gym.ShadowingResult.reason`: ``"shadowed"`` or
 ``"out_of_reach"``) is the one of the filter's result of that decision. An agent the filter
 dropped but the planner saw anyway counts as seen (neither shadowed nor out of reach).
+
+**Per-decision counts.** Every recorded step is a decision (the final state included, as for
+the fractions). At a step an agent is *present* if it is among the step's ``others``, the
+agents the filter received (for a system without the filter: the agents the planner saw);
+*shadowed* and *out of reach* are the ids of ``filtered`` by their reason; *relevant* are the
+present agents the planner saw (present minus the two). :meth:`EpisodeRecord.metrics` gives the
+episode's mean of each count (``present_per_decision``, ...): unlike the fractions, whose
+denominator is every agent seen anywhere in the episode, they are not diluted where vehicles
+come and go (``rs_gym/intersection-dense-v0``).
 """
 
 from __future__ import annotations
@@ -157,6 +166,20 @@ class EpisodeRecord:
             ids.update(dict.fromkeys(a.id for a in step.others))
         return list(ids)
 
+    def present_matrix(self) -> NDArray[np.bool_]:
+        """Return ``(T, n_others)`` booleans: was agent k among the others at step t.
+
+        Columns follow :attr:`other_ids` (as :meth:`filtered_matrix`); ``(T, 0)`` without
+        other agents.
+        """
+        ids = self.other_ids
+        column = {key: k for k, key in enumerate(ids)}
+        flags = np.zeros((len(self.steps), len(ids)), dtype=bool)
+        for t, step in enumerate(self.steps):
+            for agent in step.others:
+                flags[t, column[agent.id]] = True
+        return flags
+
     def filtered_matrix(self, reason: str | None = None) -> NDArray[np.bool_]:
         """Return ``(T, n_others)`` booleans: did the planner not see agent k at step t.
 
@@ -189,7 +212,12 @@ class EpisodeRecord:
 
         The shadowed and out-of-reach fractions count (step, other agent) entries over every
         other agent seen in the episode (:attr:`other_ids`): 0 for a system without the filter,
-        NaN for an episode without other agents.
+        NaN for an episode without other agents. The per-decision counts
+        (``present_per_decision``, ``shadowed_per_decision``, ``out_of_reach_per_decision``,
+        ``relevant_per_decision``) are means over the steps of the numbers of agents present,
+        shadowed, out of reach and relevant at each step (see the module docstring): 0 for an
+        episode without other agents; shadowed and out of reach 0 and relevant = present for a
+        system without the filter.
 
         Raises:
             ValueError: If nothing was recorded.
@@ -203,8 +231,10 @@ class EpisodeRecord:
             self.series("acceleration"),
             jerk=self.series("jerk"),
             gap=gap if np.all(np.isfinite(gap)) else None,
-            shadowed=self.filtered_matrix("shadowed") if self.other_ids else None,
-            out_of_reach=self.filtered_matrix("out_of_reach") if self.other_ids else None,
+            # (T, 0) without other agents: NaN fractions, zero counts
+            shadowed=self.filtered_matrix("shadowed"),
+            out_of_reach=self.filtered_matrix("out_of_reach"),
+            present=self.present_matrix(),
             collided=self.collided,
             goal_reached=self.goal_reached,
         )

@@ -12,6 +12,14 @@ and the filter's result of that decision gave it that reason
 (:attr:`rs_gym.ShadowingResult.reason`); an agent the filter dropped but the policy's plan check
 kept counts in neither. Their sum is the fraction of entries the planner did not see; a system
 without the filter has 0 in both (see :mod:`policies.evaluation.records`).
+
+The per-decision columns ``present``, ``n shadowed``, ``n out reach`` and ``relevant``
+(``<name>_per_decision`` in the files) are numbers of agents, the episode's mean over its
+decisions of the agents present at the decision (the others the filter received), shadowed,
+out of reach and relevant (present and seen by the planner); ``present = n shadowed + n out
+reach + relevant``. They are not diluted by agents that are on the map at other times only, as
+the fractions are in ``rs_gym/intersection-dense-v0``. Without the filter: relevant = present,
+the other two 0.
 """
 
 from __future__ import annotations
@@ -49,6 +57,10 @@ TABLE_COLUMNS = (
     ("min_gap", "min gap"),
     ("shadowed_fraction", "shadowed"),
     ("out_of_reach_fraction", "out of reach"),
+    ("present_per_decision", "present"),
+    ("shadowed_per_decision", "n shadowed"),
+    ("out_of_reach_per_decision", "n out reach"),
+    ("relevant_per_decision", "relevant"),
 )
 #: The columns of ``false_filters.csv``: the episode, then the fields of a
 #: :class:`policies.evaluation.audit.FalseFilter`.

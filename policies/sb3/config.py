@@ -57,6 +57,7 @@ __all__ = [
     "read_yaml",
     "resolve_env_id",
     "resolve_scenarios",
+    "scenario_key",
     "yaml_load",
 ]
 
@@ -200,9 +201,9 @@ class TrainArgs:
 
     Attributes:
         algo: Algorithm: ``ppo``, ``sac`` or ``td3``.
-        env: Short env name (``intersection``, ``following``) or a gymnasium id.
-        scenarios: Scenario names; several (or ``all``) make a mixture drawn per episode;
-            empty: the env's default scenario.
+        env: Short env name (``intersection``, ``following``, ``dense``) or a gymnasium id.
+        scenarios: Scenario names (on ``dense``: ego routes, straight/left/right); several
+            (or ``all``) make a mixture drawn per episode; empty: the env's default scenario.
         randomize: Perturb the scenario's starts and speeds every episode.
         shadowing: Wrap the env with :class:`rs_gym.wrappers.RiskShadowingObservation`.
         shadowing_config: Overrides of :class:`rs_gym.ShadowingConfig` fields (with
@@ -293,12 +294,30 @@ def env_class(env_id: str) -> type[RouteEnv]:
     return load_env_creator(str(gym.spec(env_id).entry_point))  # type: ignore[return-value]
 
 
+def scenario_key(env_id: str) -> str:
+    """Return the config key that selects a scenario of ``env_id``: its ``SCENARIO_KEY``.
+
+    ``"scenario"`` for the scenario environments (which have no ``SCENARIO_KEY``);
+    ``"ego_route"`` for the dense intersection, whose scenario names are its ego routes.
+
+    Example:
+        >>> scenario_key("rs_gym/intersection-dense-v0"), scenario_key("rs_gym/following-v0")
+        ('ego_route', 'scenario')
+    """
+    return str(getattr(env_class(env_id), "SCENARIO_KEY", "scenario"))
+
+
 def resolve_scenarios(env_id: str, names: Sequence[str]) -> list[str]:
     """Check scenario names (``all`` = the paper's; none = the env's default scenario).
 
+    A scenario name is the value of the env's :func:`scenario_key`: for the dense
+    intersection (``rs_gym/intersection-dense-v0``) an ego route, ``straight``, ``left`` or
+    ``right``; none gives its default route.
+
     ``all`` means the env's paper scenarios (``PAPER_SCENARIOS`` where the env has them: the
     crowded intersection scenes have other agent counts, so they cannot share one policy with
-    them; name them explicitly).
+    them; name them explicitly), else every scenario: on the dense intersection every ego route
+    (its observation has ``observation_count`` rows whatever the route, so they mix).
 
     Raises:
         ValueError: On an unknown name (the message lists the valid ones), or scenarios whose
@@ -307,7 +326,7 @@ def resolve_scenarios(env_id: str, names: Sequence[str]) -> list[str]:
     cls = env_class(env_id)
     valid = dict(cls.SCENARIOS)
     if not names:
-        return [str(cls.default_config()["scenario"])]
+        return [str(cls.default_config()[scenario_key(env_id)])]
     every = dict(getattr(cls, "PAPER_SCENARIOS", valid))
     resolved = list(every) if list(names) == ["all"] else list(dict.fromkeys(names))
     for name in resolved:

@@ -20,6 +20,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv
 
 import rs_gym  # noqa: F401  (registers the environments)
+from policies.sb3.config import scenario_key
 from rs_gym.config import ShadowingConfig
 from rs_gym.registration import make
 from rs_gym.wrappers import RiskShadowingObservation
@@ -46,7 +47,9 @@ class ScenarioMixture(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Draw the scenario of every episode uniformly from a list of scenario names.
 
     At each ``reset`` a name is drawn from the wrapper's own generator and passed to the
-    env as ``options={"config": {"scenario": name}}``; ``info["scenario"]`` reports it. The
+    env as ``options={"config": {key: name}}``, ``key`` the env class's ``SCENARIO_KEY``
+    (``"scenario"`` where it has none; ``"ego_route"`` on the dense intersection, whose
+    scenarios are its ego routes); ``info["scenario"]`` reports the name. The
     generator is seeded from ``seed`` and reseeded by every ``reset(seed=...)`` (a stream of
     its own, apart from the env's ``np_random``), so an episode sequence is reproducible
     with or without reset seeds.
@@ -74,6 +77,7 @@ class ScenarioMixture(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if not scenarios:
             raise ValueError("ScenarioMixture needs at least one scenario name")
         self.scenarios = list(scenarios)
+        self.key = str(getattr(type(env.unwrapped), "SCENARIO_KEY", "scenario"))
         self._rng = np.random.default_rng([seed, _MIXTURE_STREAM])
         self.scenario = self.scenarios[0]
 
@@ -85,7 +89,7 @@ class ScenarioMixture(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self._rng = np.random.default_rng([seed, _MIXTURE_STREAM])
         self.scenario = self.scenarios[int(self._rng.integers(len(self.scenarios)))]
         options = dict(options or {})
-        options["config"] = {**options.get("config", {}), "scenario": self.scenario}
+        options["config"] = {**options.get("config", {}), self.key: self.scenario}
         obs, info = self.env.reset(seed=seed, options=options)
         return obs, {**info, "scenario": self.scenario}
 
@@ -143,7 +147,9 @@ def make_run_env(
 
     Args:
         env_id: Gymnasium id.
-        scenarios: One scenario name, or several for a :class:`ScenarioMixture`.
+        scenarios: One scenario name, or several for a :class:`ScenarioMixture`; a name goes
+            to the env's :func:`policies.sb3.config.scenario_key` (the ego route on the
+            dense intersection).
         randomize: Perturb starts and speeds.
         shadowing: Wrap with :class:`rs_gym.wrappers.RiskShadowingObservation`.
         shadowing_config: Fields of its :class:`rs_gym.ShadowingConfig`.
@@ -161,7 +167,7 @@ def make_run_env(
             signal.signal(signum, signal.SIG_IGN)
     config = {
         **(OBSERVATION_CONFIG if env_config is None else env_config),
-        "scenario": scenarios[0],
+        scenario_key(env_id): scenarios[0],
         "randomize": randomize,
     }
     env: gym.Env = SuccessInfo(make(env_id, config=config))
