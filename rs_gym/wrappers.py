@@ -4,7 +4,10 @@ This is the only module of ``rs_gym`` that imports gymnasium. It works on any en
 whose unwrapped env offers ``agents() -> (ego, others)`` as :class:`rs_gym.Agent` objects and
 reports ``info["agent_ids"]`` (the agent id of every observation row, ego first), with one
 row per agent and its presence flag in column 0, as a ``(rows, features)`` array or flattened
-row by row to ``(rows * features,)`` (the rs-gym environments do all of this).
+row by row to ``(rows * features,)`` (the rs-gym environments do all of this). An env without
+``agents()`` (a stock highway-env env) can be wrapped by passing the two readings as callables,
+``RiskShadowingObservation(env, agents=..., row_ids=...)``; ``envs.stock.wrap(env)`` does so for
+highway-env's ``Kinematics`` observations.
 
 Wrapper order: "an all-zero row means absent" and the presence column (1 present, 0 blanked)
 hold for the observations this wrapper returns; a wrapper placed after it (outside it) that
@@ -23,7 +26,7 @@ The rs-gym observations are already scaled into ``[-1, 1]`` (``observation_posit
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol, SupportsFloat, cast
 
 import gymnasium as gym
@@ -57,10 +60,19 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
     Args:
         env: The environment to wrap.
         config: Settings of the filter; defaults to ``ShadowingConfig()``.
+        agents: Optional callable returning ``(ego, others)`` for the current state, used
+            instead of ``env.unwrapped.agents()`` (for envs without that method, e.g. stock
+            highway-env envs through ``envs.stock``). Called once per ``reset``/``step``,
+            after the inner env has returned.
+        row_ids: Optional callable returning the agent id of every observation row (``None``
+            for an empty row), used instead of ``info["agent_ids"]``; when given, the wrapper
+            also writes that list to ``info["agent_ids"]``. Neither callable is recorded in
+            the env spec's constructor arguments (they belong to one env instance).
 
     Raises:
-        ValueError: If the environment does not offer ``agents()`` or its observation space
-            is not a 1-D or 2-D ``Box`` that contains all-zero rows.
+        ValueError: If the environment does not offer ``agents()`` (and no ``agents``
+            callable is given) or its observation space is not a 1-D or 2-D ``Box`` that
+            contains all-zero rows.
 
     Example:
         >>> import gymnasium as gym
@@ -74,10 +86,19 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         0.0
     """
 
-    def __init__(self, env: gym.Env, config: ShadowingConfig | None = None) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        config: ShadowingConfig | None = None,
+        *,
+        agents: Callable[[], tuple[Agent, Sequence[Agent]]] | None = None,
+        row_ids: Callable[[], Sequence[str | None]] | None = None,
+    ) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, config=config)
         gym.ObservationWrapper.__init__(self, env)
-        if not callable(getattr(env.unwrapped, "agents", None)):
+        self._agents_fn = agents
+        self._row_ids_fn = row_ids
+        if agents is None and not callable(getattr(env.unwrapped, "agents", None)):
             unwrapped = type(env.unwrapped)
             made_from = getattr(env.spec, "id", None)
             ids = sorted(k for k in gym.registry if k.startswith("rs_gym/"))
@@ -89,7 +110,8 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
                 " rs-gym environment: gym.make() one of "
                 + ", ".join(repr(k) for k in ids)
                 + " (after `import rs_gym`), not a stock highway-env id such as"
-                " 'intersection-v0'"
+                " 'intersection-v0'; for a stock highway-env env use envs.stock.wrap(env), or"
+                " pass agents= and row_ids= callables"
             )
         space = env.observation_space
         if not isinstance(space, gym.spaces.Box) or len(space.shape) not in (1, 2):
@@ -117,6 +139,11 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         return obs, reward, terminated, truncated, self._annotate(info)
 
     def _filter(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        if self._row_ids_fn is not None:
+            self._row_ids = list(self._row_ids_fn())
+            ego, others = self._agents() if self._agents_fn is None else self._agents_fn()
+            self.last_result = risk_shadowing(ego, others, self.config)
+            return obs
         ids = info.get("agent_ids")
         if ids is None:
             raise ValueError(
@@ -124,14 +151,19 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
                 " every observation row"
             )
         self._row_ids = list(ids)
-        # __init__ checked that the unwrapped env has agents(); gym.Env does not declare it.
-        ego, others = cast("_SupportsAgents", self.env.unwrapped).agents()
+        ego, others = self._agents() if self._agents_fn is None else self._agents_fn()
         self.last_result = risk_shadowing(ego, others, self.config)
         return obs
+
+    def _agents(self) -> tuple[Agent, Sequence[Agent]]:
+        # __init__ checked that the unwrapped env has agents(); gym.Env does not declare it.
+        return cast("_SupportsAgents", self.env.unwrapped).agents()
 
     def _annotate(self, info: dict[str, Any]) -> dict[str, Any]:
         filtered = set(self.last_result.filtered) if self.last_result else set()
         info = dict(info)
+        if self._row_ids_fn is not None:
+            info["agent_ids"] = list(self._row_ids)
         info["filtered"] = [key for key in self._row_ids if key in filtered]
         return info
 

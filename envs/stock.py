@@ -1,0 +1,428 @@
+"""Risk shadowing on stock highway-env environments: an adapter from a road to rs-gym agents.
+
+highway-env's own environments (``intersection-v0``/``v1``, ``roundabout-v0``, ``highway-v0``,
+``merge-v0`` and others built on a :class:`highway_env.road.road.Road`) have no ``agents()``
+method. :class:`StockScene` reads their road and returns ``(ego, others)`` as
+:class:`rs_gym.Agent` objects, and :func:`wrap` puts
+:class:`rs_gym.wrappers.RiskShadowingObservation` on such an env, with the vehicle id of every
+``Kinematics`` observation row (highway-env does not return that mapping).
+
+How a vehicle becomes an :class:`rs_gym.Agent`:
+
+- **Path**: the lane the vehicle is heading for (``target_lane_index``), preceded by its
+  current lane when that lane leads into the target (inside a junction the target already is
+  the next lane), followed by the lanes left in its ``route`` (route entries without a lane id
+  are resolved with highway-env's own ``next_lane_given_next_road``). Where the route is
+  missing (``None`` on ``highway-v0`` and ``merge-v0``), empty or exhausted, the path goes on
+  along the lanes highway-env itself would pick (``RoadNetwork.next_lane`` without a route),
+  until :data:`MIN_PATH_AHEAD` metres past the target lane, stopping at a lane that does not
+  continue the previous one (a U-turn onto the opposite approach). Lanes are sampled into
+  polylines every :data:`LANE_SAMPLING` metres (straight lanes: their two end points); beyond
+  its ends an :class:`rs_gym.Path` extends straight. During a lane change the vehicle sits up
+  to a lane width off its path (the target lane): the path is where it is going.
+- **Arc length** ``s``: the vehicle's position projected on its path.
+- **Speed**: ``max(vehicle.speed, 0)``. highway-env's bicycle model lets speeds go negative
+  (a braking vehicle reverses); :class:`rs_gym.Agent` needs ``speed >= 0``, so a reversing
+  vehicle is taken as standing.
+- **Size and kind**: the vehicle's ``LENGTH`` and ``WIDTH``; kind ``"car"``, or ``"truck"``
+  for vehicles longer than :data:`TRUCK_LENGTH`. Collidable static road objects (the
+  ``Obstacle`` at the end of ``merge-v0``'s merging lane) become standing agents of kind
+  ``"obstacle"`` on a short path along their heading.
+- **Ids**: ``"ego"`` for the observer vehicle (the first controlled vehicle), ``"v1"``,
+  ``"v2"``, ... for the other vehicles and ``"o1"``, ... for road objects, numbered in order
+  of first sight (road list order) within an episode: an object keeps its id while it is on
+  the road, ids are never reused within the episode, and the numbering restarts when the env
+  builds a new road (``reset``). The mapping is by object identity (``id()``, with the object
+  held so that the number cannot be recycled), so ids are stable across steps and
+  reproducible under ``reset(seed=...)``.
+
+Lane-change hypotheses (extra paths for the multi-path filter) are not built yet: a vehicle
+changing lanes is seen on its target lane only.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from highway_env.envs.common.observation import KinematicObservation
+from highway_env.road.lane import AbstractLane, StraightLane
+from numpy.typing import NDArray
+
+from rs_gym import Agent, Path, ShadowingConfig
+from rs_gym.wrappers import RiskShadowingObservation
+
+__all__ = [
+    "EGO_ID",
+    "LANE_SAMPLING",
+    "MIN_PATH_AHEAD",
+    "StockScene",
+    "StockShadowingObservation",
+    "check_observation",
+    "wrap",
+]
+
+EGO_ID = "ego"
+LANE_SAMPLING = 0.5  # [m] spacing of the points sampled along curved lanes
+MIN_PATH_AHEAD = 200.0  # [m] a path runs on along next lanes this far past the target lane
+MAX_LANES = 12  # most lanes in one path (route plus continuation)
+TRUCK_LENGTH = 8.0  # [m] longer vehicles are of kind "truck"
+OBJECT_HALF_PATH = 1.0  # [m] half length of the straight path of a static road object
+_JOIN_GAP = 1.0  # [m] a next lane must start within this of the previous lane's end ...
+_JOIN_TURN = math.pi / 4  # [rad] ... and head within this of its end heading
+
+
+def _wrap_angle(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def _lane_points(lane: AbstractLane) -> NDArray[np.float64]:
+    if isinstance(lane, StraightLane):
+        stations = np.array([0.0, lane.length])
+    else:
+        stations = np.linspace(0.0, lane.length, int(np.ceil(lane.length / LANE_SAMPLING)) + 1)
+    return np.array([lane.position(float(s), 0.0) for s in stations], dtype=float)
+
+
+def _continues(before: AbstractLane, after: AbstractLane) -> bool:
+    """Whether ``after`` starts where ``before`` ends, heading the same way (no U-turn)."""
+    gap = np.linalg.norm(after.position(0.0, 0.0) - before.position(before.length, 0.0))
+    turn = _wrap_angle(after.heading_at(0.0) - before.heading_at(before.length))
+    return bool(gap <= _JOIN_GAP and abs(turn) <= _JOIN_TURN)
+
+
+def check_observation(env: gym.Env) -> KinematicObservation:
+    """Return the env's observation type if its rows can be mapped to vehicles.
+
+    Args:
+        env: A highway-env environment (wrapped or not).
+
+    Returns:
+        Its :class:`highway_env.envs.common.observation.KinematicObservation`.
+
+    Raises:
+        ValueError: If the observation is not highway-env's ``Kinematics`` observation (one
+            row per vehicle) or its rows are shuffled; the message names the config key.
+    """
+    unwrapped = env.unwrapped
+    obs_type = getattr(unwrapped, "observation_type", None)
+    if (
+        not isinstance(obs_type, KinematicObservation)
+        or type(obs_type).observe is not KinematicObservation.observe
+    ):
+        kind = type(obs_type).__name__
+        raise ValueError(
+            f"the observation is {kind}, not highway-env's Kinematics observation: risk"
+            " shadowing blanks one row per vehicle, so it needs"
+            ' config["observation"] = {"type": "Kinematics", ...} (order "sorted");'
+            " occupancy grids, images, goal and multi-agent observations have no vehicle rows"
+        )
+    if obs_type.order != "sorted":
+        raise ValueError(
+            f'config["observation"]["order"] is {obs_type.order!r}: the rows of a shuffled'
+            " Kinematics observation cannot be mapped back to vehicles; use"
+            ' config["observation"]["order"] = "sorted" (the default)'
+        )
+    return obs_type
+
+
+class StockScene:
+    """The vehicles of a highway-env road as :class:`rs_gym.Agent` objects.
+
+    See the module docstring for how paths, arc lengths, speeds and ids are built. Lane
+    polylines and paths are cached per road (rebuilt when the env builds a new one).
+
+    Args:
+        env: A highway-env environment (wrapped or not) with a ``road`` and a controlled
+            vehicle.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import highway_env  # noqa: F401
+        >>> from envs.stock import StockScene
+        >>> env = gym.make("intersection-v0")
+        >>> _ = env.reset(seed=0)
+        >>> ego, others = StockScene(env).agents()
+        >>> ego.id, others[0].id
+        ('ego', 'v1')
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        self.env = env
+        self._road: Any = None
+        self._ids: dict[int, tuple[Any, str]] = {}
+        self._counts = {"v": 0, "o": 0}
+        self._lane_points: dict[Any, NDArray[np.float64]] = {}
+        self._paths: dict[tuple[Any, ...], Path] = {}
+        self._hooked: Any = None
+        self._observed: tuple[Any, Any, list[str | None]] | None = None
+        obs_type = getattr(env.unwrapped, "observation_type", None)
+        if isinstance(obs_type, KinematicObservation):
+            self._hook(obs_type)
+
+    @property
+    def _base(self) -> Any:
+        """The unwrapped highway-env env (untyped)."""
+        return self.env.unwrapped
+
+    # -- ids -----------------------------------------------------------------------------
+
+    def _sync(self) -> Any:
+        """Start a new episode's ids and caches when the env built a new road."""
+        road = self._base.road
+        if road is not self._road:
+            self._road = road
+            self._ids.clear()
+            self._counts = {"v": 0, "o": 0}
+            self._lane_points.clear()
+            self._paths.clear()
+        present = {id(v) for v in road.vehicles} | {id(o) for o in road.objects}
+        for key in [k for k in self._ids if k not in present]:
+            del self._ids[key]  # gone from the road; its number is never given again
+        ego = self.ego_vehicle
+        for obj in list(road.vehicles) + list(road.objects):
+            if id(obj) not in self._ids:
+                if obj is ego:
+                    label = EGO_ID
+                else:
+                    prefix = "o" if obj in road.objects else "v"
+                    self._counts[prefix] += 1
+                    label = f"{prefix}{self._counts[prefix]}"
+                self._ids[id(obj)] = (obj, label)
+        return road
+
+    @property
+    def ego_vehicle(self) -> Any:
+        """The observer vehicle (the first controlled vehicle)."""
+        obs_type = getattr(self._base, "observation_type", None)
+        observer = getattr(obs_type, "observer_vehicle", None)
+        return observer if observer is not None else self._base.vehicle
+
+    def id_of(self, obj: Any) -> str:
+        """Return the id of a vehicle or road object on the current road.
+
+        Raises:
+            KeyError: If ``obj`` is not on the road.
+        """
+        self._sync()
+        return self._ids[id(obj)][1]
+
+    def objects(self) -> dict[str, Any]:
+        """Return ``{id: vehicle or road object}`` for everything on the road, ego first."""
+        self._sync()
+        return {label: obj for obj, label in self._ids.values()}
+
+    # -- paths ---------------------------------------------------------------------------
+
+    def _points(self, index: Any) -> NDArray[np.float64]:
+        if index not in self._lane_points:
+            lane = self._road.network.get_lane(index)
+            self._lane_points[index] = _lane_points(lane)
+        return self._lane_points[index]
+
+    def lanes_of(self, vehicle: Any) -> tuple[Any, ...]:
+        """Return the lane indices ``(from, to, id)`` a vehicle's path runs on, in order."""
+        network = self._road.network
+        target = tuple(getattr(vehicle, "target_lane_index", None) or vehicle.lane_index)
+        current = tuple(vehicle.lane_index) if vehicle.lane_index is not None else None
+        lanes: list[Any] = []
+        if current is not None and current[:2] != target[:2] and current[1] == target[0]:
+            lanes.append(current)  # still on the lane before the junction's next lane
+        lanes.append(target)
+        route = list(getattr(vehicle, "route", None) or [])
+        start = next((k + 1 for k, step in enumerate(route) if step[:2] == target[:2]), None)
+        if start is None:
+            start = next((k for k, step in enumerate(route) if step[0] == target[1]), len(route))
+        for step in route[start:]:
+            prev = lanes[-1]
+            if step[0] != prev[1] or len(lanes) >= MAX_LANES:
+                break
+            try:
+                lane_id = step[2]
+                if lane_id is None or lane_id >= len(network.graph[step[0]][step[1]]):
+                    end = network.get_lane(prev).position(network.get_lane(prev).length, 0.0)
+                    lane_id, _ = network.next_lane_given_next_road(
+                        prev[0], prev[1], prev[2], step[1], None, end
+                    )
+                lanes.append((step[0], step[1], lane_id))
+            except KeyError:
+                break
+        ahead = 0.0
+        while len(lanes) < MAX_LANES and ahead < MIN_PATH_AHEAD:
+            prev = lanes[-1]
+            lane = network.get_lane(prev)
+            nxt = tuple(network.next_lane(prev, route=None, position=lane.position(lane.length, 0)))
+            if nxt == prev or nxt in lanes or not _continues(lane, network.get_lane(nxt)):
+                break
+            lanes.append(nxt)
+            ahead += network.get_lane(nxt).length
+        return tuple(lanes)
+
+    def path_of(self, vehicle: Any) -> Path:
+        """Return the driving path of a vehicle (cached by its lanes)."""
+        self._sync()
+        key = self.lanes_of(vehicle)
+        if key not in self._paths:
+            self._paths[key] = Path(np.concatenate([self._points(index) for index in key]))
+        return self._paths[key]
+
+    # -- agents --------------------------------------------------------------------------
+
+    def _agent(self, obj: Any, label: str, is_vehicle: bool) -> Agent:
+        length, width = float(obj.LENGTH), float(obj.WIDTH)
+        if is_vehicle:
+            path = self.path_of(obj)
+            s = float(path.project(np.asarray(obj.position, dtype=float)))
+            kind = "truck" if length > TRUCK_LENGTH else "car"
+            speed = max(float(obj.speed), 0.0)
+        else:
+            xy = np.asarray(obj.position, dtype=float)
+            u = np.array([math.cos(obj.heading), math.sin(obj.heading)])
+            path = Path([xy - OBJECT_HALF_PATH * u, xy + OBJECT_HALF_PATH * u])
+            s, kind, speed = OBJECT_HALF_PATH, "obstacle", 0.0
+        return Agent(label, path, s=s, speed=speed, length=length, width=width, kind=kind)
+
+    def agents(self) -> tuple[Agent, list[Agent]]:
+        """Return ``(ego, others)``: every vehicle and collidable object on the road.
+
+        Returns:
+            The observer vehicle as ``"ego"`` and the others in road order (vehicles, then
+            collidable road objects).
+        """
+        road = self._sync()
+        ego_vehicle = self.ego_vehicle
+        ego = self._agent(ego_vehicle, EGO_ID, True)
+        others = [
+            self._agent(v, self._ids[id(v)][1], True) for v in road.vehicles if v is not ego_vehicle
+        ]
+        others += [
+            self._agent(o, self._ids[id(o)][1], False)
+            for o in road.objects
+            if getattr(o, "collidable", True)
+        ]
+        return ego, others
+
+    def _hook(self, obs_type: KinematicObservation) -> None:
+        """Record the row ids whenever ``obs_type`` observes (on that instance only).
+
+        Some stock envs change the road after observing: ``intersection-v0``'s ``step``
+        removes arrived vehicles and spawns new ones after its observation, so the rows must be
+        read off the road at the moment of the observation, not after ``step`` returns.
+        """
+        original = obs_type.observe
+
+        def observe() -> np.ndarray:
+            self._observed = (obs_type, self._base.road, self._rows(obs_type))
+            return original()
+
+        obs_type.observe = observe
+        self._hooked = obs_type
+
+    def row_ids(self) -> list[str | None]:
+        """Return the id of every row of the latest ``Kinematics`` observation, ego first.
+
+        The rows are rebuilt the way :meth:`KinematicObservation.observe` picks them
+        (``road.close_objects_to`` with the observation's ``vehicles_count``, ``see_behind``,
+        ``include_obstacles`` and ``order``) at the moment the env observes (the scene hooks
+        the observation type's ``observe`` of this env instance); ``None`` for the empty
+        (zero-padded) rows. For an observation type built after the scene (a reset that
+        reconfigures the observation) the rows of the current road are returned, which is what
+        ``reset`` observed.
+
+        Raises:
+            ValueError: As :func:`check_observation` (shuffled or non-Kinematics rows).
+        """
+        obs_type = check_observation(self.env)
+        observed = self._observed
+        if observed is not None and observed[0] is obs_type and observed[1] is self._road:
+            return list(observed[2])
+        if obs_type is not self._hooked:
+            self._hook(obs_type)
+        return self._rows(obs_type)
+
+    def _rows(self, obs_type: KinematicObservation) -> list[str | None]:
+        count = obs_type.vehicles_count
+        road = self._sync()
+        observer = obs_type.observer_vehicle
+        close = road.close_objects_to(
+            observer,
+            obs_type.env.PERCEPTION_DISTANCE,
+            count=count - 1,
+            see_behind=obs_type.see_behind,
+            sort=obs_type.order == "sorted",
+            vehicles_only=not obs_type.include_obstacles,
+        )
+        rows: list[str | None] = [self._ids[id(observer)][1]]
+        rows += [self._ids[id(o)][1] for o in close[-count + 1 :]] if close else []
+        rows += [None] * (count - len(rows))
+        return rows[:count]
+
+
+def wrap(
+    env: gym.Env | str,
+    config: ShadowingConfig | None = None,
+    **make_kwargs: Any,
+) -> StockShadowingObservation:
+    """Put :class:`rs_gym.wrappers.RiskShadowingObservation` on a stock highway-env env.
+
+    The wrapper filters :meth:`StockScene.agents` and blanks the rows :meth:`StockScene.row_ids`
+    names; ``info["agent_ids"]`` holds the id of every row (``None``: an empty row) and
+    ``info["filtered"]`` the filtered ids, in row order. ``wrapper.scene`` is the
+    :class:`StockScene` (``scene.objects()[id]`` is the highway-env vehicle of an id).
+
+    Args:
+        env: A stock env id (made with ``gym.make(env, **make_kwargs)``) or an env instance.
+        config: Settings of the filter; defaults to ``ShadowingConfig()``.
+        **make_kwargs: Passed to ``gym.make`` when ``env`` is an id (e.g. ``config=``,
+            ``render_mode=``); not allowed with an instance.
+
+    Returns:
+        The wrapped env.
+
+    Raises:
+        ValueError: If the observation is not a sorted ``Kinematics`` observation (see
+            :func:`check_observation`), or ``make_kwargs`` come with an instance.
+
+    Example:
+        >>> import highway_env  # noqa: F401
+        >>> from envs.stock import wrap
+        >>> env = wrap("roundabout-v0")
+        >>> obs, info = env.reset(seed=0)
+        >>> info["agent_ids"][0], set(info["filtered"]) <= set(info["agent_ids"])
+        ('ego', True)
+    """
+    if isinstance(env, str):
+        import highway_env  # noqa: F401  (registers the stock ids)
+
+        env = gym.make(env, **make_kwargs)
+    elif make_kwargs:
+        raise ValueError(
+            f"wrap() got gym.make arguments {sorted(make_kwargs)} with an env instance; pass"
+            " an env id to make, or configure the instance yourself"
+        )
+    return StockShadowingObservation(env, config)
+
+
+class StockShadowingObservation(RiskShadowingObservation):
+    """:class:`rs_gym.wrappers.RiskShadowingObservation` on a stock highway-env env.
+
+    Reads the scene through a :class:`StockScene` (``agents=scene.agents``,
+    ``row_ids=scene.row_ids``); built by :func:`wrap`, which also accepts an env id.
+
+    Args:
+        env: A highway-env env with a sorted ``Kinematics`` observation.
+        config: Settings of the filter; defaults to ``ShadowingConfig()``.
+
+    Attributes:
+        scene: The adapter (``scene.objects()[id]`` is the highway-env vehicle of an id).
+
+    Raises:
+        ValueError: As :func:`check_observation`.
+    """
+
+    def __init__(self, env: gym.Env, config: ShadowingConfig | None = None) -> None:
+        check_observation(env)
+        self.scene = StockScene(env)
+        super().__init__(env, config, agents=self.scene.agents, row_ids=self.scene.row_ids)
