@@ -468,7 +468,7 @@ class RouteEnv(AbstractEnv):
         self.action_type = AccelerationAction(self, self.config["acceleration_range"])
         self.observation_type = AgentRowsObservation(
             self,
-            n_rows=len(self._scenario.agent_ids),
+            n_rows=self._observation_rows(),
             center=self.config["observation_center"],
             position_scale=self.config["observation_position_scale"],
             speed_scale=self.config["observation_speed_scale"],
@@ -481,6 +481,10 @@ class RouteEnv(AbstractEnv):
             self.action_space = action_space
         if self.observation_space != observation_space:
             self.observation_space = observation_space
+
+    def _observation_rows(self) -> int:
+        """Return the observation's row count: one per agent of the scenario, ego first."""
+        return len(self._scenario.agent_ids)
 
     def update_metadata(self, video_real_time_ratio: int = 1) -> None:
         """Set this instance's ``metadata["render_fps"]`` (never the class's dict)."""

@@ -13,7 +13,6 @@ from numpy.typing import NDArray
 from envs.base import RouteEnv
 from envs.road import intersection_network, route_lanes, route_points
 from envs.scenarios import AgentSpec, ScenarioSpec
-from envs.spaces import AccelerationAction, AgentRowsObservation
 from envs.traffic import TURNS, FlowRoad, FlowSpec, flow_tables
 from envs.vehicles import MAX_SPEED, EgoVehicle, ScriptedCar
 from rs_gym import Agent, Path
@@ -357,23 +356,9 @@ class DenseIntersectionEnv(RouteEnv):
     def _make_network(self) -> RoadNetwork:
         return intersection_network()
 
-    def define_spaces(self) -> None:
-        """Set the spaces: the ego's row plus ``observation_count`` rows."""
-        self.action_type = AccelerationAction(self, self.config["acceleration_range"])
-        self.observation_type = AgentRowsObservation(
-            self,
-            n_rows=1 + int(self.config["observation_count"]),
-            center=self.config["observation_center"],
-            position_scale=self.config["observation_position_scale"],
-            speed_scale=self.config["observation_speed_scale"],
-            flatten=self.config["observation_flatten"],
-        )
-        # keep the space objects while they do not change (a seeded space stays seeded)
-        action_space, observation_space = self.action_type.space(), self.observation_type.space()
-        if self.action_space != action_space:
-            self.action_space = action_space
-        if self.observation_space != observation_space:
-            self.observation_space = observation_space
+    def _observation_rows(self) -> int:
+        """Return the observation's row count: the ego's row plus ``observation_count`` rows."""
+        return 1 + int(self.config["observation_count"])
 
     # -- scene -----------------------------------------------------------------------------
 
