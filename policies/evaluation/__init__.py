@@ -23,14 +23,10 @@ What lives where:
   (``main``, the worker pool, SIGINT/SIGTERM); not imported here.
 """
 
+from typing import Any
+
 from policies.evaluation.audit import FalseFilter, count_by_reason, false_filters
 from policies.evaluation.metrics import EpisodeMetrics, episode_metrics, sign_changes
-from policies.evaluation.plotting import (
-    comparison_figure,
-    draw_behavior,
-    draw_filtering,
-    draw_scene,
-)
 from policies.evaluation.records import EpisodeRecord, StepRecord, footprint_gap
 from policies.evaluation.report import (
     check_out,
@@ -49,6 +45,20 @@ from policies.evaluation.rollout import (
     run_episode,
 )
 from policies.evaluation.stats import Summary, summarize, wilson_interval
+
+# The figures need matplotlib, which importing the package (e.g. for the metrics during
+# training) should not load: the plotting names are imported on first access.
+_PLOTTING = ("comparison_figure", "draw_behavior", "draw_filtering", "draw_scene")
+
+
+def __getattr__(name: str) -> Any:
+    """Return a plotting function from :mod:`policies.evaluation.plotting` on first access."""
+    if name in _PLOTTING:
+        from policies.evaluation import plotting
+
+        return getattr(plotting, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "POLICIES",

@@ -31,7 +31,6 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from policies.evaluation.plotting import comparison_figure
 from policies.evaluation.records import EpisodeRecord
 from policies.evaluation.stats import summarize
 
@@ -211,6 +210,8 @@ def write_outputs(
     with open(out / "summary.json", "w") as handle:
         json.dump(entries, handle, indent=2, allow_nan=True)
     (out / "summary.md").write_text(format_table(entries, markdown=True) + "\n")
+    if figures:  # matplotlib is loaded only where figures are drawn
+        from policies.evaluation.plotting import comparison_figure
     for (env, scenario), records in figures.items():
         # highway-env's y axis points down (screen coordinates): draw it as the env renders.
         fig = comparison_figure(records, title=f"{env}: {scenario}", y_down=True)
