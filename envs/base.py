@@ -190,6 +190,8 @@ class RouteEnv(AbstractEnv):
     """
 
     SCENARIOS: ClassVar[Mapping[str, ScenarioSpec]] = {}
+    #: The config key that takes a scenario name (:func:`rs_gym.registration.scenario_key`).
+    SCENARIO_KEY: ClassVar[str] = "scenario"
     # An instance attribute with a class default, as gymnasium declares it (not a ClassVar):
     # update_metadata gives each instance its own dict and never mutates this one.
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012

@@ -10,9 +10,9 @@ import warnings
 from typing import Any
 
 import gymnasium as gym
-from gymnasium.envs.registration import register, registry
+from gymnasium.envs.registration import load_env_creator, register, registry
 
-__all__ = ["ENV_IDS", "SHORT_NAMES", "make", "register_envs"]
+__all__ = ["ENV_IDS", "SHORT_NAMES", "make", "register_envs", "scenario_key"]
 
 ENV_IDS: dict[str, str] = {
     "rs_gym/intersection-v0": "envs.intersection:IntersectionEnv",
@@ -45,3 +45,24 @@ def make(env_id: str, **kwargs: Any) -> gym.Env:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*out of date.*")
         return gym.make(SHORT_NAMES.get(env_id, env_id), **kwargs)
+
+
+def scenario_key(env_id: str) -> str:
+    """Return the config key that selects a scenario of ``env_id``: its class's ``SCENARIO_KEY``.
+
+    ``"scenario"`` for the scenario environments; ``"ego_route"`` for the dense intersection,
+    whose scenario names are its ego routes; ``"scenario"`` for an id gymnasium does not know
+    or an env class without the attribute (building the env then says what is wrong). The
+    class is loaded from its entry point on the call, as ``gym.make`` would (this module
+    imports no environment).
+
+    Example:
+        >>> scenario_key("rs_gym/intersection-dense-v0"), scenario_key("rs_gym/following-v0")
+        ('ego_route', 'scenario')
+    """
+    try:
+        entry = gym.spec(env_id).entry_point
+    except gym.error.Error:
+        return "scenario"
+    creator = load_env_creator(entry) if isinstance(entry, str) else entry
+    return str(getattr(creator, "SCENARIO_KEY", "scenario"))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol, cast
@@ -15,7 +14,7 @@ from policies.base import SceneEnv
 from policies.evaluation.records import EpisodeRecord
 from policies.reference import ConstantSpeedPolicy
 from policies.risk_maps import RiskMapsPolicy
-from rs_gym.registration import ENV_IDS, SHORT_NAMES, make
+from rs_gym.registration import SHORT_NAMES, make, scenario_key
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
 from rs_gym.wrappers import RiskShadowingObservation
 
@@ -86,18 +85,6 @@ class EpisodeSpec:
 SB3_PREFIX = "sb3:"
 
 
-def _scenario_key(env_id: str) -> str:
-    """Return the config key an env's scenario name goes to (its class's ``SCENARIO_KEY``).
-
-    ``"scenario"`` for the scenario environments; ``"ego_route"`` for the dense intersection.
-    """
-    entry = ENV_IDS.get(env_id)
-    if entry is None:
-        return "scenario"
-    module, name = entry.split(":")
-    return getattr(getattr(importlib.import_module(module), name), "SCENARIO_KEY", "scenario")
-
-
 def make_env(spec: EpisodeSpec, render_mode: str | None = None) -> gym.Env:
     """Build the environment of an episode.
 
@@ -106,7 +93,7 @@ def make_env(spec: EpisodeSpec, render_mode: str | None = None) -> gym.Env:
     :class:`rs_gym.wrappers.RiskShadowingObservation`); see :mod:`policies.sb3`.
     """
     config: dict[str, Any] = {
-        _scenario_key(spec.env_id): spec.scenario,
+        scenario_key(spec.env_id): spec.scenario,
         "randomize": spec.randomize,
         "others_yield_to_ego": spec.others_yield_to_ego,
     }

@@ -33,7 +33,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 import rs_gym  # noqa: F401  (registers the environments)
 from rs_gym.config import ShadowingConfig
-from rs_gym.registration import ENV_IDS, SHORT_NAMES
+from rs_gym.registration import ENV_IDS, SHORT_NAMES, scenario_key
 
 if TYPE_CHECKING:
     if sys.version_info >= (3, 11):
@@ -292,19 +292,6 @@ def env_class(env_id: str) -> type[RouteEnv]:
     # gymnasium types the loaded entry point as an env-creating callable; an rs-gym id's entry
     # point (rs_gym.registration.ENV_IDS) is a RouteEnv subclass.
     return load_env_creator(str(gym.spec(env_id).entry_point))  # type: ignore[return-value]
-
-
-def scenario_key(env_id: str) -> str:
-    """Return the config key that selects a scenario of ``env_id``: its ``SCENARIO_KEY``.
-
-    ``"scenario"`` for the scenario environments (which have no ``SCENARIO_KEY``);
-    ``"ego_route"`` for the dense intersection, whose scenario names are its ego routes.
-
-    Example:
-        >>> scenario_key("rs_gym/intersection-dense-v0"), scenario_key("rs_gym/following-v0")
-        ('ego_route', 'scenario')
-    """
-    return str(getattr(env_class(env_id), "SCENARIO_KEY", "scenario"))
 
 
 def resolve_scenarios(env_id: str, names: Sequence[str]) -> list[str]:
