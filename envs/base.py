@@ -804,7 +804,8 @@ class RouteEnv(AbstractEnv):
 
         The paths are the routes sampled at reset (the same objects for the whole episode);
         ``s`` is each vehicle's arc length along its route (for the ego the projection of
-        its position), ``speed`` its current speed.
+        its position), ``speed`` its current speed and ``acceleration`` the one applied over
+        the last simulation frame (what a behaviour model with ``keep_acceleration`` keeps).
         """
         ego, *others = self.road.vehicles
         return self._agent(ego), [self._agent(v) for v in others]
@@ -819,6 +820,7 @@ class RouteEnv(AbstractEnv):
             length=float(vehicle.LENGTH),
             width=float(vehicle.WIDTH),
             kind=kind,
+            acceleration=float(vehicle.applied_acceleration),
         )
 
     def acceleration_to_action(self, acceleration: float) -> NDArray[np.float32]:

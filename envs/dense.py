@@ -451,7 +451,8 @@ class DenseIntersectionEnv(RouteEnv):
         """Return ``(ego, others)`` with EVERY other agent present (not only the observed).
 
         The others come in arrival order; the paths are the routes sampled once per process
-        (:func:`envs.traffic.flow_tables`).
+        (:func:`envs.traffic.flow_tables`); ``acceleration`` is the one applied over the last
+        simulation frame.
         """
         others = self.flow_road.background
         return self._dense_agent(self.ego), [self._dense_agent(v) for v in others]
@@ -466,6 +467,7 @@ class DenseIntersectionEnv(RouteEnv):
             length=float(vehicle.LENGTH),
             width=float(vehicle.WIDTH),
             kind=getattr(vehicle, "KIND", "car"),
+            acceleration=float(vehicle.applied_acceleration),
         )
 
     def simplify(self) -> DenseIntersectionEnv:

@@ -34,6 +34,9 @@ class Agent:
         length: Vehicle length [m], > 0.
         width: Vehicle width [m], > 0.
         kind: Free-form vehicle class, e.g. ``"car"`` or ``"truck"``.
+        acceleration: Current acceleration along the path [m/s^2] (0: unknown or steady).
+            Only a behaviour model with ``keep_acceleration`` uses it
+            (:class:`rs_gym.behaviour.BehaviourModel`); the paper's prediction ignores it.
 
     Raises:
         ValueError: If a field is NaN/inf, ``speed`` is negative, ``length``/``width`` is not
@@ -53,6 +56,7 @@ class Agent:
     length: float = CAR_LENGTH
     width: float = CAR_WIDTH
     kind: str = "car"
+    acceleration: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.id, str) or not self.id:
@@ -67,6 +71,8 @@ class Agent:
         object.__setattr__(self, "speed", check_non_negative(f"{where}: speed", self.speed))
         object.__setattr__(self, "length", check_positive(f"{where}: length", self.length))
         object.__setattr__(self, "width", check_positive(f"{where}: width", self.width))
+        acceleration = check_finite(f"{where}: acceleration", self.acceleration)
+        object.__setattr__(self, "acceleration", acceleration)
         if not isinstance(self.kind, str):
             raise ValueError(f"{where}: kind must be a string, got {self.kind!r}")
 

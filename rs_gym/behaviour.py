@@ -5,7 +5,10 @@ queued behind a truck "stays" queued for the whole horizon, a truck that may spe
 "surely" blocks the car behind it. A :class:`BehaviourModel` gives every other agent an
 acceleration interval and samples it at its ends, as constant-acceleration *hypotheses*
 (:class:`Hypothesis`): constant speed always; a standing agent may pull away; a moving agent
-may brake and may speed up. Speeds stay in ``[0, cap]``.
+may brake and may speed up; an agent that accelerates or brakes now may keep doing so
+(``keep_acceleration``: its observed :attr:`rs_gym.Agent.acceleration`, the one hypothesis
+taken from what the agent shows rather than from a fixed interval). Speeds stay in
+``[0, cap]``.
 
 How the method uses them (polynomial in the number of agents: no joint hypotheses are
 enumerated; with K hypotheses per agent the closest encounters are K^2 times as many):
@@ -33,6 +36,14 @@ the truck: the car is still filtered, now as *shadowed* (alone with the ego it w
 it). Had the truck been able to clear the car's way within the horizon under one of its
 hypotheses, the car's pulling-away hypothesis would have run on, and the car would be kept.
 
+Second example, the kept acceleration: a car has just pulled away from its hold line, 9 m
+before the ego's way (1 m/s, 2 m/s^2). At constant speed it drives 4 m in a 4 s horizon and is
+out of reach; with ``BehaviourModel(keep_acceleration=True)`` its second hypothesis holds
+2 m/s^2 up to ``keep_speed`` and drives 20 m, across the ego's way, so the car is kept (and
+the planner waits for it). A car standing at the same line (acceleration 0) keeps the one
+constant-speed hypothesis: it stays out of reach, and the ego is not made to wait for every
+car that might start.
+
 Example:
     >>> from rs_gym.examples import straight_path
     >>> from rs_gym.agent import Agent
@@ -42,6 +53,9 @@ Example:
     [0.0, 2.0]
     >>> [h.acceleration for h in model.hypotheses(Agent("car", road, s=10.0, speed=9.0))]
     [0.0, -4.0]
+    >>> kept = BehaviourModel(keep_acceleration=True, keep_speed=12.0)
+    >>> kept.hypotheses(Agent("car", road, s=10.0, speed=1.0, acceleration=2.0))
+    (Hypothesis(acceleration=0.0, cap=1.0), Hypothesis(acceleration=2.0, cap=12.0))
 """
 
 from __future__ import annotations
@@ -140,6 +154,14 @@ class BehaviourModel:
             another agent stands just ahead of it, which it waits for); one standing with a
             free way ahead keeps constant speed. False: every standing agent may.
         queue_gap: The way ahead checked for ``queued_only`` [m].
+        keep_acceleration: An agent that accelerates or brakes now (``|Agent.acceleration|``
+            at least ``keep_min``) may keep doing so: speeding up to ``keep_speed`` (a car
+            pulling away from a hold line), braking to a stop. The observed acceleration
+            replaces the constant-speed guess of a fixed interval where the agent shows what
+            it does; False: ``Agent.acceleration`` is ignored.
+        keep_speed: The speed at which a kept positive acceleration ends [m/s] (an agent
+            already faster keeps its speed).
+        keep_min: Smaller accelerations count as steady driving [m/s^2].
 
     Raises:
         ValueError: If a value is negative, NaN/inf or not a number (naming the field), or a
@@ -155,6 +177,9 @@ class BehaviourModel:
     stopped: float = 0.5
     queued_only: bool = False
     queue_gap: float = 10.0
+    keep_acceleration: bool = False
+    keep_speed: float = 12.0
+    keep_min: float = 0.2
 
     def __post_init__(self) -> None:
         for name in (
@@ -165,13 +190,16 @@ class BehaviourModel:
             "speed_gain",
             "stopped",
             "queue_gap",
+            "keep_speed",
+            "keep_min",
         ):
             value = check_non_negative(f"BehaviourModel.{name}", getattr(self, name))
             object.__setattr__(self, name, value)
-        if not isinstance(self.queued_only, bool):
-            raise ValueError(
-                f"BehaviourModel.queued_only must be True or False, got {self.queued_only!r}"
-            )
+        for name in ("queued_only", "keep_acceleration"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(
+                    f"BehaviourModel.{name} must be True or False, got {getattr(self, name)!r}"
+                )
         if self.pull_away > 0 and self.pull_away_speed <= self.stopped:
             raise ValueError(
                 f"BehaviourModel.pull_away_speed ({self.pull_away_speed}) must exceed stopped"
@@ -183,7 +211,12 @@ class BehaviourModel:
     @property
     def is_constant_speed(self) -> bool:
         """True when every agent keeps the one constant-speed hypothesis (the paper)."""
-        return self.pull_away == 0 and self.brake == 0 and self.speed_up == 0
+        return (
+            self.pull_away == 0
+            and self.brake == 0
+            and self.speed_up == 0
+            and not self.keep_acceleration
+        )
 
     def hypotheses(self, agent: Agent, *, queued: bool = True) -> tuple[Hypothesis, ...]:
         """Return the agent's hypotheses, constant speed first.
@@ -193,6 +226,12 @@ class BehaviourModel:
             queued: Whether it is queued (matters with ``queued_only``).
         """
         found = [Hypothesis(CONSTANT_SPEED, agent.speed)]
+        a = agent.acceleration
+        if self.keep_acceleration and abs(a) >= max(self.keep_min, 1e-9):
+            if a > 0.0 and agent.speed < self.keep_speed:
+                found.append(Hypothesis(a, self.keep_speed))
+            elif a < 0.0 and agent.speed > 0.0:
+                found.append(Hypothesis(a, 0.0))
         if agent.speed < self.stopped:
             if self.pull_away > 0 and (queued or not self.queued_only):
                 found.append(Hypothesis(self.pull_away, max(self.pull_away_speed, agent.speed)))

@@ -12,8 +12,9 @@ is a field of :class:`PipelineConfig`; two presets name the systems that are com
   (``ShadowingConfig.rear_end``), a planner that treats the scenario's speed as a target
   rather than a wall and expects followers to brake for the ego (``PlannerConfig.
   speed_margin``, ``return_deceleration``, ``followers_yield``), a behaviour model in which
-  queued agents may pull away (``behaviour``, :mod:`rs_gym.behaviour`), and the plan and stop
-  checks (``plan_check``, ``stop_check``).
+  queued agents may pull away and every agent may keep its observed acceleration
+  (``behaviour``, :mod:`rs_gym.behaviour`), and the plan and stop checks (``plan_check``,
+  ``stop_check``).
 
 Either preset with ``shadowing=False`` is its baseline: the same planner with the same
 settings, fed every agent (``PipelineConfig.filter`` is None).
@@ -23,7 +24,9 @@ stopped agent where it is, so a car queued behind a truck looks harmless until i
 away (with the paper's system the ego crept into such a car's way: 9 % collisions of the
 strict randomized ``truck_obstruction`` baseline). By default a *queued* agent, one that stands
 with another agent (not the ego) just ahead of it (:func:`rs_gym.behaviour.queued_agents`),
-may also pull away at 2 m/s^2 up to 3 m/s. The filter keeps an agent if any hypothesis reaches
+may also pull away at 2 m/s^2 up to 3 m/s, and an agent that accelerates or brakes now
+(``Agent.acceleration``, at least 0.2 m/s^2) may keep doing so, up to 12 m/s or down to a
+stop. The filter keeps an agent if any hypothesis reaches
 the ego, a blocker's shadow counts only if it holds under every hypothesis of the blocker, and
 the planner takes each agent's closest hypothesis at each time: polynomial in the number of
 agents (this replaced a per-agent speed hypothesis evaluated over every joint combination,
@@ -37,18 +40,28 @@ speed than the ego's (by more than ``speed_tolerance``), the filter runs again w
 at that top speed; agents relevant there are added (never fewer agents than the paper's
 filter) and the planner plans again, at most ``max_plan_checks`` times.
 
+**Kept acceleration** (``BehaviourModel.keep_acceleration``): a car that has just started to
+pull away from its hold line (1 m/s, 2 m/s^2) is "slow" at constant speed, so it was out of
+reach and the planner let the ego turn in front of it; the dense-traffic collisions of both
+systems were of this kind (``rs_gym/intersection-dense-v0``, left turns). Keeping the observed
+acceleration as a hypothesis needs no threshold on speed and no rule about who waits for whom:
+the agent shows what it does.
+
 **Stop check** (``stop_check``): when the chosen plan stops (final speed below
 ``stop_speed``), a stopped ego stays where it stopped beyond the horizon too, so the filter
 runs once more with ``expiring_shadows`` (:func:`rs_gym.reachability.expire_shadows`, constant
 speed) over ``stop_horizon_factor`` horizons: an agent held back only by a blocker that leaves
-its way in that time is seen too. The behaviour model does not replace it (measured on 100
-strict randomized episodes per scenario, seeds 1000-1099, default system with its filter):
-without the stop check, ``turning`` has 1 collision (seed 1004: the oncoming car slows to
-0.4 m/s behind the turning truck, is out of reach while the ego creeps, then pulls away into
-it) and every other scenario is unchanged; letting every slow agent with another just ahead
-pull away as well (``BehaviourModel(stopped=2.0)`` with ``queued_only``) instead gives 9
-collisions in ``turning``, because the planner's worst case over the hypotheses then makes it
-dart ahead of cars it used to wait for.
+its way in that time is seen too. The kept acceleration does not replace it. Measured on 100
+strict randomized ``turning`` episodes (seeds 1000-1099, default system with its filter):
+without either, 1 collision (seed 1004: the oncoming car slows to 0.4 m/s behind the turning
+truck, is out of reach while the ego creeps, then pulls away into it); with the kept
+acceleration and no stop check, none, and the same goal rate (0.91). But the stop check
+covers what no acceleration shows: a car at a steady 10 m/s held up by a truck that crosses
+its way and leaves it while the ego stands in the car's way
+(``test_stop_check_sees_an_agent_whose_blocker_leaves_before_the_horizon``), so it stays on.
+Letting every slow agent with another just ahead pull away (``BehaviourModel(stopped=2.0)``
+with ``queued_only``) instead gave 9 collisions in ``turning``: the planner's worst case over
+the hypotheses then made it dart ahead of cars it used to wait for.
 
 Example:
     >>> from rs_gym.examples import truck_example
@@ -81,7 +94,13 @@ def _default_planner() -> PlannerConfig:
 
 
 def _default_behaviour() -> BehaviourModel:
-    return BehaviourModel(pull_away=2.0, pull_away_speed=3.0, queued_only=True)
+    return BehaviourModel(
+        pull_away=2.0,
+        pull_away_speed=3.0,
+        queued_only=True,
+        keep_acceleration=True,
+        keep_speed=12.0,
+    )
 
 
 @dataclass(frozen=True)
@@ -100,8 +119,10 @@ class PipelineConfig:
             Its own ``behaviour`` is replaced by this config's.
         behaviour: The other agents' behaviour model (:mod:`rs_gym.behaviour`), the same for
             the filter and the planner; None: constant speed (the paper). Default:
-            ``BehaviourModel(pull_away=2.0, pull_away_speed=3.0, queued_only=True)``: a queued
-            agent may pull away at 2 m/s^2 up to 3 m/s.
+            ``BehaviourModel(pull_away=2.0, pull_away_speed=3.0, queued_only=True,
+            keep_acceleration=True, keep_speed=12.0)``: a queued agent may pull away at 2 m/s^2
+            up to 3 m/s, and an accelerating or braking agent may keep its acceleration (up to
+            12 m/s, or to a stop).
         plan_check: Re-run the filter at the plan's top speed (module docstring).
         max_plan_checks: At most this many plan-check filter runs per decision.
         speed_tolerance: A plan at most this much faster than the ego needs no check [m/s].

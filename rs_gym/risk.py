@@ -127,7 +127,8 @@ def gap_rate(gap: ArrayLike, *, rate: float, beta: float, d_min: float) -> NDArr
         beta: Growth of the rate as the gap shrinks [1/m].
         d_min: Gap at which the rate equals ``rate`` [m].
     """
-    return rate * np.exp(-beta * (np.asarray(gap, dtype=float) - d_min))
+    rates: NDArray[np.float64] = rate * np.exp(-beta * (np.asarray(gap, dtype=float) - d_min))
+    return rates
 
 
 def curve_rate(
@@ -141,7 +142,10 @@ def curve_rate(
         beta: Growth of the rate with the lateral acceleration [s^2/m].
         limit: Comfortable lateral acceleration [m/s^2].
     """
-    return rate * np.exp(beta * (np.asarray(lateral_acceleration, dtype=float) - limit))
+    rates: NDArray[np.float64] = rate * np.exp(
+        beta * (np.asarray(lateral_acceleration, dtype=float) - limit)
+    )
+    return rates
 
 
 def collision_severity(

@@ -111,6 +111,44 @@ def test_an_agent_is_kept_if_any_hypothesis_reaches_the_ego() -> None:
     assert result.reachability["car"][1] == pytest.approx(104.0)
 
 
+KEEP = BehaviourModel(keep_acceleration=True, keep_speed=12.0, keep_min=0.2)
+
+
+def test_an_observed_acceleration_is_kept_as_a_hypothesis() -> None:
+    road = straight_path((0.0, 0.0), (100.0, 0.0))
+    pulling = Agent("a", road, s=0.0, speed=1.0, acceleration=2.0)
+    braking = Agent("b", road, s=0.0, speed=9.0, acceleration=-3.0)
+    steady = Agent("c", road, s=0.0, speed=9.0, acceleration=0.1)
+    fast = Agent("d", road, s=0.0, speed=13.0, acceleration=1.0)
+    assert KEEP.hypotheses(pulling) == (Hypothesis(0.0, 1.0), Hypothesis(2.0, 12.0))
+    assert KEEP.hypotheses(braking) == (Hypothesis(0.0, 9.0), Hypothesis(-3.0, 0.0))
+    assert KEEP.hypotheses(steady) == (Hypothesis(0.0, 9.0),)  # below keep_min: steady
+    assert KEEP.hypotheses(fast) == (Hypothesis(0.0, 13.0),)  # already above keep_speed
+    assert BehaviourModel().hypotheses(pulling) == (Hypothesis(0.0, 1.0),)  # ignored
+    assert not KEEP.is_constant_speed
+
+
+def test_a_car_pulling_away_from_its_hold_line_is_not_out_of_reach() -> None:
+    # The dense-traffic collision (left turn, seed 1052): a car at its hold line, 9 m before
+    # the ego's way, has started to move (1 m/s, 2 m/s^2). At constant speed it gets 4 m in
+    # the 4 s horizon, not to the ego's way; keeping its acceleration it gets 20 m, across.
+    ego = Agent("ego", straight_path((0.0, -60.0), (0.0, 60.0)), s=50.0, speed=2.0)
+    car = Agent("car", straight_path((-60.0, 0.0), (60.0, 0.0)), s=48.0, speed=1.0)
+    pulling = dataclasses.replace(car, acceleration=2.0)
+    assert risk_shadowing(ego, [pulling], ShadowingConfig(horizon=4.0)).reason == {
+        "car": "out_of_reach"
+    }
+    config = ShadowingConfig(horizon=4.0, behaviour=KEEP)
+    assert risk_shadowing(ego, [car], config).reason == {"car": "out_of_reach"}  # it stands
+    assert risk_shadowing(ego, [pulling], config).relevant == ("car",)
+
+
+def test_an_agent_acceleration_must_be_finite() -> None:
+    road = straight_path((0.0, 0.0), (100.0, 0.0))
+    with pytest.raises(ValueError, match="acceleration"):
+        Agent("a", road, s=0.0, speed=1.0, acceleration=float("nan"))
+
+
 def test_the_cost_is_polynomial_in_queued_agents() -> None:
     # Ten queued cars on one road: the multipath enumeration needed 2^10 joint hypotheses
     # (and refused); per-agent hypotheses need pairs x 2 x 2 encounters.
@@ -127,7 +165,14 @@ def test_the_cost_is_polynomial_in_queued_agents() -> None:
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("pull_away", -1.0), ("brake", float("nan")), ("speed_up", "1"), ("stopped", float("inf"))],
+    [
+        ("pull_away", -1.0),
+        ("brake", float("nan")),
+        ("speed_up", "1"),
+        ("stopped", float("inf")),
+        ("keep_speed", -1.0),
+        ("keep_acceleration", 1),
+    ],
 )
 def test_bad_behaviour_settings_name_the_field(field: str, value: object) -> None:
     with pytest.raises(ValueError, match=rf"BehaviourModel\.{field}"):

@@ -30,7 +30,14 @@ def test_the_default_preset_goes_beyond_the_paper_in_named_fields() -> None:
     assert default.planner.followers_yield
     assert default.plan_check and default.stop_check
     assert default.behaviour == BehaviourModel(
-        pull_away=2.0, pull_away_speed=3.0, queued_only=True, stopped=0.5, queue_gap=10.0
+        pull_away=2.0,
+        pull_away_speed=3.0,
+        queued_only=True,
+        stopped=0.5,
+        queue_gap=10.0,
+        keep_acceleration=True,
+        keep_speed=12.0,
+        keep_min=0.2,
     )
     assert PipelineConfig.default(shadowing=False).filter is None
 
