@@ -36,8 +36,42 @@ How a vehicle becomes an :class:`rs_gym.Agent`:
   held so that the number cannot be recycled), so ids are stable across steps and
   reproducible under ``reset(seed=...)``.
 
-Lane-change hypotheses (extra paths for the multi-path filter) are not built yet: a vehicle
-changing lanes is seen on its target lane only.
+Hypotheses beyond one constant-speed path (what :func:`wrap` uses by default):
+
+- **Lane changes** (:meth:`StockScene.hypotheses`): a vehicle that may change lanes
+  (``enable_lane_change``, true for highway-env's ``IDMVehicle`` s, and any vehicle without
+  that flag) gets, besides its main path, one path into each adjacent lane of its target
+  lane (``road.network.side_lanes``) that highway-env would let it change to
+  (``lane.is_reachable_from(position)``, the check of its own lane-change policy); the main
+  path comes first. On ``highway-v0`` that is up to three paths per vehicle, on ``merge-v0``
+  and ``roundabout-v0`` (two lanes) up to two; ``intersection-v0``/``v1`` have one lane per
+  road. The ego keeps its own path (its future is the policy's). The paths share the
+  vehicle's id, so ids and the row mapping are unchanged.
+- **The shift** (:func:`shifted_path`): a path into another lane starts at the vehicle's
+  centre and closes the lateral offset ``e`` to that lane's centre line as
+  ``e * (1 - w(x))``, ``w(x) = 1 - (1 + x) exp(-x)`` (a critically damped shift: no lateral
+  speed at its start, none at its end), ``x`` the distance travelled over
+  ``speed * LANE_CHANGE_TAU``. :data:`LANE_CHANGE_TAU` = 0.3 s matches highway-env's own
+  lane change (its lateral controller, ``TAU_LATERAL`` 0.6 s and ``TAU_HEADING`` 0.2 s,
+  measured on ``highway-v0`` at 24 m/s: 44 % / 75 % / 90 % of the 4 m done after
+  0.4 / 0.8 / 1.2 s, within 0.25 m after 1.5 s, about 34 m; on ``roundabout-v0`` at
+  15 m/s a little slower, within 0.25 m after 2.5 s); the model gives 38 % / 75 % / 91 %.
+  After :data:`LANE_CHANGE_END` time constants (98 %) the path follows the lane. A vehicle
+  more than :data:`OFF_LANE` off its main path (in the middle of a lane change) gets the same
+  shift onto its main path, from where it really is.
+- **Behaviour** (:data:`STOCK_BEHAVIOUR`, in :data:`STOCK_CONFIG`, the default config of
+  :func:`wrap`): every other vehicle may also brake (6 m/s^2, ``IDMVehicle.ACC_MAX``, the
+  hardest an IDM vehicle brakes), speed up (3 m/s^2, ``IDMVehicle.COMFORT_ACC_MAX``, IDM's
+  maximum acceleration, by at most 5 m/s, ``ControlledVehicle.DELTA_SPEED``) or, standing,
+  pull away (3 m/s^2 up to 5 m/s), on each of its paths (:class:`rs_gym.behaviour.BehaviourModel`).
+  One model for every stock env, taken from highway-env's vehicle constants, not tuned per
+  env.
+
+With hypotheses, the filter is :func:`rs_gym.multipath.risk_shadowing_hypotheses`: a vehicle
+is kept if any of its (path, behaviour) hypotheses reaches the ego's area, and a blocker
+shadows only if every one of its hypotheses blocks. Its cost grows with the number of
+hypotheses (``highway-v0``, 50 vehicles, about 2.5 paths and 3 behaviours each: about
+0.2-0.3 s per filter call on a shared CPU against about 25 ms with one constant-speed path).
 """
 
 from __future__ import annotations
@@ -49,15 +83,23 @@ import gymnasium as gym
 import numpy as np
 from highway_env.envs.common.observation import KinematicObservation
 from highway_env.road.lane import AbstractLane, StraightLane
+from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.controller import ControlledVehicle
 from numpy.typing import NDArray
 
 from rs_gym import Agent, Path, ShadowingConfig
+from rs_gym.behaviour import BehaviourModel
+from rs_gym.multipath import HypothesesResult, risk_shadowing_hypotheses
+from rs_gym.shadowing import ShadowingResult
 from rs_gym.wrappers import RiskShadowingObservation
 
 __all__ = [
     "EGO_ID",
+    "LANE_CHANGE_TAU",
     "LANE_SAMPLING",
     "MIN_PATH_AHEAD",
+    "STOCK_BEHAVIOUR",
+    "STOCK_CONFIG",
     "StockScene",
     "StockShadowingObservation",
     "check_observation",
@@ -70,6 +112,20 @@ MIN_PATH_AHEAD = 200.0  # [m] a path runs on along next lanes this far past the 
 MAX_LANES = 12  # most lanes in one path (route plus continuation)
 TRUCK_LENGTH = 8.0  # [m] longer vehicles are of kind "truck"
 OBJECT_HALF_PATH = 1.0  # [m] half length of the straight path of a static road object
+LANE_CHANGE_TAU = 0.3  # [s] time constant of the modelled lane change (module docstring)
+LANE_CHANGE_END = 6.0  # the shift is complete (98 %) after this many time constants
+LANE_CHANGE_MIN_SPEED = 5.0  # [m/s] a slower vehicle's shift is as long as at this speed
+LANE_CHANGE_POINTS = 13  # points sampled along a shift (every half time constant)
+OFF_LANE = 0.3  # [m] a vehicle further than this off its path's centre line shifts back
+# The behaviour model of every stock env (module docstring): highway-env's own IDM limits.
+STOCK_BEHAVIOUR = BehaviourModel(
+    brake=float(IDMVehicle.ACC_MAX),  # 6 m/s^2: the hardest an IDM vehicle brakes
+    speed_up=float(IDMVehicle.COMFORT_ACC_MAX),  # 3 m/s^2: IDM's maximum acceleration
+    speed_gain=float(ControlledVehicle.DELTA_SPEED),  # 5 m/s: one speed step of highway-env
+    pull_away=float(IDMVehicle.COMFORT_ACC_MAX),
+    pull_away_speed=float(ControlledVehicle.DELTA_SPEED),
+)
+STOCK_CONFIG = ShadowingConfig(behaviour=STOCK_BEHAVIOUR)  # the default of wrap()
 _JOIN_GAP = 1.0  # [m] a next lane must start within this of the previous lane's end ...
 _JOIN_TURN = math.pi / 4  # [rad] ... and head within this of its end heading
 
@@ -86,11 +142,56 @@ def _lane_points(lane: AbstractLane) -> NDArray[np.float64]:
     return np.array([lane.position(float(s), 0.0) for s in stations], dtype=float)
 
 
+def lane_change_weight(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return the share of a lane change done after ``x`` time constants (0 for ``x <= 0``).
+
+    ``1 - (1 + x) exp(-x)``: a critically damped shift, starting and ending without lateral
+    speed; with :data:`LANE_CHANGE_TAU` it follows highway-env's own lane change (module
+    docstring).
+    """
+    x = np.maximum(np.asarray(x, dtype=float), 0.0)
+    weight: NDArray[np.float64] = 1.0 - (1.0 + x) * np.exp(-x)
+    return weight
+
+
+def shifted_path(base: Path, xy: NDArray[np.float64], speed: float) -> Path:
+    """Return the path of a vehicle at ``xy`` that moves over onto ``base``'s centre line.
+
+    The path starts where the vehicle is (its lateral offset ``e`` from ``base``) and runs
+    along ``base`` with the offset shrinking as ``e * (1 - lane_change_weight(x))``, ``x``
+    the distance along ``base`` over ``speed * LANE_CHANGE_TAU`` (``speed`` at least
+    :data:`LANE_CHANGE_MIN_SPEED`), then follows ``base`` from where the shift is done.
+
+    Args:
+        base: The path of the lane the vehicle moves to.
+        xy: The vehicle's position.
+        speed: Its speed [m/s].
+    """
+    start = float(base.project(xy))
+    normal_at = base.heading(start)
+    foot = base.position(start)
+    offset = float(np.dot(xy - foot, [-math.sin(normal_at), math.cos(normal_at)]))
+    scale = max(speed, LANE_CHANGE_MIN_SPEED) * LANE_CHANGE_TAU
+    end = start + LANE_CHANGE_END * scale
+    stations = np.linspace(start, end, LANE_CHANGE_POINTS)
+    heading = np.asarray(base.heading(stations), dtype=float)
+    normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
+    shift = offset * (1.0 - lane_change_weight((stations - start) / scale))
+    points = base.position(stations) + shift[:, None] * normal
+    points[-1] = base.position(end)
+    tail = base.points[base.stations > end + 1e-6]
+    return Path(np.concatenate([points, tail]))
+
+
 def _continues(before: AbstractLane, after: AbstractLane) -> bool:
     """Whether ``after`` starts where ``before`` ends, heading the same way (no U-turn)."""
     gap = np.linalg.norm(after.position(0.0, 0.0) - before.position(before.length, 0.0))
     turn = _wrap_angle(after.heading_at(0.0) - before.heading_at(before.length))
     return bool(gap <= _JOIN_GAP and abs(turn) <= _JOIN_TURN)
+
+
+def _normal(heading: float) -> NDArray[np.float64]:
+    return np.array([-math.sin(heading), math.cos(heading)])
 
 
 def check_observation(env: gym.Env) -> KinematicObservation:
@@ -224,14 +325,18 @@ class StockScene:
 
     def lanes_of(self, vehicle: Any) -> tuple[Any, ...]:
         """Return the lane indices ``(from, to, id)`` a vehicle's path runs on, in order."""
-        network = self._road.network
         target = tuple(getattr(vehicle, "target_lane_index", None) or vehicle.lane_index)
         current = tuple(vehicle.lane_index) if vehicle.lane_index is not None else None
+        return self._lanes(target, current, getattr(vehicle, "route", None))
+
+    def _lanes(self, target: Any, current: Any, route_: Any) -> tuple[Any, ...]:
+        """Return the lanes of a path into lane ``target`` from ``current`` along ``route_``."""
+        network = self._road.network
         lanes: list[Any] = []
         if current is not None and current[:2] != target[:2] and current[1] == target[0]:
             lanes.append(current)  # still on the lane before the junction's next lane
         lanes.append(target)
-        route = list(getattr(vehicle, "route", None) or [])
+        route = list(route_ or [])
         start = next((k + 1 for k, step in enumerate(route) if step[:2] == target[:2]), None)
         if start is None:
             start = next((k for k, step in enumerate(route) if step[0] == target[1]), len(route))
@@ -263,10 +368,7 @@ class StockScene:
     def path_of(self, vehicle: Any) -> Path:
         """Return the driving path of a vehicle (cached by its lanes)."""
         self._sync()
-        key = self.lanes_of(vehicle)
-        if key not in self._paths:
-            self._paths[key] = Path(np.concatenate([self._points(index) for index in key]))
-        return self._paths[key]
+        return self._path_of_lanes(self.lanes_of(vehicle))
 
     # -- agents --------------------------------------------------------------------------
 
@@ -303,6 +405,64 @@ class StockScene:
             if getattr(o, "collidable", True)
         ]
         return ego, others
+
+    def hypotheses(self) -> tuple[Agent, list[tuple[Agent, ...]]]:
+        """Return ``(ego, others)`` with every vehicle's lane-change hypotheses (module docstring).
+
+        Each other vehicle gets a tuple of :class:`rs_gym.Agent` s with its id: its main path
+        first (the lane it is heading for, shifting there from where it is when it is more
+        than :data:`OFF_LANE` off that lane's centre), then one path per adjacent lane it may
+        change to. Road objects and vehicles that may not change lanes get one path. The ego
+        keeps its own path (:meth:`agents`).
+        """
+        road = self._sync()
+        network = road.network
+        ego_vehicle = self.ego_vehicle
+        ego = self._agent(ego_vehicle, EGO_ID, True)
+        others: list[tuple[Agent, ...]] = []
+        for vehicle in road.vehicles:
+            if vehicle is ego_vehicle:
+                continue
+            main = self._agent(vehicle, self._ids[id(vehicle)][1], True)
+            xy = np.asarray(vehicle.position, dtype=float)
+            speed = main.speed
+            options = [main]
+            if abs(float(np.dot(xy - main.position, _normal(main.heading)))) > OFF_LANE:
+                options[0] = self._on(main, shifted_path(main.path, xy, speed))
+            target = tuple(getattr(vehicle, "target_lane_index", None) or vehicle.lane_index)
+            if getattr(vehicle, "enable_lane_change", True):
+                for side in network.side_lanes(target):
+                    if not network.get_lane(side).is_reachable_from(xy):
+                        continue
+                    base = self._path_of_lanes(
+                        self._lanes(side, None, getattr(vehicle, "route", None))
+                    )
+                    options.append(self._on(main, shifted_path(base, xy, speed)))
+            others.append(tuple(options))
+        others += [
+            (self._agent(o, self._ids[id(o)][1], False),)
+            for o in road.objects
+            if getattr(o, "collidable", True)
+        ]
+        return ego, others
+
+    def _path_of_lanes(self, key: tuple[Any, ...]) -> Path:
+        if key not in self._paths:
+            self._paths[key] = Path(np.concatenate([self._points(index) for index in key]))
+        return self._paths[key]
+
+    @staticmethod
+    def _on(agent: Agent, path: Path) -> Agent:
+        """Return ``agent`` at the start of a :func:`shifted_path` (where the vehicle is)."""
+        return Agent(
+            agent.id,
+            path,
+            s=0.0,  # a shifted path starts at the vehicle's centre
+            speed=agent.speed,
+            length=agent.length,
+            width=agent.width,
+            kind=agent.kind,
+        )
 
     def _hook(self, obs_type: KinematicObservation) -> None:
         """Record the row ids whenever ``obs_type`` observes (on that instance only).
@@ -363,18 +523,32 @@ class StockScene:
 def wrap(
     env: gym.Env | str,
     config: ShadowingConfig | None = None,
+    *,
+    lane_changes: bool = True,
+    ego_behaviour: BehaviourModel | None = None,
     **make_kwargs: Any,
 ) -> StockShadowingObservation:
-    """Put :class:`rs_gym.wrappers.RiskShadowingObservation` on a stock highway-env env.
+    """Put risk shadowing on a stock highway-env env (:class:`StockShadowingObservation`).
 
-    The wrapper filters :meth:`StockScene.agents` and blanks the rows :meth:`StockScene.row_ids`
-    names; ``info["agent_ids"]`` holds the id of every row (``None``: an empty row) and
-    ``info["filtered"]`` the filtered ids, in row order. ``wrapper.scene`` is the
-    :class:`StockScene` (``scene.objects()[id]`` is the highway-env vehicle of an id).
+    The wrapper filters the scene of :class:`StockScene` and blanks the rows
+    :meth:`StockScene.row_ids` names; ``info["agent_ids"]`` holds the id of every row
+    (``None``: an empty row) and ``info["filtered"]`` the filtered ids, in row order.
+    ``wrapper.scene`` is the :class:`StockScene` (``scene.objects()[id]`` is the highway-env
+    vehicle of an id).
 
     Args:
         env: A stock env id (made with ``gym.make(env, **make_kwargs)``) or an env instance.
-        config: Settings of the filter; defaults to ``ShadowingConfig()``.
+        config: Settings of the filter; defaults to :data:`STOCK_CONFIG` (the stock behaviour
+            model, :data:`STOCK_BEHAVIOUR`). ``ShadowingConfig()`` is the paper's
+            constant-speed prediction.
+        lane_changes: Give every vehicle that may change lanes a path into each adjacent lane
+            (:meth:`StockScene.hypotheses`, filtered with
+            :func:`rs_gym.multipath.risk_shadowing_hypotheses`); False: one path per vehicle
+            (:meth:`StockScene.agents`, :func:`rs_gym.risk_shadowing`).
+        ego_behaviour: With ``lane_changes``: speed hypotheses of the ego as well (e.g.
+            :data:`STOCK_BEHAVIOUR`), for a policy the filter cannot know (an RL agent that
+            may speed up or pull away towards a vehicle filtered under its constant speed;
+            see ``docs/audit/stock_results.md``). None: the ego keeps its speed.
         **make_kwargs: Passed to ``gym.make`` when ``env`` is an id (e.g. ``config=``,
             ``render_mode=``); not allowed with an instance.
 
@@ -402,27 +576,95 @@ def wrap(
             f"wrap() got gym.make arguments {sorted(make_kwargs)} with an env instance; pass"
             " an env id to make, or configure the instance yourself"
         )
-    return StockShadowingObservation(env, config)
+    return StockShadowingObservation(
+        env, config, lane_changes=lane_changes, ego_behaviour=ego_behaviour
+    )
 
 
 class StockShadowingObservation(RiskShadowingObservation):
     """:class:`rs_gym.wrappers.RiskShadowingObservation` on a stock highway-env env.
 
-    Reads the scene through a :class:`StockScene` (``agents=scene.agents``,
-    ``row_ids=scene.row_ids``); built by :func:`wrap`, which also accepts an env id.
+    Reads the scene through a :class:`StockScene`; built by :func:`wrap`, which also accepts
+    an env id. With ``lane_changes`` (the default) every reset and step filters
+    :meth:`StockScene.hypotheses` with :func:`rs_gym.multipath.risk_shadowing_hypotheses`
+    and keeps the result in ``last_hypotheses`` (``last_result`` is then None); without, it
+    filters :meth:`StockScene.agents` with :func:`rs_gym.risk_shadowing` (``last_result``).
+    ``filtered_ids`` holds the filtered ids either way.
 
     Args:
         env: A highway-env env with a sorted ``Kinematics`` observation.
-        config: Settings of the filter; defaults to ``ShadowingConfig()``.
+        config: Settings of the filter; defaults to :data:`STOCK_CONFIG`.
+        lane_changes: Whether vehicles get lane-change hypotheses (see :func:`wrap`).
+        ego_behaviour: Speed hypotheses of the ego (see :func:`wrap`); needs ``lane_changes``.
 
     Attributes:
         scene: The adapter (``scene.objects()[id]`` is the highway-env vehicle of an id).
+        lane_changes: Whether lane-change hypotheses are used.
+        ego_behaviour: The ego's speed hypotheses (None: constant speed).
+        last_hypotheses: The latest :class:`rs_gym.multipath.HypothesesResult` (with
+            ``lane_changes``).
 
     Raises:
         ValueError: As :func:`check_observation`.
     """
 
-    def __init__(self, env: gym.Env, config: ShadowingConfig | None = None) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        config: ShadowingConfig | None = None,
+        *,
+        lane_changes: bool = True,
+        ego_behaviour: BehaviourModel | None = None,
+    ) -> None:
         check_observation(env)
+        if ego_behaviour is not None and not lane_changes:
+            raise ValueError(
+                "ego_behaviour needs lane_changes=True (the hypotheses filter,"
+                " rs_gym.multipath.risk_shadowing_hypotheses)"
+            )
         self.scene = StockScene(env)
-        super().__init__(env, config, agents=self.scene.agents, row_ids=self.scene.row_ids)
+        self.lane_changes = lane_changes
+        self.ego_behaviour = ego_behaviour
+        self.last_hypotheses: HypothesesResult | None = None
+        super().__init__(
+            env,
+            STOCK_CONFIG if config is None else config,
+            agents=self.scene.agents,
+            row_ids=self.scene.row_ids,
+        )
+
+    @property
+    def filtered_ids(self) -> tuple[str, ...]:
+        """The ids filtered at the latest reset or step (input order; empty before any)."""
+        result: HypothesesResult | ShadowingResult | None = (
+            self.last_hypotheses if self.lane_changes else self.last_result
+        )
+        return () if result is None else result.filtered
+
+    def _filter(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        if not self.lane_changes:
+            return super()._filter(obs, info)
+        self._row_ids = list(self.scene.row_ids())
+        ego, others = self.scene.hypotheses()
+        self.last_hypotheses = risk_shadowing_hypotheses(
+            ego, others, self.config, ego_behaviour=self.ego_behaviour
+        )
+        self.last_result = None
+        return obs
+
+    def _annotate(self, info: dict[str, Any]) -> dict[str, Any]:
+        filtered = set(self.filtered_ids)
+        info = dict(info)
+        info["agent_ids"] = list(self._row_ids)
+        info["filtered"] = [key for key in self._row_ids if key in filtered]
+        return info
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        """Return ``observation`` with the rows of the filtered vehicles set to zero."""
+        filtered = set(self.filtered_ids)
+        rows = [k for k, key in enumerate(self._row_ids) if key in filtered]
+        if not rows:
+            return observation
+        blanked = np.array(observation, copy=True)
+        blanked.reshape(len(self._row_ids), -1)[rows] = 0
+        return blanked

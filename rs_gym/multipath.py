@@ -9,19 +9,51 @@ hypothesis: for every path it may take, and whichever path each potential blocke
 blocker that might turn away must not be trusted to block). This is exact for that rule and
 conservative (it never filters an agent that some combination of paths lets reach the ego),
 at the price of one :func:`rs_gym.risk_shadowing` call per combination of hypotheses.
+
+:func:`risk_shadowing_hypotheses` is the polynomial form for scenes with many agents (a
+highway with 50 vehicles, each with up to three lane hypotheses, has far more joint
+combinations than can be enumerated). It bounds every joint hypothesis at once: per path
+hypothesis of an agent (and per behaviour hypothesis on it, ``ShadowingConfig.behaviour``), a
+blocker's collision point ends the area only if EVERY hypothesis of the blocker (all its
+paths, all its behaviours) gives it one, at the furthest of those points; the agent's area on
+a path is the furthest over its behaviour hypotheses, and the ego's area is bounded the same
+way. Because the pair encounters do not depend on third agents, these are exactly the
+largest areas over all joint combinations, so an agent it filters is filtered in every
+combination: never less conservative than :func:`risk_shadowing_multipath` (it may keep an
+agent that the enumeration filters, when the ego's largest area and the agent's come from
+different combinations). With one path per agent it equals :func:`rs_gym.risk_shadowing`
+with the same config (the behaviour model's sure-blocker rule,
+:func:`rs_gym.reachability.hypothesis_intervals`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from rs_gym.agent import Agent
-from rs_gym.config import ShadowingConfig
-from rs_gym.shadowing import ShadowingResult, risk_shadowing
+import numpy as np
+from numpy.typing import NDArray
 
-__all__ = ["MultiPathResult", "risk_shadowing_multipath"]
+from rs_gym.agent import Agent, check_agents
+from rs_gym.behaviour import (
+    ROW_SEPARATOR,
+    BehaviourModel,
+    Hypothesis,
+    HypothesisRows,
+    queued_agents,
+)
+from rs_gym.config import ShadowingConfig
+from rs_gym.encounter import Encounter, collision_encounters
+from rs_gym.shadowing import ShadowingResult, _areas_near, _default_config, risk_shadowing
+
+__all__ = [
+    "HypothesesResult",
+    "MultiPathResult",
+    "risk_shadowing_hypotheses",
+    "risk_shadowing_multipath",
+]
 
 MAX_COMBINATIONS = 512  # default cap on the joint hypotheses evaluated
 
@@ -124,4 +156,286 @@ def risk_shadowing_multipath(
         combinations=tuple(combinations),
         results=tuple(results),
         witness=witness,
+    )
+
+
+@dataclass(frozen=True)
+class HypothesesResult:
+    """What :func:`risk_shadowing_hypotheses` found.
+
+    Attributes:
+        ego: The ego's id.
+        filtered: Ids of the other agents that cannot reach the ego on any path hypothesis
+            (whatever the others do), in input order.
+        relevant: Ids of the other agents kept, in input order.
+        reason: Per other agent: ``"relevant"``, ``"shadowed"`` (filtered, but relevant if it
+            were alone with the ego) or ``"out_of_reach"`` (filtered even alone with the
+            ego), as :attr:`rs_gym.ShadowingResult.reason`.
+        paths: Per agent (ego first), its path hypotheses as given (the ego: one).
+        reachability: Per agent, the 1-D interval ``(lo, hi)`` along each of its path
+            hypotheses [m]: the furthest over its behaviour hypotheses.
+        blocked_by: Per agent, per path hypothesis, whose sure collision point ends that
+            interval (None: the horizon).
+        witness: Per relevant agent, the index of its first path hypothesis whose area comes
+            within ``d_thr`` of the ego's.
+        config: The settings used.
+    """
+
+    ego: str
+    filtered: tuple[str, ...]
+    relevant: tuple[str, ...]
+    reason: dict[str, str]
+    paths: dict[str, tuple[Agent, ...]]
+    reachability: dict[str, tuple[tuple[float, float], ...]]
+    blocked_by: dict[str, tuple[str | None, ...]]
+    witness: dict[str, int]
+    config: ShadowingConfig
+
+    @property
+    def shadowed(self) -> tuple[str, ...]:
+        """Ids filtered because a third agent blocks the way (reason ``"shadowed"``)."""
+        return tuple(key for key, why in self.reason.items() if why == "shadowed")
+
+
+@dataclass(frozen=True, eq=False)
+class _Scene:
+    """The flattened hypotheses of one call: path agents, behaviour rows and their owners."""
+
+    paths: list[Agent]  # ego first, then every path hypothesis of every other agent
+    owner: NDArray[np.intp]  # (paths,) agent index (0: ego) of every path hypothesis
+    rows: HypothesisRows  # behaviour rows over ``paths`` (rows.owner: path index)
+    agent_of_row: NDArray[np.intp]  # (rows,) agent index of every row
+    encounters: list[Encounter]
+    row_index: dict[str, int]  # row id -> row
+    count: NDArray[np.intp]  # (agents,) rows per agent
+    owner_first: NDArray[np.intp]  # (agents,) index of every agent's first path hypothesis
+
+
+def _rows_of(
+    paths: list[Agent],
+    first: Sequence[Agent],
+    config: ShadowingConfig,
+    ego_behaviour: BehaviourModel | None = None,
+) -> HypothesisRows:
+    """Return the behaviour rows of every path hypothesis, ego first (one row: constant speed).
+
+    Without a model every path gets its constant-speed row; ``ego_behaviour`` gives the ego
+    (``paths[0]``) that model's hypotheses instead of constant speed alone.
+    """
+    model = config.behaviour
+    queued: set[str] = set()
+    if model is not None and model.queued_only and model.pull_away > 0:
+        queued = queued_agents(  # judged on the main hypotheses only
+            first, stopped=model.stopped, queue_gap=model.queue_gap, d_thr=config.d_thr, skip=1
+        )
+    owner: list[int] = []
+    acceleration: list[float] = []
+    cap: list[float] = []
+    for k, agent in enumerate(paths):
+        if k == 0:
+            options = (
+                (Hypothesis(0.0, agent.speed),)
+                if ego_behaviour is None
+                else ego_behaviour.hypotheses(agent)
+            )
+        elif model is None:
+            options = (Hypothesis(0.0, agent.speed),)
+        else:
+            options = model.hypotheses(agent, queued=agent.id in queued)
+        for hypothesis in options:
+            owner.append(k)
+            acceleration.append(hypothesis.acceleration)
+            cap.append(hypothesis.cap)
+    return HypothesisRows(
+        ids=tuple(f"{paths[k].id}{ROW_SEPARATOR}{r}" for r, k in enumerate(owner)),
+        owner=np.array(owner, dtype=np.intp),
+        s=np.array([paths[k].s for k in owner], dtype=float),
+        speed=np.array([paths[k].speed for k in owner], dtype=float),
+        acceleration=np.array(acceleration, dtype=float),
+        cap=np.array(cap, dtype=float),
+    )
+
+
+def _row_ends(
+    scene: _Scene, encounters: Sequence[Encounter], rear_end: str
+) -> dict[int, tuple[float, int]]:
+    """Return ``{row: (end, blocker agent)}`` for every row that a blocker SURELY stops.
+
+    A blocker surely stops a row when every row of the blocker (all its paths and behaviours)
+    gives it a collision point (the rear-end rule per pair of rows); the furthest of those
+    points counts, and the nearest such blocker ends the row's area. Rows not in the dict
+    run to their free end.
+    """
+    index = scene.row_index
+    agent = scene.agent_of_row
+    hits: dict[int, dict[int, dict[int, float]]] = {}
+    for e in encounters:
+        ra, rb = index[e.a], index[e.b]
+        follower = e.follower if rear_end == "follower" else None
+        if follower != e.b:
+            hits.setdefault(ra, {}).setdefault(int(agent[rb]), {})[rb] = e.l_a
+        if follower != e.a:
+            hits.setdefault(rb, {}).setdefault(int(agent[ra]), {})[ra] = e.l_b
+    ends: dict[int, tuple[float, int]] = {}
+    for r, found in hits.items():
+        best: tuple[float, int] | None = None
+        for j, got in found.items():
+            if len(got) == scene.count[j]:
+                end = max(got.values())
+                if best is None or end < best[0]:
+                    best = (end, j)
+        if best is not None:
+            ends[r] = best
+    return ends
+
+
+def _path_ends(
+    scene: _Scene, free_end: NDArray[np.float64], ends: dict[int, tuple[float, int]]
+) -> tuple[NDArray[np.float64], list[str | None]]:
+    """Return every path hypothesis' interval end (its furthest row) and that row's blocker."""
+    hi_row = free_end.copy()
+    for r, (end, _) in ends.items():
+        hi_row[r] = end
+    owner = scene.rows.owner
+    hi = np.full(len(scene.paths), -np.inf)
+    np.maximum.at(hi, owner, hi_row)
+    # the first row reaching that end (constant speed on a tie): rows are grouped by path
+    at_max = np.nonzero(hi_row == hi[owner])[0]
+    best = at_max[np.unique(owner[at_max], return_index=True)[1]]
+    blocker: list[str | None] = []
+    for r in best.tolist():
+        got = ends.get(r)
+        blocker.append(None if got is None else scene.paths[int(scene.owner_first[got[1]])].id)
+    return hi, blocker
+
+
+def risk_shadowing_hypotheses(
+    ego: Agent,
+    others: Sequence[Agent | Sequence[Agent]],
+    config: ShadowingConfig | None = None,
+    *,
+    ego_behaviour: BehaviourModel | None = None,
+) -> HypothesesResult:
+    """Filter the agents that cannot reach the ego on any path, bounding all joint hypotheses.
+
+    Polynomial in the number of hypotheses (one closest-encounter computation over all
+    (path, behaviour) rows, pairs of one agent skipped); see the module docstring for the
+    rule and why it never filters an agent that some joint hypothesis lets reach the ego.
+    ``config.behaviour`` (if set) gives every path hypothesis its behaviour hypotheses; the
+    ego keeps its one path, at constant speed unless ``ego_behaviour`` is given.
+
+    Args:
+        ego: The ego agent (its own path is its plan: one path).
+        others: Per other agent, an :class:`Agent` or a non-empty sequence of Agents with the
+            same id, one per path hypothesis (the first is its main one).
+        config: Filter settings; defaults to ``ShadowingConfig()``. ``expiring_shadows`` is
+            not supported here.
+        ego_behaviour: Beyond the paper: speed hypotheses of the ego too (e.g. when the ego
+            is driven by a policy that the filter does not know, such as an RL agent that
+            reads the filtered observation): the ego's area runs to its furthest hypothesis,
+            and the ego blocks another agent only under every one of them. None (default):
+            the ego keeps constant speed, its plan.
+
+    Returns:
+        The :class:`HypothesesResult`.
+
+    Raises:
+        ValueError: On invalid agents, hypotheses of one agent with different ids, or a
+            config with ``expiring_shadows``.
+
+    Example:
+        >>> from rs_gym.examples import straight_path, truck_example
+        >>> ego, (car, truck) = truck_example()
+        >>> swerve = Agent("car", straight_path((-60.0, 0.0), (0.0, -16.0)), s=0.0, speed=16.0)
+        >>> risk_shadowing_hypotheses(ego, [car, truck]).filtered
+        ('car',)
+        >>> risk_shadowing_hypotheses(ego, [[car, swerve], truck]).filtered
+        ()
+    """
+    config = _default_config() if config is None else config
+    if not isinstance(config, ShadowingConfig):
+        raise ValueError(f"config must be a ShadowingConfig or None, got {type(config).__name__}")
+    if config.expiring_shadows:
+        raise ValueError(
+            "risk_shadowing_hypotheses does not support ShadowingConfig.expiring_shadows"
+        )
+    if isinstance(others, (str, bytes, Agent)) or not isinstance(others, Sequence):
+        raise ValueError(
+            f"others must be a sequence of Agents or of hypothesis lists, got"
+            f" {type(others).__name__}"
+        )
+    options = [_hypotheses(k, entry) for k, entry in enumerate(others)]
+    first = (ego, *check_agents(ego, [o[0] for o in options]))
+    paths = [ego, *(h for o in options for h in o)]
+    owner = np.array([0, *(k for k, o in enumerate(options, start=1) for _ in o)], dtype=np.intp)
+    rows = _rows_of(paths, first, config, ego_behaviour)
+    agent_of_row = owner[rows.owner]
+    row_agents = [
+        dataclasses.replace(paths[p], id=key)
+        for p, key in zip(rows.owner.tolist(), rows.ids, strict=True)
+    ]
+    found = collision_encounters(
+        row_agents, config, arclength=rows.arclength(config.times), groups=agent_of_row
+    )
+    starts = np.searchsorted(owner, np.arange(len(first) + 1))
+    scene = _Scene(
+        paths,
+        owner,
+        rows,
+        agent_of_row,
+        found,
+        row_index={key: r for r, key in enumerate(rows.ids)},
+        count=np.bincount(agent_of_row, minlength=len(first)),
+        owner_first=starts[:-1],
+    )
+    lo = np.array([a.s for a in paths], dtype=float)
+    free_end = rows.arclength(np.array([config.horizon]))[:, 0]
+    hi, blocker = _path_ends(scene, free_end, _row_ends(scene, found, config.rear_end))
+    near = _areas_near(paths, lo, hi, config)
+    ids = [a.id for a in first]
+    witness: dict[str, int] = {}
+    with_ego: dict[int, list[Encounter]] = {}
+    for e in found:
+        a, b = agent_of_row[scene.row_index[e.a]], agent_of_row[scene.row_index[e.b]]
+        if a == 0 or b == 0:
+            with_ego.setdefault(int(b if a == 0 else a), []).append(e)
+    for k in range(1, len(first)):
+        reached = np.nonzero(near[starts[k] - 1 : starts[k + 1] - 1])[0]
+        if reached.size:
+            witness[ids[k]] = int(reached[0])
+    reason: dict[str, str] = {}
+    for k in range(1, len(first)):
+        if ids[k] in witness:
+            reason[ids[k]] = "relevant"
+            continue
+        part = slice(starts[k], starts[k + 1])
+        reason[ids[k]] = "out_of_reach"
+        mutual = _row_ends(scene, with_ego.get(k, []), config.rear_end)
+        # alone with the ego: only their mutual sure points end their rows
+        pair_rows = np.nonzero((agent_of_row == 0) | (agent_of_row == k))[0]
+        pair_hi = np.full(len(paths), -np.inf)
+        for r in pair_rows.tolist():
+            got = mutual.get(r)
+            end = free_end[r] if got is None else got[0]
+            p = int(rows.owner[r])
+            pair_hi[p] = max(pair_hi[p], end)
+        if pair_hi[0] != hi[0] or np.any(pair_hi[part] != hi[part]):
+            pair = [ego, *paths[part]]
+            pair_lo = np.concatenate([lo[:1], lo[part]])
+            if np.any(
+                _areas_near(pair, pair_lo, np.concatenate([pair_hi[:1], pair_hi[part]]), config)
+            ):
+                reason[ids[k]] = "shadowed"
+    grouped = {key: tuple(paths[starts[k] : starts[k + 1]]) for k, key in enumerate(ids)}
+    ends = list(zip(lo.tolist(), hi.tolist(), strict=True))
+    return HypothesesResult(
+        ego=ego.id,
+        filtered=tuple(key for key in ids[1:] if key not in witness),
+        relevant=tuple(key for key in ids[1:] if key in witness),
+        reason=reason,
+        paths=grouped,
+        reachability={key: tuple(ends[starts[k] : starts[k + 1]]) for k, key in enumerate(ids)},
+        blocked_by={key: tuple(blocker[starts[k] : starts[k + 1]]) for k, key in enumerate(ids)},
+        witness=witness,
+        config=config,
     )

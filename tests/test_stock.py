@@ -12,7 +12,21 @@ import pandas as pd
 import pytest
 
 import rs_gym
-from envs.stock import EGO_ID, StockScene, StockShadowingObservation, check_observation, wrap
+from envs.stock import (
+    EGO_ID,
+    LANE_CHANGE_TAU,
+    STOCK_BEHAVIOUR,
+    STOCK_CONFIG,
+    StockScene,
+    StockShadowingObservation,
+    check_observation,
+    lane_change_weight,
+    wrap,
+)
+from rs_gym import Agent, ShadowingConfig
+from rs_gym.behaviour import BehaviourModel
+from rs_gym.examples import straight_path, truck_example
+from rs_gym.multipath import risk_shadowing_hypotheses, risk_shadowing_multipath
 from rs_gym.wrappers import RiskShadowingObservation
 
 # (env id, random steps of the rollout test): stock envs cost 10-180 ms a step.
@@ -41,10 +55,10 @@ class RecordRaw(gym.Wrapper):
         return out
 
 
-def make(env_id: str, **kwargs: Any) -> StockShadowingObservation:
+def make(env_id: str, lane_changes: bool = True, **kwargs: Any) -> StockShadowingObservation:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*out of date.*")
-        return wrap(RecordRaw(gym.make(env_id, **kwargs)))
+        return wrap(RecordRaw(gym.make(env_id, **kwargs)), lane_changes=lane_changes)
 
 
 def expected_rows(env: StockShadowingObservation, row_ids: list[str | None]) -> np.ndarray | None:
@@ -81,11 +95,12 @@ def check_step(env: StockShadowingObservation, obs: np.ndarray, info: dict[str, 
     if expected is not None:  # nothing moved since the observation: the same numbers
         np.testing.assert_allclose(raw, expected, atol=1e-6)
     CHECKED.append(expected is not None)
-    result = env.last_result
-    assert result is not None
-    assert info["filtered"] == [key for key in ids if key in result.filtered]
+    filtered = env.filtered_ids
+    result = env.last_hypotheses if env.lane_changes else env.last_result
+    assert result is not None and result.filtered == filtered
+    assert info["filtered"] == [key for key in ids if key in filtered]
     for row, key in enumerate(ids):
-        if key in result.filtered:
+        if key in filtered:
             assert not obs[row].any()
         else:
             np.testing.assert_array_equal(obs[row], raw[row])
@@ -222,3 +237,153 @@ def test_callables_match_a_direct_filter_call() -> None:
     ego, others = scene.agents()
     expected = rs_gym.risk_shadowing(ego, others).filtered
     assert set(info["filtered"]) == set(expected) & set(info["agent_ids"])
+
+
+# -- lane-change and behaviour hypotheses ------------------------------------------------
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_reset_and_step_without_hypotheses(env_id: str) -> None:
+    env = make(env_id, lane_changes=False)
+    obs, info = env.reset(seed=0)
+    check_step(env, obs, info)
+    assert env.last_hypotheses is None and env.config == STOCK_CONFIG
+    obs, _, _, _, info = env.step(env.action_space.sample())
+    check_step(env, obs, info)
+    ego, others = env.scene.agents()
+    assert env.filtered_ids == rs_gym.risk_shadowing(ego, others, STOCK_CONFIG).filtered
+
+
+def test_highway_vehicle_gets_a_path_into_each_adjacent_lane() -> None:
+    env = make("highway-v0")
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    _, others = env.scene.hypotheses()
+    objects = env.scene.objects()
+    middle = next(
+        h for h in others if len(road.network.side_lanes(objects[h[0].id].lane_index)) == 2
+    )
+    vehicle = objects[middle[0].id]
+    assert len(middle) == 3  # its lane, the lane to its left and the one to its right
+    assert {h.id for h in middle} == {middle[0].id}
+    assert env.scene.id_of(vehicle) == middle[0].id
+    for hypothesis, side in zip(
+        middle[1:], road.network.side_lanes(vehicle.lane_index), strict=True
+    ):
+        np.testing.assert_allclose(hypothesis.position, vehicle.position, atol=1e-6)
+        lane = road.network.get_lane(side)
+        scale = max(hypothesis.speed, 5.0) * LANE_CHANGE_TAU
+        path = hypothesis.path
+        start_lat = lane.local_coordinates(path.position(0.0))[1]
+        half = lane.local_coordinates(path.position(2.0 * scale))[1]
+        end = lane.local_coordinates(path.position(6.0 * scale + 20.0))[1]
+        assert abs(start_lat) == pytest.approx(lane.width_at(0.0), abs=0.1)  # starts in its lane
+        assert abs(end) < 1e-6  # ... ends on the neighbouring lane's centre line
+        # a smooth shift: after two time constants 59 % done (highway-env: about 0.6 s)
+        assert abs(half) == pytest.approx(abs(start_lat) * (1 - lane_change_weight(2.0)), abs=0.05)
+
+
+def test_lane_change_weight_is_smooth() -> None:
+    x = np.linspace(-1.0, 8.0, 91)
+    w = lane_change_weight(x)
+    assert w[0] == 0.0 and np.all(np.diff(w) >= 0.0) and w[-1] > 0.99
+    assert lane_change_weight(np.array([1e-3]))[0] < 1e-6  # no lateral speed at the start
+
+
+def test_vehicle_changing_lanes_shifts_from_where_it_is() -> None:
+    env = make("highway-v0")
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    vehicle = road.vehicles[1]
+    _from, _to, lane = vehicle.lane_index
+    vehicle.target_lane_index = (_from, _to, lane - 1 if lane > 0 else lane + 1)
+    _, others = env.scene.hypotheses()
+    main = next(h for h in others if h[0].id == env.scene.id_of(vehicle))[0]
+    np.testing.assert_allclose(main.position, vehicle.position, atol=1e-6)
+    target = road.network.get_lane(vehicle.target_lane_index)
+    assert abs(target.local_coordinates(main.path.position(main.s + 60.0))[1]) < 1e-6
+
+
+def test_ego_keeps_one_path_and_objects_one() -> None:
+    env = make("merge-v0")
+    env.reset(seed=0)
+    ego, others = env.scene.hypotheses()
+    assert ego.id == EGO_ID and isinstance(ego, Agent)
+    assert [len(h) for h in others if h[0].kind == "obstacle"] == [1]
+    assert max(len(h) for h in others) > 1
+    assert [h[0].id for h in others] == [a.id for a in env.scene.agents()[1]]
+
+
+def test_single_paths_equal_risk_shadowing() -> None:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date.*")
+        env = gym.make("intersection-v0")
+    scene = StockScene(env)
+    env.reset(seed=5)
+    env.action_space.seed(5)
+    for _ in range(3):
+        ego, others = scene.agents()
+        for config in (ShadowingConfig(), STOCK_CONFIG):
+            single = rs_gym.risk_shadowing(ego, others, config)
+            multi = risk_shadowing_hypotheses(ego, others, config)
+            assert multi.filtered == single.filtered
+            assert multi.reason == dict(single.reason)
+        env.step(env.action_space.sample())
+
+
+def _swerving_car(car: Agent) -> Agent:
+    return Agent("car", straight_path((-60.0, 0.0), (0.0, -16.0)), s=0.0, speed=car.speed)
+
+
+@pytest.mark.parametrize("behaviour", [None, BehaviourModel(brake=4.0, speed_up=2.0)])
+def test_hypotheses_never_filter_what_the_enumeration_keeps(
+    behaviour: BehaviourModel | None,
+) -> None:
+    ego, (car, truck) = truck_example()
+    x, y = truck.position
+    away = Agent("truck", straight_path((x, y), (x, y + 100.0)), s=0.0, speed=8.0, length=12.0)
+    config = ShadowingConfig(behaviour=behaviour)
+    for others in (
+        [car, truck],
+        [[car, _swerving_car(car)], truck],
+        [car, [truck, away]],
+        [[car, _swerving_car(car)], [truck, away]],
+    ):
+        fast = risk_shadowing_hypotheses(ego, others, config)
+        joint = risk_shadowing_multipath(ego, others, config)
+        assert set(fast.filtered) <= set(joint.filtered)
+        assert set(fast.relevant) | set(fast.filtered) == {"car", "truck"}
+        for key in fast.relevant:
+            assert fast.witness[key] < len(fast.paths[key])
+    assert risk_shadowing_hypotheses(ego, [car, [truck, away]], config).reason["car"] == (
+        "relevant"
+    )
+
+
+def test_hypotheses_reject_bad_input() -> None:
+    ego, (car, truck) = truck_example()
+    with pytest.raises(ValueError, match="must share its id"):
+        risk_shadowing_hypotheses(ego, [[car, truck]])
+    with pytest.raises(ValueError, match="duplicate agent id"):
+        risk_shadowing_hypotheses(ego, [car, car])
+    with pytest.raises(ValueError, match="expiring_shadows"):
+        risk_shadowing_hypotheses(ego, [car], ShadowingConfig(expiring_shadows=True))
+
+
+def test_ego_speed_hypotheses_keep_what_a_pulling_away_ego_meets() -> None:
+    ego = Agent("ego", straight_path((0.0, -10.0), (0.0, 100.0)), s=0.0, speed=0.0)
+    car = Agent("car", straight_path((-40.0, 0.0), (100.0, 0.0)), s=0.0, speed=10.0)
+    assert risk_shadowing_hypotheses(ego, [car], STOCK_CONFIG).reason["car"] == "out_of_reach"
+    moving = risk_shadowing_hypotheses(ego, [car], STOCK_CONFIG, ego_behaviour=STOCK_BEHAVIOUR)
+    assert moving.relevant == ("car",)
+    assert moving.reachability["ego"][0][1] > 10.0  # the ego's area runs past the crossing
+
+
+def test_wrapper_with_ego_speed_hypotheses() -> None:
+    env = wrap("intersection-v0", ego_behaviour=STOCK_BEHAVIOUR)
+    _, info = env.reset(seed=3)
+    plain = wrap("intersection-v0")
+    _, plain_info = plain.reset(seed=3)
+    assert set(info["filtered"]) <= set(plain_info["filtered"])  # never filters more
+    with pytest.raises(ValueError, match="lane_changes"):
+        wrap("intersection-v0", lane_changes=False, ego_behaviour=STOCK_BEHAVIOUR)
