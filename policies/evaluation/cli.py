@@ -12,8 +12,9 @@ entries in which the planner did not see the agent, by the filter's reason; ``pr
 :mod:`policies.evaluation.report`).
 
 This module is the command line (``evaluate.py`` and the ``rs-gym-evaluate`` console script
-call :func:`main`): the argument parsing, the episodes of a run, the worker pool and the
-handling of SIGINT/SIGTERM. The tables, files and audit section are
+call :func:`main`): the argument parsing, the episodes of a run, the worker pool (or, with
+``--backend ray``, Ray tasks: :mod:`policies.evaluation.ray_backend`, the same outputs) and
+the handling of SIGINT/SIGTERM. The tables, files and audit section are
 :mod:`policies.evaluation.report`; one episode is
 :func:`policies.evaluation.rollout.run_episode`. ``--out`` is relative to the current
 directory (``results`` by default), so it runs from any folder.
@@ -26,11 +27,14 @@ Examples:
     python evaluate.py --policies risk-maps-paper risk-maps-shadowing-paper --out results/paper
     python evaluate.py --envs intersection --scenarios crowded_20 --randomize --others-yield
     python evaluate.py --envs dense --randomize --episodes 5 --out results/dense
+    python evaluate.py --randomize --episodes 100 --backend ray --out results/randomized
+    python evaluate.py --randomize --episodes 1000 --backend ray --ray-address auto
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import dataclasses
 import multiprocessing
@@ -40,6 +44,7 @@ import sys
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TextIO
 
 from tqdm import tqdm
 
@@ -58,6 +63,7 @@ from policies.evaluation.report import (
 from policies.evaluation.rollout import POLICIES, SB3_PREFIX, EpisodeSpec, run_episode
 
 __all__ = [
+    "BACKENDS",
     "DEFAULT_ENVS",
     "DEFAULT_POLICIES",
     "DEFAULT_SCENARIOS",
@@ -142,10 +148,51 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     parser.add_argument("--video", action="store_true", help="write a GIF per episode")
-    parser.add_argument("--workers", type=int, default=1, help="parallel episode processes")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="parallel episode processes of --backend local (default: 1)",
+    )
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="local: --workers processes on this machine; ray: one Ray task per episode, on a"
+        ' local Ray instance or the cluster of --ray-address (pip install -e ".[ray]")'
+        " (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--ray-address",
+        default=None,
+        metavar="ADDR",
+        help="with --backend ray: the cluster to run on (auto, HOST:6379, ray://HOST:10001;"
+        " default: a new local Ray instance, or RAY_ADDRESS if set)",
+    )
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error("--episodes must be >= 1")
+    if args.backend == "ray":
+        if args.workers is not None:
+            parser.error(
+                "--workers is for --backend local; with --backend ray every CPU of the Ray"
+                " instance or cluster runs episodes"
+            )
+        from policies.evaluation.ray_backend import check_address, require_ray
+
+        try:
+            require_ray()
+        except ModuleNotFoundError as exc:
+            parser.error(f"--backend ray: {exc}")
+        if args.ray_address is not None:
+            try:
+                check_address(args.ray_address)
+            except ValueError as exc:
+                parser.error(str(exc))
+    elif args.ray_address is not None:
+        parser.error("--ray-address needs --backend ray")
+    if args.workers is None:
+        args.workers = 1
     if args.workers < 1:
         parser.error("--workers must be >= 1")
     if args.seed < 0:
@@ -195,17 +242,17 @@ def episode_specs(args: argparse.Namespace) -> list[EpisodeSpec]:
 
 
 INTERRUPTS = (signal.SIGINT, signal.SIGTERM)  # stop the run, keep the finished episodes
+#: The values of ``--backend``: a process pool on this machine, or Ray tasks.
+BACKENDS = ("local", "ray")
 
 
-def _run(
-    job: tuple[EpisodeSpec, bool, Path | None],
-) -> tuple[dict, EpisodeRecord | None, list[dict]]:
-    spec, keep, video_dir = job
-    frames: list | None = [] if video_dir is not None else None
+Outcome = tuple[dict, EpisodeRecord | None, list[dict]]
+
+
+def _outcome(spec: EpisodeSpec, keep: bool, video: bool) -> tuple[Outcome, list | None]:
+    """Run one episode: its metrics row, its record (if ``keep``), its false filters, frames."""
+    frames: list | None = [] if video else None
     record = run_episode(spec, frames=frames)
-    if frames and video_dir is not None:  # frames is None without a video_dir
-        policy = re.sub(r"[^A-Za-z0-9_.-]+", "_", spec.policy)  # sb3:runs/x -> sb3_runs_x
-        _write_gif(frames, video_dir / f"{spec.env}__{spec.scenario}__{policy}__{spec.seed}.gif")
     row = {
         "env": spec.env,
         "scenario": spec.scenario,
@@ -221,14 +268,49 @@ def _run(
         {key: row[key] for key in ("env", "scenario", "policy", "seed")} | dataclasses.asdict(f)
         for f in found
     ]
-    return row, record if keep else None, audit
+    return (row, record if keep else None, audit), frames
 
 
-def _write_gif(frames: list, path: Path, fps: int = 10) -> None:
+def _gif_name(spec: EpisodeSpec) -> str:
+    policy = re.sub(r"[^A-Za-z0-9_.-]+", "_", spec.policy)  # sb3:runs/x -> sb3_runs_x
+    return f"{spec.env}__{spec.scenario}__{policy}__{spec.seed}.gif"
+
+
+def _run(job: tuple[EpisodeSpec, bool, Path | None]) -> Outcome:
+    """One episode of ``--backend local`` (in a worker process): the GIF is written there."""
+    spec, keep, video_dir = job
+    outcome, frames = _outcome(spec, keep, video_dir is not None)
+    if frames and video_dir is not None:  # frames is None without a video_dir
+        (video_dir / _gif_name(spec)).write_bytes(_gif_bytes(frames))
+    return outcome
+
+
+def _run_ray(job: tuple[EpisodeSpec, bool, bool]) -> tuple[Outcome, bytes | None]:
+    """One episode of ``--backend ray`` (a Ray task): the GIF comes back to the driver.
+
+    The task may run on another node of a cluster, so it writes nothing itself.
+    """
+    spec, keep, video = job
+    outcome, frames = _outcome(spec, keep, video)
+    return outcome, _gif_bytes(frames) if frames else None
+
+
+def _gif_bytes(frames: list, fps: int = 10) -> bytes:
+    import io
+
     from PIL import Image
 
     images = [Image.fromarray(frame) for frame in frames]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=1000 // fps, loop=0)
+    buffer = io.BytesIO()
+    images[0].save(
+        buffer,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=1000 // fps,
+        loop=0,
+    )
+    return buffer.getvalue()
 
 
 class Interrupted(Exception):
@@ -269,21 +351,103 @@ class RunResult:
     interrupted: int | None = None
 
 
-def run(args: argparse.Namespace) -> RunResult:
-    """Run every episode (in parallel with ``--workers``; results equal the serial run).
+class _Writer:
+    """Appends finished episodes to ``episodes.csv`` and to a :class:`RunResult`."""
 
-    Each finished episode's row is appended to ``<out>/episodes.csv`` at once (in job order),
-    so an interrupted run keeps every episode written. SIGINT (Ctrl-C) and SIGTERM stop the
-    run within a few seconds (the workers are terminated) and return what is done, with
+    def __init__(self, handle: TextIO, result: RunResult, specs: Sequence[EpisodeSpec]) -> None:
+        self.handle = handle
+        self.result = result
+        self.specs = specs
+        self.writer: csv.DictWriter | None = None
+
+    def add(self, index: int, outcome: Outcome) -> None:
+        """Write the outcome of job ``index`` (a row of episodes.csv, flushed at once)."""
+        row, record, found = outcome
+        spec = self.specs[index]
+        if self.writer is None:
+            self.writer = csv.DictWriter(self.handle, fieldnames=list(row))
+            self.writer.writeheader()
+        self.writer.writerow(row)
+        self.handle.flush()
+        self.result.rows.append(row)
+        self.result.audit.extend(found)
+        if record is not None:
+            self.result.figures.setdefault((spec.env, spec.scenario), {})[spec.policy] = record
+
+
+def _run_on_ray(
+    args: argparse.Namespace,
+    jobs: Sequence[tuple[EpisodeSpec, bool, Path | None]],
+    writer: _Writer,
+    bar: tqdm,
+) -> None:
+    """Run the jobs as Ray tasks; write them in job order as the finished ones allow.
+
+    On an interruption every finished episode is kept: those after a gap (a task still
+    running) are written after the others, still in job order.
+    """
+    from policies.evaluation import ray_backend
+
+    finished: dict[int, tuple[Outcome, bytes | None]] = {}
+    written = 0
+
+    def flush(upto: int | None) -> None:
+        nonlocal written
+        for k in sorted(finished):
+            if upto is not None and k != written:
+                break
+            outcome, gif = finished.pop(k)
+            video_dir = jobs[k][2]
+            if gif is not None and video_dir is not None:
+                (video_dir / _gif_name(jobs[k][0])).write_bytes(gif)
+            writer.add(k, outcome)
+            written = k + 1
+
+    # The signals set a flag that the task loop checks: raised inside Ray's wait, the
+    # exception would come out as a SystemError.
+    seen: list[int] = []
+
+    def record(signum: int, frame: object) -> None:
+        seen.append(signum)
+
+    for sig in INTERRUPTS:
+        signal.signal(sig, record)
+    ray_jobs = [(spec, keep, video_dir is not None) for spec, keep, video_dir in jobs]
+    try:
+        with ray_backend.connect(getattr(args, "ray_address", None)) as resources:
+            for sig in INTERRUPTS:  # ray.init installs a SIGTERM handler of its own
+                signal.signal(sig, record)
+            bar.set_postfix_str(f"ray, {resources.get('CPU', 0):g} CPUs")
+            tasks = ray_backend.as_completed(_run_ray, ray_jobs, stop=lambda: bool(seen))
+            with contextlib.closing(tasks) as outcomes:
+                for k, outcome in outcomes:
+                    finished[k] = outcome
+                    bar.update()
+                    flush(upto=written)
+    finally:
+        flush(upto=None)
+    if seen:
+        raise Interrupted(seen[0])
+
+
+def run(args: argparse.Namespace, specs: Sequence[EpisodeSpec] | None = None) -> RunResult:
+    """Run every episode (in parallel with ``--workers`` or ``--backend ray``).
+
+    The results equal the serial run's. Each finished episode's row is appended to
+    ``<out>/episodes.csv`` at once (in job order), so an interrupted run keeps every episode
+    written. SIGINT (Ctrl-C) and SIGTERM stop the run within a few seconds (the workers are
+    terminated, the Ray tasks cancelled) and return what is done, with
     :attr:`RunResult.interrupted` set.
 
     Args:
-        args: :func:`parse_args` output.
+        args: :func:`parse_args` output (``backend`` and ``ray_address`` may be missing:
+            the local backend).
+        specs: The episodes (default: :func:`episode_specs` of ``args``).
 
     Returns:
         The finished episodes' rows, figure records and false filters.
     """
-    specs = episode_specs(args)
+    specs = episode_specs(args) if specs is None else list(specs)
     video_dir = args.out / "videos" if args.video else None
     if video_dir is not None:
         video_dir.mkdir(parents=True, exist_ok=True)
@@ -294,8 +458,11 @@ def run(args: argparse.Namespace) -> RunResult:
     pool = None
     try:
         with open(args.out / "episodes.csv", "w", newline="") as handle:
-            writer: csv.DictWriter | None = None
-            outcomes: Iterator[tuple[dict, EpisodeRecord | None, list[dict]]]
+            writer = _Writer(handle, result, specs)
+            if getattr(args, "backend", "local") == "ray":
+                _run_on_ray(args, jobs, writer, bar)
+                return result
+            outcomes: Iterator[Outcome]
             if args.workers == 1:
                 outcomes = map(_run, jobs)
             else:
@@ -303,16 +470,8 @@ def run(args: argparse.Namespace) -> RunResult:
                     args.workers, initializer=_ignore_interrupts
                 )
                 outcomes = pool.imap(_run, jobs)
-            for (row, record, found), spec in zip(outcomes, specs, strict=False):
-                if writer is None:
-                    writer = csv.DictWriter(handle, fieldnames=list(row))
-                    writer.writeheader()
-                writer.writerow(row)
-                handle.flush()
-                result.rows.append(row)
-                result.audit.extend(found)
-                if record is not None:
-                    result.figures.setdefault((spec.env, spec.scenario), {})[spec.policy] = record
+            for k, outcome in enumerate(outcomes):
+                writer.add(k, outcome)
                 bar.update()
     except Interrupted as stop:
         result.interrupted = stop.signum
@@ -340,7 +499,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         the episodes finished by then are summarized and written all the same.
     """
     args = parse_args(argv)
-    result = run(args)
+    try:
+        result = run(args)
+    except ConnectionError as exc:  # --backend ray: no cluster at --ray-address (or auto)
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     if not result.rows:
         print(f"interrupted before any episode finished; nothing written to {args.out}")
         return 128 + (result.interrupted or 0)

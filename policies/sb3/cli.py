@@ -13,6 +13,8 @@ Examples:
     rs-gym-train --algo sac --scenario all --randomize --hp learning_rate=1e-4
     rs-gym-train --resume runs/intersection-v0__ppo__plain__0__20261213-101500
     rs-gym-evaluate --scenarios truck_obstruction --policies sb3:runs/<run> --randomize
+    rs-gym-train --sweep docs/ray/sweep.yml                    # a grid on Ray Tune
+    rs-gym-train --sweep docs/ray/sweep.yml --ray-address auto  # on a running cluster
 
 (``python train.py ...`` in a checkout is the same.) The run folder is created only once
 everything validates. SIGINT (Ctrl-C) and SIGTERM stop training at the next step and save a
@@ -23,7 +25,13 @@ Exit status:
     0    the run reached its timesteps (model.zip written); its folder is printed
     2    bad input: one line ``error: ...`` on stderr naming the option, key or file
     130  stopped by SIGINT, 143 stopped by SIGTERM (128 + signal number): the folder is
-         printed and ``python train.py --resume RUN`` continues it
+         printed and ``python train.py --resume RUN`` continues it (a sweep: the same
+         ``--sweep`` command again)
+    1    --sweep: a trial failed (its error on stderr); the same command retries it
+
+``--sweep SWEEP.yml`` runs a grid of such runs as Ray Tune trials and then evaluates every
+trial's model on the same episodes (:mod:`policies.sb3.sweep`); the options given with it
+apply to every trial; it prints the results table and, last, the sweep folder.
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ import argparse
 import dataclasses
 import inspect
 import re
+import signal
 import sys
 import typing
 from collections.abc import Sequence
@@ -41,7 +50,14 @@ from policies.sb3.config import TrainArgs, parse_assignments
 from policies.sb3.stopping import TrainingInterrupted, stop_on_signals
 from policies.sb3.training import resume, train
 
-__all__ = ["RESUME_OPTIONS", "build_parser", "main", "parse_args"]
+__all__ = [
+    "RESUME_OPTIONS",
+    "CommandLine",
+    "build_parser",
+    "main",
+    "parse_args",
+    "parse_command_line",
+]
 
 # The TrainArgs fields that --resume takes (the run's saved settings give all others).
 RESUME_OPTIONS = ("timesteps", "n_envs", "device", "progress_bar")
@@ -133,6 +149,21 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"continue the run folder RUN with its saved settings; only {_resume_flags()}"
         " apply (--timesteps: the new total)",
     )
+    parser.add_argument(
+        "--sweep",
+        metavar="SWEEP.yml",
+        default=None,
+        help="run a grid of trainings on Ray Tune, then evaluate them all (see"
+        ' policies.sb3.sweep; pip install -e ".[ray]"); rerun to resume it; other options'
+        " apply to every trial",
+    )
+    parser.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        default=None,
+        help="with --sweep: the Ray cluster (auto, HOST:6379, ray://HOST:10001; default: a"
+        " new local Ray instance, or RAY_ADDRESS if set)",
+    )
     return parser
 
 
@@ -154,9 +185,51 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[str | None, dict[str,
         SystemExit: On a usage error (argparse's message and exit status 2), e.g. a
             ``--resume`` with options other than :data:`RESUME_OPTIONS`.
     """
+    command = parse_command_line(argv)
+    return command.resume, command.values
+
+
+@dataclasses.dataclass
+class CommandLine:
+    """The parsed command line of ``train.py``.
+
+    Attributes:
+        resume: The run folder of ``--resume`` (None for a new run).
+        values: The :class:`TrainArgs` fields given (``KEY=VALUE`` lists parsed).
+        sweep: The sweep file of ``--sweep`` (None: one run).
+        ray_address: ``--ray-address`` (None: a local Ray instance).
+    """
+
+    resume: str | None
+    values: dict[str, Any]
+    sweep: str | None = None
+    ray_address: str | None = None
+
+
+def parse_command_line(argv: Sequence[str] | None = None) -> CommandLine:
+    """Parse the command line, ``--sweep`` and ``--ray-address`` included.
+
+    Raises:
+        ValueError: On a bad ``KEY=VALUE`` (the message names the option).
+        SystemExit: On a usage error (argparse's message and exit status 2), e.g. a
+            ``--resume`` with options other than :data:`RESUME_OPTIONS`, ``--ray-address``
+            without ``--sweep``, or ``--sweep`` with ``--resume`` or ``--runs-dir``.
+    """
     parser = build_parser()
     namespace = vars(parser.parse_args(argv))
     run = namespace.pop("resume")
+    sweep = namespace.pop("sweep")
+    ray_address = namespace.pop("ray_address")
+    if ray_address is not None and sweep is None:
+        parser.error("--ray-address needs --sweep (one run trains on this machine)")
+    if sweep is not None:
+        if run is not None:
+            parser.error(
+                "--sweep and --resume exclude each other; to resume a sweep, run the same"
+                " --sweep command again"
+            )
+        if "runs_dir" in namespace:
+            parser.error("--runs-dir does not apply to --sweep (storage_path: in the sweep file)")
     hints = typing.get_type_hints(TrainArgs)
     defaults = TrainArgs()
     values: dict[str, Any] = {}
@@ -178,17 +251,60 @@ def parse_args(argv: Sequence[str] | None = None) -> tuple[str | None, dict[str,
                 f"--resume continues with the run's saved settings, not {', '.join(extra)};"
                 f" only {_resume_flags()} apply (--timesteps: the new total)"
             )
-    return run, values
+    return CommandLine(run, values, sweep, ray_address)
 
 
 def _one_line(exc: BaseException) -> str:
     return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Train a new run (or resume one) and print its folder; return the exit status."""
+def _main_sweep(command: CommandLine) -> int:
+    """Run (or resume) a sweep; print its results table and folder; return the exit status."""
+    from policies.sb3.sweep import load_sweep, run_sweep
+
+    assert command.sweep is not None  # only called for --sweep
     try:
-        run, values = parse_args(argv)
+        sweep = load_sweep(command.sweep, command.values)
+        if command.ray_address is not None:
+            from policies.evaluation.ray_backend import check_address
+
+            check_address(command.ray_address)
+        result = run_sweep(sweep, command.ray_address)
+    except (ValueError, FileNotFoundError, ConnectionError, ModuleNotFoundError) as exc:
+        print(f"error: --sweep {command.sweep}: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:  # Ctrl-C before Ray Tune took over the signal
+        print("SIGINT: the sweep stopped; run the same command again to resume it", file=sys.stderr)
+        return 128 + signal.SIGINT
+    if result.table:
+        print(result.table)
+    for line in result.errors:
+        print(f"error: {line}", file=sys.stderr)
+    if result.interrupted is not None:
+        print(
+            f"{signal.Signals(result.interrupted).name}: the sweep stopped"
+            f" ({len(result.trials)} trial(s) finished); run the same command again to resume"
+            " it",
+            file=sys.stderr,
+        )
+    elif result.errors:
+        print(
+            f"{len(result.errors)} trial(s) failed; run the same command again to retry them",
+            file=sys.stderr,
+        )
+    print(result.folder)
+    if result.interrupted is not None:
+        return 128 + result.interrupted
+    return 1 if result.errors else 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Train a new run (or resume one, or run a sweep) and print its folder; return the status."""
+    try:
+        command = parse_command_line(argv)
+        run, values = command.resume, command.values
+        if command.sweep is not None:
+            return _main_sweep(command)
         args = TrainArgs(**values) if run is None else None
     except ValueError as exc:
         print(f"error: {_one_line(exc)}", file=sys.stderr)
