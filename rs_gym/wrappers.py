@@ -27,7 +27,7 @@ The rs-gym observations are already scaled into ``[-1, 1]`` (``observation_posit
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any, Protocol, SupportsFloat, cast
+from typing import Any, Literal, Protocol, SupportsFloat, cast, get_args
 
 import gymnasium as gym
 import numpy as np
@@ -36,7 +36,11 @@ from rs_gym.agent import Agent
 from rs_gym.config import ShadowingConfig
 from rs_gym.shadowing import ShadowingResult, risk_shadowing
 
-__all__ = ["RiskShadowingObservation"]
+__all__ = ["BLANK_MODES", "BlankMode", "RiskShadowingObservation"]
+
+#: Which agents' rows the wrapper blanks (its ``blank`` argument).
+BlankMode = Literal["filtered", "out_of_reach"]
+BLANK_MODES: tuple[str, ...] = get_args(BlankMode)
 
 
 class _SupportsAgents(Protocol):
@@ -57,9 +61,19 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
     ``last_result`` keeps the :class:`rs_gym.ShadowingResult` for plots and overlays. The
     observation space is unchanged (an all-zero row must be inside it).
 
+    With ``blank="out_of_reach"`` only the agents filtered for the reason ``"out_of_reach"``
+    (filtered even alone with the ego, :attr:`rs_gym.ShadowingResult.out_of_reach`) are
+    blanked; shadowed agents (filtered only because a third agent's collision point ends
+    their reachability area) stay visible. This is a pairwise reach filter, the ablation
+    without the group interactions. ``info["filtered"]`` and ``last_result`` are the same in
+    both modes (the filter's full verdict); ``last_blanked`` holds the ids whose rows were
+    blanked at the last ``reset``/``step``, i.e. what the policy did not see.
+
     Args:
         env: The environment to wrap.
         config: Settings of the filter; defaults to ``ShadowingConfig()``.
+        blank: Which rows to blank: ``"filtered"`` (default, every filtered agent) or
+            ``"out_of_reach"`` (only the agents out of reach even alone with the ego).
         agents: Optional callable returning ``(ego, others)`` for the current state, used
             instead of ``env.unwrapped.agents()`` (for envs without that method, e.g. stock
             highway-env envs through ``envs.stock``). Called once per ``reset``/``step``,
@@ -71,8 +85,8 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
 
     Raises:
         ValueError: If the environment does not offer ``agents()`` (and no ``agents``
-            callable is given) or its observation space is not a 1-D or 2-D ``Box`` that
-            contains all-zero rows.
+            callable is given), its observation space is not a 1-D or 2-D ``Box`` that
+            contains all-zero rows, or ``blank`` is not one of :data:`BLANK_MODES`.
 
     Example:
         >>> import gymnasium as gym
@@ -84,6 +98,14 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         True
         >>> float(abs(obs[info["agent_ids"].index("car")]).sum())
         0.0
+        >>> reach = RiskShadowingObservation(
+        ...     gym.make("rs_gym/intersection-v0"), blank="out_of_reach"
+        ... )
+        >>> obs, info = reach.reset(seed=0)
+        >>> reach.last_result.reason["car"], "car" in info["filtered"]  # shadowed: kept
+        ('shadowed', True)
+        >>> float(obs[info["agent_ids"].index("car")][0])  # present
+        1.0
     """
 
     def __init__(
@@ -91,10 +113,15 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         env: gym.Env,
         config: ShadowingConfig | None = None,
         *,
+        blank: BlankMode = "filtered",
         agents: Callable[[], tuple[Agent, Sequence[Agent]]] | None = None,
         row_ids: Callable[[], Sequence[str | None]] | None = None,
     ) -> None:
-        gym.utils.RecordConstructorArgs.__init__(self, config=config)
+        if blank not in BLANK_MODES:
+            raise ValueError(
+                f"unknown blank mode {blank!r}; valid: {', '.join(repr(m) for m in BLANK_MODES)}"
+            )
+        gym.utils.RecordConstructorArgs.__init__(self, config=config, blank=blank)
         gym.ObservationWrapper.__init__(self, env)
         self._agents_fn = agents
         self._row_ids_fn = row_ids
@@ -122,7 +149,9 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         if not (np.all(space.low <= 0.0) and np.all(space.high >= 0.0)):
             raise ValueError("the observation space must contain all-zero rows (blanked agents)")
         self.config = ShadowingConfig() if config is None else config
+        self.blank: BlankMode = blank
         self.last_result: ShadowingResult | None = None
+        self.last_blanked: tuple[str, ...] = ()
         self._row_ids: list[str | None] = []
 
     def reset(
@@ -141,18 +170,21 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
     def _filter(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         if self._row_ids_fn is not None:
             self._row_ids = list(self._row_ids_fn())
-            ego, others = self._agents() if self._agents_fn is None else self._agents_fn()
-            self.last_result = risk_shadowing(ego, others, self.config)
-            return obs
-        ids = info.get("agent_ids")
-        if ids is None:
-            raise ValueError(
-                "info['agent_ids'] is missing: RiskShadowingObservation needs the agent id of"
-                " every observation row"
-            )
-        self._row_ids = list(ids)
+        else:
+            ids = info.get("agent_ids")
+            if ids is None:
+                raise ValueError(
+                    "info['agent_ids'] is missing: RiskShadowingObservation needs the agent id"
+                    " of every observation row"
+                )
+            self._row_ids = list(ids)
         ego, others = self._agents() if self._agents_fn is None else self._agents_fn()
-        self.last_result = risk_shadowing(ego, others, self.config)
+        self.last_result = result = risk_shadowing(ego, others, self.config)
+        if self.blank == "filtered" or not result.filtered:
+            hidden = set(result.filtered)
+        else:  # the reasons are computed lazily: only when something is filtered
+            hidden = set(result.out_of_reach)
+        self.last_blanked = tuple(key for key in self._row_ids if key is not None and key in hidden)
         return obs
 
     def _agents(self) -> tuple[Agent, Sequence[Agent]]:
@@ -168,11 +200,15 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         return info
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
-        """Return ``observation`` with the rows of the filtered agents set to zero."""
-        if self.last_result is None or not self.last_result.filtered:
+        """Return ``observation`` with the rows of the blanked agents set to zero.
+
+        The blanked agents are the filtered ones, or with ``blank="out_of_reach"`` those of
+        them that are out of reach (:attr:`last_blanked`).
+        """
+        if not self.last_blanked:
             return observation
-        filtered = set(self.last_result.filtered)
-        rows = [k for k, key in enumerate(self._row_ids) if key in filtered]
+        hidden = set(self.last_blanked)
+        rows = [k for k, key in enumerate(self._row_ids) if key in hidden]
         blanked = np.array(observation, copy=True)
         if blanked.size % len(self._row_ids):
             raise ValueError(

@@ -33,7 +33,7 @@ from policies.sb3.config import (
     scenario_key,
 )
 from policies.sb3.stopping import StopRequest, TrainingInterrupted
-from policies.sb3.training import latest_model, saved_timesteps
+from policies.sb3.training import latest_model, run_kind, saved_timesteps
 from rs_gym.wrappers import RiskShadowingObservation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -176,23 +176,34 @@ def test_subproc_envs_and_progress_bar(tmp_path: Path, capsys: pytest.CaptureFix
     assert "scenario" in (run_dir / "monitor" / monitors[0]).read_text().splitlines()[1]
 
 
-@pytest.mark.parametrize("shadowing", [False, True], ids=["plain", "shadowing"])
-def test_train_on_dense(tmp_path: Path, capsys: pytest.CaptureFixture, shadowing: bool) -> None:
+# The observation of each kind of run: (train.py flags, the wrapper's blank mode or None).
+DENSE_KINDS = {
+    "plain": ([], None),
+    "shadowing": (["--shadowing"], "filtered"),
+    "reach": (["--shadowing", "--blank", "out_of_reach"], "out_of_reach"),
+}
+
+
+@pytest.mark.parametrize("kind", list(DENSE_KINDS))
+def test_train_on_dense(tmp_path: Path, capsys: pytest.CaptureFixture, kind: str) -> None:
     # The dense intersection selects by config["ego_route"]: --scenario names the ego route.
     argv = ["--env", "dense", "--scenario", "left", "--randomize", "--timesteps", "256"]
     argv += ["--runs-dir", str(tmp_path), "--eval-freq", "128", "--eval-episodes", "1"]
     argv += ["--checkpoint-freq", "0", "--no-progress-bar", "--hp", *TINY]
-    assert _train_module().main(argv + (["--shadowing"] if shadowing else [])) == 0
+    flags, blank = DENSE_KINDS[kind]
+    assert _train_module().main(argv + flags) == 0
     run_dir = Path(capsys.readouterr().out.strip().splitlines()[-1])
-    kind = "shadowing" if shadowing else "plain"
     assert run_dir.name.startswith(f"intersection-dense-v0__ppo__{kind}__0__")
     assert (run_dir / "model.zip").is_file()
     args = read_args(run_dir)
     assert args["env"] == DENSE and args["scenarios"] == ["left"]
+    assert args["blank"] == (blank or "filtered") and run_kind(args) == kind
     assert [int(r["timesteps"]) for r in rows(run_dir / "evaluations.csv")] == [0, 128, 256]
     # evaluate.py's path: the env built as in training, on the route asked for
     env = make_env(EpisodeSpec("dense", "left", f"sb3:{run_dir}", 0))
-    assert isinstance(env, RiskShadowingObservation) is shadowing
+    assert isinstance(env, RiskShadowingObservation) is (blank is not None)
+    if blank is not None:
+        assert env.blank == blank  # the run's mode, not the default
     assert env.unwrapped.config["ego_route"] == "left"
     observation, _ = env.reset(seed=0)
     action, _ = make_policy(f"sb3:{run_dir}", env).predict(observation)
@@ -309,6 +320,7 @@ MORE_BAD_INPUTS: dict[str, BadInput] = {
         {},
         "margin",
     ),
+    "blank_without_shadowing": (["--blank", "out_of_reach"], {}, "needs --shadowing"),
 }
 
 
@@ -491,6 +503,7 @@ def test_options_are_generated_from_train_args() -> None:
         "--scenario",
         "--randomize",
         "--shadowing",
+        "--blank",
         "--shadowing-config",
         "--timesteps",
         "--seed",
@@ -506,6 +519,8 @@ def test_options_are_generated_from_train_args() -> None:
         "--no-progress-bar",
         "--verbose",
         "--resume",
+        "--sweep",  # cli.py's own options, next to the TrainArgs fields
+        "--ray-address",
     }
 
 
@@ -514,3 +529,20 @@ def test_resume_rejects_new_run_options(capsys: pytest.CaptureFixture) -> None:
         _train_module().main(["--resume", "runs/x", "--seed", "3"])
     assert info.value.code == 2
     assert "not --seed; only --timesteps, --n-envs" in capsys.readouterr().err
+
+
+def test_runs_from_before_the_blank_option_load_as_filtered(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    # an args.yml written before TrainArgs had `blank`: a shadowing run blanked every filtered
+    # agent; evaluate.py and --resume read it so
+    run_dir = train_main(tmp_path, capsys, "--timesteps", "64", "--hp", *TINY, "--shadowing")
+    args = read_args(run_dir)
+    del args["blank"]
+    (run_dir / "args.yml").write_text(yaml.safe_dump(args))
+    assert run_kind(read_args(run_dir)) == "shadowing"
+    env = make_env(EpisodeSpec("intersection", "truck_obstruction", f"sb3:{run_dir}", 0))
+    assert isinstance(env, RiskShadowingObservation) and env.blank == "filtered"
+    assert resume(run_dir, timesteps=128, progress_bar=False) == run_dir
+    assert read_args(run_dir)["blank"] == "filtered"
+    assert saved_timesteps(run_dir / "model.zip") == 128

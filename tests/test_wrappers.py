@@ -12,7 +12,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 import rs_gym
-from rs_gym.wrappers import RiskShadowingObservation
+from rs_gym.wrappers import BlankMode, RiskShadowingObservation
 
 ENV_SCENARIOS = [
     ("rs_gym/intersection-v0", "truck_obstruction"),
@@ -25,11 +25,12 @@ def make(
     env_id: str = "rs_gym/intersection-v0",
     scenario: str = "truck_obstruction",
     flatten: bool = False,
-) -> gym.Env:
+    blank: BlankMode = "filtered",
+) -> RiskShadowingObservation:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*out of date.*")
         env = gym.make(env_id, config={"scenario": scenario, "observation_flatten": flatten})
-    return RiskShadowingObservation(env)
+    return RiskShadowingObservation(env, blank=blank)
 
 
 def test_filtered_rows_are_blank_and_named() -> None:
@@ -109,3 +110,52 @@ def test_works_in_vectorised_envs(vec_cls: type) -> None:
         assert all("filtered" in info for info in infos)
     finally:
         vec.close()
+
+
+def test_reach_only_keeps_the_shadowed_car_of_truck_obstruction() -> None:
+    # At the start of truck_obstruction the turning truck shadows the fast car: the default
+    # wrapper blanks the car, the reach-only one keeps its row; info is the same in both.
+    obs, info = make(blank="out_of_reach").reset(seed=0)
+    full_obs, full_info = make().reset(seed=0)
+    row = info["agent_ids"].index("car")
+    assert info["filtered"] == full_info["filtered"] and "car" in info["filtered"]
+    assert not full_obs[row].any()
+    assert obs[row, 0] == 1.0 and obs[row].any()
+    np.testing.assert_array_equal(np.delete(obs, row, axis=0), np.delete(full_obs, row, axis=0))
+
+
+@pytest.mark.parametrize("scenario", ["crossing", "truck_obstruction"])
+def test_reach_only_blanks_exactly_the_out_of_reach_rows(scenario: str) -> None:
+    env = make(scenario=scenario, blank="out_of_reach")
+    obs, info = env.reset(seed=0)
+    seen: set[str] = set()
+    for _ in range(60):
+        result = env.last_result
+        assert result is not None
+        raw = env.unwrapped.observation_type.observe()
+        assert info["filtered"] == [k for k in info["agent_ids"] if k in result.filtered]
+        out = tuple(k for k in info["agent_ids"] if result.reason.get(k) == "out_of_reach")
+        assert env.last_blanked == out
+        for row, key in enumerate(info["agent_ids"]):
+            reason = result.reason.get(key, "ego")
+            seen.add(reason)
+            if reason == "out_of_reach":
+                assert not obs[row].any()
+            else:  # the ego, relevant and shadowed agents: as observed
+                np.testing.assert_array_equal(obs[row], raw[row])
+        obs, _, terminated, truncated, info = env.step(np.zeros(1, dtype=np.float32))
+        if terminated or truncated:
+            break
+    # the scene has both kinds of filtered agents along the way (steps 0 and ~45)
+    assert {"shadowed", "out_of_reach"} <= seen
+
+
+def test_blank_mode_is_checked_and_recorded() -> None:
+    with pytest.raises(ValueError, match="unknown blank mode 'shadowed'"):
+        make(blank="shadowed")  # type: ignore[arg-type]
+    env = make(blank="out_of_reach")
+    assert env.blank == "out_of_reach" and env.last_blanked == ()
+    _, info = env.reset(seed=0)
+    assert set(env.last_blanked) <= set(info["filtered"])
+    assert env.spec is not None  # RecordConstructorArgs: the mode is in the env's spec
+    assert env.spec.additional_wrappers[-1].kwargs["blank"] == "out_of_reach"

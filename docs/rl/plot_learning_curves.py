@@ -1,10 +1,12 @@
-"""Plot the learning curves of train.py runs: plain PPO vs PPO with risk shadowing.
+"""Plot the learning curves of train.py runs: plain PPO vs PPO with a filter's rows blanked.
 
 Each run folder holds ``evaluations.csv`` (the periodic evaluation: fixed seeds,
 deterministic actions) and Monitor CSVs (every training episode). The figure shows, per
-system, the mean over the runs (seeds) and every run as a thin line: the evaluation reward,
-goal and collision rates and RMS jerk, and the training episode reward (binned by
-timesteps).
+system (plain, shadowing: every filtered row blanked, reach: ``--blank out_of_reach``, only
+the out-of-reach rows blanked), the mean over the runs (seeds) and every run as a thin line:
+the evaluation reward, goal and collision rates and RMS jerk, and the training episode reward
+(binned by timesteps); with ``--monitor-rates`` also the training episodes' goal and
+collision rates (binned; the Monitor's ``goal_reached`` and ``crashed`` columns).
 
 Example:
     python docs/rl/plot_learning_curves.py runs/* --out docs/rl/learning_curves.png
@@ -24,8 +26,24 @@ import numpy as np
 import yaml
 from matplotlib.ticker import FuncFormatter
 
-COLORS = {"plain": "tab:blue", "shadowing": "tab:red"}
-LABELS = {"plain": "PPO (plain)", "shadowing": "PPO + risk shadowing"}
+COLORS = {"plain": "tab:blue", "shadowing": "tab:red", "reach": "tab:green"}
+LABELS = {
+    "plain": "PPO (plain)",
+    "shadowing": "PPO + risk shadowing",
+    "reach": "PPO + reach-only filter",
+}
+
+
+def kind_of(run: Path) -> str:
+    """Return ``plain``, ``shadowing`` or ``reach`` from a run's ``args.yml``.
+
+    As :func:`policies.sb3.training.run_kind` (without importing the training stack): a run
+    from before the ``blank`` option blanked every filtered agent.
+    """
+    args = yaml.safe_load((run / "args.yml").read_text())
+    if not args.get("shadowing"):
+        return "plain"
+    return "reach" if args.get("blank", "filtered") == "out_of_reach" else "shadowing"
 
 
 def read_evaluations(run: Path) -> dict[str, np.ndarray]:
@@ -35,18 +53,23 @@ def read_evaluations(run: Path) -> dict[str, np.ndarray]:
     return {key: np.array([float(r[key]) for r in rows]) for key in rows[0]}
 
 
-def read_monitor(run: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Return ``(cumulative timesteps, reward)`` per training episode, in wall-clock order."""
-    lengths, rewards, times = [], [], []
+def read_monitor(run: Path, column: str = "r") -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(cumulative timesteps, column)`` per training episode, in wall-clock order.
+
+    ``column`` is a Monitor CSV column: ``r`` (reward), or an info keyword such as
+    ``goal_reached`` or ``crashed`` (``True``/``False`` read as 1/0).
+    """
+    lengths, values, times = [], [], []
     for path in sorted(glob.glob(str(run / "monitor" / "*.monitor.csv"))):
         with open(path, newline="") as handle:
             header = yaml.safe_load(handle.readline().lstrip("#"))
             for row in csv.DictReader(handle):
                 lengths.append(int(row["l"]))
-                rewards.append(float(row["r"]))
+                text = row[column]
+                values.append(float(text == "True") if text in ("True", "False") else float(text))
                 times.append(header["t_start"] + float(row["t"]))
     order = np.argsort(times, kind="stable")
-    return np.cumsum(np.array(lengths)[order]), np.array(rewards)[order]
+    return np.cumsum(np.array(lengths)[order]), np.array(values)[order]
 
 
 def binned(x: np.ndarray, y: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -57,13 +80,31 @@ def binned(x: np.ndarray, y: np.ndarray, edges: np.ndarray) -> np.ndarray:
     )
 
 
-def plot(runs: Sequence[Path], out: Path, bins: int = 50, title: str = "PPO") -> None:
-    """Write the learning-curve figure of ``runs`` to ``out``."""
-    groups: dict[str, list[Path]] = {"plain": [], "shadowing": []}
+def plot(
+    runs: Sequence[Path],
+    out: Path,
+    bins: int = 50,
+    title: str = "PPO",
+    monitor_rates: bool = False,
+) -> None:
+    """Write the learning-curve figure of ``runs`` to ``out``.
+
+    Args:
+        runs: Run folders of train.py (each with ``evaluations.csv``).
+        out: The figure file.
+        bins: Timestep bins of the training-episode panels.
+        title: Start of the figure title.
+        monitor_rates: Add a panel with the training episodes' goal and collision rates.
+    """
+    groups: dict[str, list[Path]] = {kind: [] for kind in COLORS}
     for run in runs:
-        args = yaml.safe_load((run / "args.yml").read_text())
-        groups["shadowing" if args["shadowing"] else "plain"].append(run)
-    fig, axes = plt.subplots(1, 4, figsize=(19, 4.4))
+        groups[kind_of(run)].append(run)
+    # the interval of the title: the first gap of the first run with two evaluations
+    gaps = [np.diff(read_evaluations(run)["timesteps"]) for run in runs]
+    interval = next((int(g[0]) for g in gaps if g.size), 0)
+    fig, axes = plt.subplots(
+        1, 5 if monitor_rates else 4, figsize=(23.5 if monitor_rates else 19, 4.4)
+    )
     panels = (
         (axes[0], "mean_reward", "-", "eval episode reward"),
         (axes[1], "goal_rate", "-", "eval goal rate (solid), collision rate (dashed)"),
@@ -75,24 +116,46 @@ def plot(runs: Sequence[Path], out: Path, bins: int = 50, title: str = "PPO") ->
             continue
         color, label = COLORS[kind], f"{LABELS[kind]} (n={len(members)})"
         evaluations = [read_evaluations(run) for run in members]
-        common = min(len(e["timesteps"]) for e in evaluations)  # runs still training: cut
-        steps = evaluations[0]["timesteps"][:common]
+        # the mean at the timesteps every run evaluated at (a run stopped early, resumed or
+        # still training may lack some); each run's thin line shows all of its own
+        steps = np.array(sorted(set.intersection(*(set(e["timesteps"]) for e in evaluations))))
         for ax, key, style, panel_title in panels:
-            curves = [e[key][:common] for e in evaluations]
-            for curve in curves:
-                ax.plot(steps, curve, style, color=color, alpha=0.25, lw=0.8)
+            for e in evaluations:
+                ax.plot(e["timesteps"], e[key], style, color=color, alpha=0.25, lw=0.8)
+            curves = [e[key][np.searchsorted(e["timesteps"], steps)] for e in evaluations]
             mean = np.mean(curves, axis=0)
-            ax.plot(steps, mean, style, color=color, lw=2, label=label if style == "-" else None)
+            ax.plot(
+                steps,
+                mean,
+                style,
+                marker="o",
+                ms=3,
+                color=color,
+                lw=2,
+                label=label if style == "-" else None,
+            )
             if panel_title is not None:
                 ax.set_title(panel_title)
-        total = max(int(e["timesteps"][-1]) for e in evaluations)
+        monitors = [read_monitor(run) for run in members]
+        total = max(
+            max(int(e["timesteps"][-1]) for e in evaluations),
+            max(int(steps_[-1]) if steps_.size else 0 for steps_, _ in monitors),
+        )
         edges = np.linspace(0, total, bins + 1)
         centers = 0.5 * (edges[1:] + edges[:-1])
-        curves = [binned(*read_monitor(run), edges) for run in members]
+        curves = [binned(*monitor, edges) for monitor in monitors]
         for curve in curves:
             axes[3].plot(centers, curve, color=color, alpha=0.25, lw=0.8)
         axes[3].plot(centers, np.nanmean(curves, axis=0), color=color, lw=2, label=label)
         axes[3].set_title("training episode reward (binned, stochastic actions)")
+        if monitor_rates:
+            for column, style in (("goal_reached", "-"), ("crashed", "--")):
+                curves = [binned(*read_monitor(run, column), edges) for run in members]
+                for curve in curves:
+                    axes[4].plot(centers, curve, style, color=color, alpha=0.25, lw=0.8)
+                axes[4].plot(centers, np.nanmean(curves, axis=0), style, color=color, lw=2)
+            axes[4].set_title("training goal rate (solid), collision rate (dashed)")
+            axes[4].set_ylim(-0.03, 1.03)
     axes[1].set_ylim(-0.03, 1.03)
     for ax in axes:
         ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1000:.0f}k"))
@@ -101,7 +164,7 @@ def plot(runs: Sequence[Path], out: Path, bins: int = 50, title: str = "PPO") ->
     axes[0].legend(loc="lower right")
     fig.suptitle(
         f"{title}: mean over seeds (thin lines: each seed); evaluation every"
-        f" {int(steps[1] - steps[0]) if len(steps) > 1 else 0} steps, deterministic actions"
+        f" {interval} steps, deterministic actions"
     )
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -115,9 +178,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("docs/rl/learning_curves.png"))
     parser.add_argument("--bins", type=int, default=50, help="timestep bins of the reward")
     parser.add_argument("--title", default="PPO on randomized truck_obstruction")
+    parser.add_argument(
+        "--monitor-rates",
+        action="store_true",
+        help="add a panel with the training episodes' goal and collision rates",
+    )
     args = parser.parse_args(argv)
     runs = [run for run in args.runs if (run / "evaluations.csv").is_file()]
-    plot(runs, args.out, args.bins, args.title)
+    plot(runs, args.out, args.bins, args.title, args.monitor_rates)
     print(f"wrote {args.out}")
     return 0
 

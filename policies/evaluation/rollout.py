@@ -192,16 +192,26 @@ def _filter_state(
     """Return what the filter saw now and which agents the policy did not see.
 
     A trained model sees the filter through :class:`RiskShadowingObservation` (always
-    current). A hand-written agent keeps the result of its last decision and the ids its
-    planner did not see (``last_filtered``, which its plan check may make smaller than the
-    filter's); at the ``final`` state, after the last step, the filter runs once more with the
-    agent's settings (there is no plan to check there).
+    current); with ``blank="out_of_reach"`` it sees the shadowed agents too. A hand-written
+    agent keeps the result of its last decision and the ids its planner did not see
+    (``last_filtered``, which its plan check may make smaller than the filter's); at the
+    ``final`` state, after the last step, the filter runs once more with the agent's settings
+    (there is no plan to check there).
     """
     layer = env
     while isinstance(layer, gym.Wrapper):
         if isinstance(layer, RiskShadowingObservation):
             result = layer.last_result
-            return result, result.filtered if result is not None else ()
+            if result is None:
+                return None, ()
+            # what the model did not see: every filtered agent, or with blank="out_of_reach"
+            # only those out of reach (it sees the shadowed ones)
+            unseen = tuple(
+                key
+                for key in result.filtered
+                if layer.blank == "filtered" or result.reason[key] == "out_of_reach"
+            )
+            return result, unseen
         layer = layer.env
     result = getattr(policy, "last_result", None)
     if result is None:

@@ -34,6 +34,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 import rs_gym  # noqa: F401  (registers the environments)
 from rs_gym.config import ShadowingConfig
 from rs_gym.registration import ENV_IDS, SHORT_NAMES, scenario_key
+from rs_gym.wrappers import BLANK_MODES
 
 if TYPE_CHECKING:
     if sys.version_info >= (3, 11):
@@ -206,6 +207,8 @@ class TrainArgs:
             (or ``all``) make a mixture drawn per episode; empty: the env's default scenario.
         randomize: Perturb the scenario's starts and speeds every episode.
         shadowing: Wrap the env with :class:`rs_gym.wrappers.RiskShadowingObservation`.
+        blank: With ``shadowing``, the rows it blanks: ``filtered`` (every agent the filter
+            drops) or ``out_of_reach`` (a reach-only filter: shadowed agents stay visible).
         shadowing_config: Overrides of :class:`rs_gym.ShadowingConfig` fields (with
             ``shadowing``); the run folder stores the complete config.
         timesteps: Total environment steps of the run (on resume: the new total).
@@ -229,6 +232,7 @@ class TrainArgs:
     scenarios: list[str] = field(default_factory=list, metadata={"flag": "--scenario"})
     randomize: bool = False
     shadowing: bool = False
+    blank: str = field(default="filtered", metadata={"choices": BLANK_MODES})
     shadowing_config: dict[str, Any] = field(default_factory=dict)
     timesteps: int = 100_000
     seed: int = 0
@@ -253,6 +257,10 @@ class TrainArgs:
         for name in ("eval_freq", "checkpoint_freq"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.blank not in BLANK_MODES:
+            raise ValueError(f"unknown blank {self.blank!r}; valid: {', '.join(BLANK_MODES)}")
+        if self.blank != "filtered" and not self.shadowing:
+            raise ValueError(f"--blank {self.blank} needs --shadowing (it selects its rows)")
         fields = [f.name for f in dataclasses.fields(ShadowingConfig)]
         for key in self.shadowing_config:
             if key not in fields:

@@ -23,7 +23,7 @@ import rs_gym  # noqa: F401  (registers the environments)
 from policies.sb3.config import scenario_key
 from rs_gym.config import ShadowingConfig
 from rs_gym.registration import make
-from rs_gym.wrappers import RiskShadowingObservation
+from rs_gym.wrappers import BlankMode, RiskShadowingObservation
 
 __all__ = [
     "MONITOR_KEYWORDS",
@@ -142,6 +142,7 @@ def make_run_env(
     env_config: Mapping[str, Any] | None = None,
     seed: int = 0,
     ignore_signals: bool = False,
+    blank: BlankMode = "filtered",
 ) -> gym.Env:
     """Build one environment as a run trains on it.
 
@@ -158,6 +159,8 @@ def make_run_env(
         ignore_signals: Ignore SIGINT and SIGTERM in this process (for ``SubprocVecEnv``
             workers: a Ctrl-C reaches the whole process group, and the main process
             decides when to stop; the workers end with it).
+        blank: With ``shadowing``, the wrapper's ``blank`` mode: ``"filtered"`` (every
+            filtered agent's row) or ``"out_of_reach"`` (reach-only: shadowed agents stay).
 
     Returns:
         The environment, its ``info`` with ``is_success`` (:class:`SuccessInfo`).
@@ -174,7 +177,8 @@ def make_run_env(
     if len(scenarios) > 1:
         env = ScenarioMixture(env, scenarios, seed=seed)
     if shadowing:
-        env = RiskShadowingObservation(env, ShadowingConfig(**(shadowing_config or {})))
+        filter_config = ShadowingConfig(**(shadowing_config or {}))
+        env = RiskShadowingObservation(env, filter_config, blank=blank)
     return env
 
 
@@ -188,6 +192,7 @@ def env_factory(
     env_config: Mapping[str, Any] | None = None,
     seed: int = 0,
     ignore_signals: bool = False,
+    blank: BlankMode = "filtered",
 ) -> Callable[[], gym.Env]:
     """Return a picklable function that builds :func:`make_run_env` with these arguments."""
     return partial(
@@ -200,6 +205,7 @@ def env_factory(
         env_config=None if env_config is None else dict(env_config),
         seed=seed,
         ignore_signals=ignore_signals,
+        blank=blank,
     )
 
 
@@ -216,6 +222,7 @@ def make_run_vec_env(
     monitor_dir: str | Path | None = None,
     start_index: int = 0,
     subprocesses: bool | None = None,
+    blank: BlankMode = "filtered",
 ) -> VecEnv:
     """Vectorise ``n_envs`` run envs with SB3's ``make_vec_env``, each under a Monitor.
 
@@ -238,6 +245,7 @@ def make_run_vec_env(
         start_index: Rank of the first env (number the CSVs on after existing ones).
         subprocesses: A ``SubprocVecEnv`` (True) or a ``DummyVecEnv`` (False); None:
             ``SubprocVecEnv`` when ``n_envs > 1``.
+        blank: With ``shadowing``, which rows the wrapper blanks (see :func:`make_run_env`).
 
     Returns:
         The vectorised env.
@@ -254,6 +262,7 @@ def make_run_vec_env(
         env_config=env_config,
         seed=0 if seed is None else seed,
         ignore_signals=subprocesses,
+        blank=blank,
     )
     return make_vec_env(
         make_env,

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 
@@ -20,7 +20,7 @@ from policies.sb3.config import ALGOS
 from policies.sb3.env import OBSERVATION_CONFIG
 from policies.sb3.training import latest_model, read_args, saved_timesteps
 from rs_gym.config import ShadowingConfig
-from rs_gym.wrappers import RiskShadowingObservation
+from rs_gym.wrappers import BLANK_MODES, BlankMode, RiskShadowingObservation
 
 __all__ = ["check_run", "load_policy", "observation_config", "wrap_for_run"]
 
@@ -41,12 +41,24 @@ def wrap_for_run(env: gym.Env, run_dir: str) -> gym.Env:
     """Wrap ``env`` as the run's training envs were (observation wrappers only).
 
     A run trained with ``--shadowing`` gets :class:`rs_gym.wrappers.RiskShadowingObservation`
-    with the run's saved :class:`rs_gym.ShadowingConfig`; the scenario mixture is not applied
-    (the evaluation chooses the scenario).
+    with the run's saved :class:`rs_gym.ShadowingConfig` and ``blank`` mode (``filtered``
+    where ``args.yml`` has none: runs from before the option); the scenario mixture is not
+    applied (the evaluation chooses the scenario).
+
+    Raises:
+        FileNotFoundError: If ``run_dir`` is not a run folder.
+        ValueError: If the run's ``blank`` mode is unknown.
     """
     args = read_args(run_dir)
     if args.get("shadowing"):
-        env = RiskShadowingObservation(env, ShadowingConfig(**args.get("shadowing_config", {})))
+        blank = args.get("blank", "filtered")
+        if blank not in BLANK_MODES:
+            raise ValueError(
+                f"{run_dir}: unknown blank mode {blank!r} in args.yml;"
+                f" valid: {', '.join(BLANK_MODES)}"
+            )
+        config = ShadowingConfig(**args.get("shadowing_config", {}))
+        env = RiskShadowingObservation(env, config, blank=cast("BlankMode", blank))
     return env
 
 

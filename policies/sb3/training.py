@@ -1,6 +1,7 @@
 """Training stable-baselines3 agents on the rs-gym environments, with or without shadowing.
 
-A run folder ``runs/<env>__<algo>__<shadowing|plain>__<seed>__<time>/`` holds::
+A run folder ``runs/<env>__<algo>__<plain|shadowing|reach>__<seed>__<time>/`` holds
+(``reach``: ``--shadowing --blank out_of_reach``, see :func:`run_kind`)::
 
     args.yml            the resolved arguments (env id, scenarios, full ShadowingConfig, ...)
     hyperparams.yml     the resolved hyperparameters (YAML defaults + overrides)
@@ -45,7 +46,7 @@ import subprocess
 import sys
 import warnings
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from datetime import datetime, timezone
 from functools import partial
 from pathlib import Path
@@ -76,11 +77,13 @@ from policies.sb3.config import (
 from policies.sb3.env import OBSERVATION_CONFIG, make_run_vec_env
 from policies.sb3.stopping import StopRequest, TrainingInterrupted
 from rs_gym.config import ShadowingConfig
+from rs_gym.wrappers import BlankMode
 
 __all__ = [
     "latest_model",
     "read_args",
     "resume",
+    "run_kind",
     "run_name",
     "saved_timesteps",
     "train",
@@ -110,14 +113,28 @@ def _vec_env(
         monitor_dir=monitor_dir,
         start_index=start_index,
         subprocesses=subprocesses,
+        blank=cast("BlankMode", args.blank),  # TrainArgs checked it against BLANK_MODES
     )
 
 
+def run_kind(args: TrainArgs | Mapping[str, Any]) -> str:
+    """Return what a run's policy observes: ``plain``, ``shadowing`` or ``reach``.
+
+    ``reach`` is a run with ``--shadowing --blank out_of_reach`` (only the out-of-reach
+    agents blanked). Takes the arguments or a run's ``args.yml`` content (:func:`read_args`;
+    a run from before the ``blank`` option blanked every filtered agent).
+    """
+    values = args.as_dict() if isinstance(args, TrainArgs) else args
+    if not values.get("shadowing"):
+        return "plain"
+    return "reach" if values.get("blank", "filtered") == "out_of_reach" else "shadowing"
+
+
 def run_name(args: TrainArgs, now: datetime | None = None) -> str:
-    """Return ``<env>__<algo>__<shadowing|plain>__<seed>__<UTC time>``."""
+    """Return ``<env>__<algo>__<plain|shadowing|reach>__<seed>__<UTC time>``."""
     now = now or datetime.now(timezone.utc)
     env = args.env.split("/")[-1]
-    kind = "shadowing" if args.shadowing else "plain"
+    kind = run_kind(args)
     return f"{env}__{args.algo}__{kind}__{args.seed}__{now:%Y%m%d-%H%M%S}"
 
 
