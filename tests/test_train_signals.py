@@ -167,3 +167,19 @@ def test_ctrl_c_to_the_process_group_with_worker_envs(tmp_path: Path) -> None:
         _kill(proc)
     _check_stopped(run_dir, signal.SIGINT, proc.returncode, out, err)
     assert "KeyboardInterrupt" not in err and "EOFError" not in err
+
+
+@pytest.mark.parametrize(
+    ("program", "expected"),
+    [
+        ("/usr/local/bin/rs-gym-train", "rs-gym-train --resume R"),
+        ("train.py", "python train.py --resume R"),
+    ],
+)
+def test_the_resume_hint_names_the_command_that_was_run(
+    monkeypatch: pytest.MonkeyPatch, program: str, expected: str
+) -> None:
+    from policies.sb3.stopping import resume_command
+
+    monkeypatch.setattr(sys, "argv", [program])
+    assert resume_command("R") == expected

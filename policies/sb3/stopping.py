@@ -9,12 +9,25 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["StopRequest", "TrainingInterrupted", "stop_on_signals"]
+__all__ = ["StopRequest", "TrainingInterrupted", "resume_command", "stop_on_signals"]
+
+
+def resume_command(run_dir: Path | str) -> str:
+    """Return the command that resumes ``run_dir``, as the user started training.
+
+    ``rs-gym-train --resume RUN`` under the console script, else ``python train.py --resume
+    RUN`` (a checkout's ``train.py``, or anything else).
+    """
+    program = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
+    if program.startswith("rs-gym-train"):
+        return f"rs-gym-train --resume {run_dir}"
+    return f"python train.py --resume {run_dir}"
 
 
 class StopRequest:
@@ -123,6 +136,6 @@ class TrainingInterrupted(Exception):
         else:
             message = (
                 f"{stop.name}: saved {saved} at {timesteps} of {total} timesteps;"
-                f" continue with `python train.py --resume {run_dir}`"
+                f" continue with `{resume_command(run_dir)}`"
             )
         super().__init__(message)
