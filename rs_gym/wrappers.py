@@ -180,12 +180,20 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
             self._row_ids = list(ids)
         ego, others = self._agents() if self._agents_fn is None else self._agents_fn()
         self.last_result = result = risk_shadowing(ego, others, self.config)
-        if self.blank == "filtered" or not result.filtered:
-            hidden = set(result.filtered)
-        else:  # the reasons are computed lazily: only when something is filtered
-            hidden = set(result.out_of_reach)
+        hidden = set(self.hidden(result))
         self.last_blanked = tuple(key for key in self._row_ids if key is not None and key in hidden)
         return obs
+
+    def hidden(self, result: ShadowingResult) -> tuple[str, ...]:
+        """Return the ids of ``result``'s agents this wrapper hides, in ``result.filtered`` order.
+
+        Every filtered agent, or with ``blank="out_of_reach"`` only those out of reach; observed
+        or not (:attr:`last_blanked` keeps the observed ones).
+        """
+        if self.blank == "filtered" or not result.filtered:
+            return result.filtered
+        out_of_reach = set(result.out_of_reach)  # the reasons are computed lazily: only here
+        return tuple(key for key in result.filtered if key in out_of_reach)
 
     def _agents(self) -> tuple[Agent, Sequence[Agent]]:
         # __init__ checked that the unwrapped env has agents(); gym.Env does not declare it.

@@ -202,16 +202,7 @@ def _filter_state(
     while isinstance(layer, gym.Wrapper):
         if isinstance(layer, RiskShadowingObservation):
             result = layer.last_result
-            if result is None:
-                return None, ()
-            # what the model did not see: every filtered agent, or with blank="out_of_reach"
-            # only those out of reach (it sees the shadowed ones)
-            unseen = tuple(
-                key
-                for key in result.filtered
-                if layer.blank == "filtered" or result.reason[key] == "out_of_reach"
-            )
-            return result, unseen
+            return result, layer.hidden(result) if result is not None else ()
         layer = layer.env
     result = getattr(policy, "last_result", None)
     if result is None:
