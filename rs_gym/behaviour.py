@@ -249,17 +249,21 @@ class BehaviourModel:
         fixed: int = 0,
         queued: Collection[str] | None = None,
         d_thr: float = 1.0,
+        fixed_behaviour: BehaviourModel | None = None,
     ) -> HypothesisRows:
         """Return every hypothesis of ``agents`` as :class:`HypothesisRows`.
 
         Args:
             agents: The agents.
             fixed: The first ``fixed`` agents keep the constant-speed hypothesis only (the
-                ego); they are never queued nor count as ahead of a queued agent.
+                ego), or ``fixed_behaviour``'s hypotheses; they are never queued nor count
+                as ahead of a queued agent.
             queued: With ``queued_only``: the ids of the queued agents (e.g. judged on the
                 whole scene when ``agents`` is a part of it); None: judged among ``agents``
                 (:func:`queued_agents` with ``d_thr``).
             d_thr: Distance that counts as "in the way" for the queue test [m].
+            fixed_behaviour: The model of the first ``fixed`` agents (e.g. an ego whose
+                speed the filter cannot know); None: constant speed.
         """
         if self.queued_only and self.pull_away > 0 and queued is None:
             queued = queued_agents(
@@ -268,8 +272,13 @@ class BehaviourModel:
         queued = set(queued or ())
         owner, acceleration, cap = [], [], []
         for k, agent in enumerate(agents):
-            options = (Hypothesis(CONSTANT_SPEED, agent.speed),) if k < fixed else None
-            for hypothesis in options or self.hypotheses(agent, queued=agent.id in queued):
+            if k >= fixed:
+                options = self.hypotheses(agent, queued=agent.id in queued)
+            elif fixed_behaviour is None:
+                options = (Hypothesis(CONSTANT_SPEED, agent.speed),)
+            else:
+                options = fixed_behaviour.hypotheses(agent)
+            for hypothesis in options:
                 owner.append(k)
                 acceleration.append(hypothesis.acceleration)
                 cap.append(hypothesis.cap)

@@ -38,9 +38,7 @@ from numpy.typing import NDArray
 
 from rs_gym.agent import Agent, check_agents
 from rs_gym.behaviour import (
-    ROW_SEPARATOR,
     BehaviourModel,
-    Hypothesis,
     HypothesisRows,
     queued_agents,
 )
@@ -220,40 +218,16 @@ def _rows_of(
     """Return the behaviour rows of every path hypothesis, ego first (one row: constant speed).
 
     Without a model every path gets its constant-speed row; ``ego_behaviour`` gives the ego
-    (``paths[0]``) that model's hypotheses instead of constant speed alone.
+    (``paths[0]``) that model's hypotheses instead of constant speed alone. Queued agents are
+    judged on the main hypotheses (``first``) only.
     """
-    model = config.behaviour
+    model = BehaviourModel() if config.behaviour is None else config.behaviour
     queued: set[str] = set()
-    if model is not None and model.queued_only and model.pull_away > 0:
-        queued = queued_agents(  # judged on the main hypotheses only
+    if model.queued_only and model.pull_away > 0:
+        queued = queued_agents(
             first, stopped=model.stopped, queue_gap=model.queue_gap, d_thr=config.d_thr, skip=1
         )
-    owner: list[int] = []
-    acceleration: list[float] = []
-    cap: list[float] = []
-    for k, agent in enumerate(paths):
-        if k == 0:
-            options = (
-                (Hypothesis(0.0, agent.speed),)
-                if ego_behaviour is None
-                else ego_behaviour.hypotheses(agent)
-            )
-        elif model is None:
-            options = (Hypothesis(0.0, agent.speed),)
-        else:
-            options = model.hypotheses(agent, queued=agent.id in queued)
-        for hypothesis in options:
-            owner.append(k)
-            acceleration.append(hypothesis.acceleration)
-            cap.append(hypothesis.cap)
-    return HypothesisRows(
-        ids=tuple(f"{paths[k].id}{ROW_SEPARATOR}{r}" for r, k in enumerate(owner)),
-        owner=np.array(owner, dtype=np.intp),
-        s=np.array([paths[k].s for k in owner], dtype=float),
-        speed=np.array([paths[k].speed for k in owner], dtype=float),
-        acceleration=np.array(acceleration, dtype=float),
-        cap=np.array(cap, dtype=float),
-    )
+    return model.rows(paths, fixed=1, queued=queued, fixed_behaviour=ego_behaviour)
 
 
 def _row_ends(
