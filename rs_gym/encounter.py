@@ -33,6 +33,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from rs_gym import _kernels
 from rs_gym.agent import Agent
 from rs_gym.config import ShadowingConfig
 from rs_gym.footprint import (
@@ -41,7 +42,7 @@ from rs_gym.footprint import (
     rectangle_gaps,
     separation_gaps,
 )
-from rs_gym.prediction import predict_poses
+from rs_gym.prediction import compiled_poses, predict_arclength, predict_poses
 
 __all__ = [
     "REAR_END_ANGLE",
@@ -470,7 +471,6 @@ def _entry_distances(
     that DCE, so that entry is their TCE unless an earlier one (measured) is. It is set to
     0.0 without measuring.
     """
-    dist = np.full((n_pairs, n_times), np.inf)
     overlap = bound < -_OVERLAP
     first = np.full(n_pairs, n_times)
     r_over, c_over = rows[overlap], cols[overlap]
@@ -480,10 +480,32 @@ def _entry_distances(
     todo = cols <= first[rows]
     if within is not None:
         todo &= (first[rows] == n_times) | (bound <= within)
+    known = None
     if proven is not None:
         known = todo & proven[rows] & (cols == first[rows])
-        dist[rows[known], cols[known]] = 0.0
         todo &= ~known
+    return _measure_entries(n_times, rows, cols, todo, known, first, footprint_distances)
+
+
+def _measure_entries(
+    n_times: int,
+    rows: NDArray[np.intp],
+    cols: NDArray[np.intp],
+    todo: NDArray[np.bool_],
+    known: NDArray[np.bool_] | None,
+    first: NDArray[np.intp],
+    footprint_distances: Callable[[NDArray[np.bool_]], NDArray[np.float64]],
+) -> NDArray[np.float64]:
+    """Return :func:`_entry_distances`' array from its choice of entries.
+
+    ``todo``: the entries shapely measures; ``known``: the proven zeros; ``first``: every
+    pair's first surely overlapping step (``n_times`` if none). A pair whose distance there
+    is not 0.0 (unconfirmed) gets its remaining entries measured.
+    """
+    n_pairs = len(first)
+    dist = np.full((n_pairs, n_times), np.inf)
+    if known is not None:
+        dist[rows[known], cols[known]] = 0.0
     if todo.any():
         dist[rows[todo], cols[todo]] = footprint_distances(todo)
     stop = first < n_times
@@ -701,7 +723,12 @@ def _collide(
     times = _times(config)
     d_thr = config.d_thr
     reach = d_thr + TCE_TOLERANCE  # culled entries are at least this far: never the TCE
-    arclength, xy, direction = predict_poses(agents, times, arclength)
+    if _kernels.ENABLED:
+        if arclength is None:
+            arclength = predict_arclength(agents, times)
+        xy, direction, largest = compiled_poses(agents, arclength)
+    else:
+        arclength, xy, direction = predict_poses(agents, times, arclength)
     size = np.array([[a.length, a.width] for a in agents])
     radius = 0.5 * np.hypot(size[:, 0], size[:, 1])  # half_diagonal
 
@@ -717,6 +744,42 @@ def _collide(
     z = xy.view(np.complex128)[..., 0]  # (n, T) centres as x + iy
     u = direction.view(np.complex128)[..., 0]
     length, width = 0.5 * size[:, 0], 0.5 * size[:, 1]
+    if len(pi) * len(times) <= _CHUNKED and _kernels.ENABLED:  # compiled: one pass
+        slack = _SLACK * (1.0 + largest)
+        present, rows, cols, bound, todo, known, first = _kernels.small_scene_entries(
+            z, u, length, width, pi, pj, reach, _OVERLAP, TCE_TOLERANCE, slack, d_thr
+        )
+        if not len(rows):
+            return _none(agents)
+        pi, pj = pi[present], pj[present]
+        a, b = pi[rows], pj[rows]
+
+        def measured(mask: NDArray[np.bool_]) -> NDArray[np.float64]:
+            return _footprint_distances(xy, direction, size, a[mask], b[mask], cols[mask])
+
+        dist, unconfirmed = _kernels.fill_distances(
+            len(times), rows, cols, todo, known, first, measured(todo)
+        )
+        if unconfirmed.any():  # never seen (see _entry_distances): measure their other entries
+            rest = ~todo & unconfirmed[rows]
+            dist[rows[rest], cols[rest]] = measured(rest)
+        index, k, dce, code = _kernels.closest_rows(
+            dist, pi, pj, xy, direction, size, d_thr, TCE_TOLERANCE, _SAME_DIRECTION
+        )
+        i, j = pi[index], pj[index]
+        return _Colliding(
+            agents,
+            i,
+            j,
+            dce,
+            times[k],
+            arclength[i, k],
+            arclength[j, k],
+            xy[i, k],
+            xy[j, k],
+            np.ones(len(index), dtype=bool),
+            code,
+        )
     if len(pi) * len(times) <= _CHUNKED:  # few entries: the separating axes on all of them
         li, wi, lj, wj = (v[:, None] for v in (length[pi], width[pi], length[pj], width[pj]))
         gaps = separation_gaps(z[pi], u[pi], li, wi, z[pj], u[pj], lj, wj)

@@ -26,7 +26,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from rs_gym.agent import Agent
-from rs_gym.path import Path, registry_rows
+from rs_gym.path import Path, RegistryTables, registry_rows
 
 __all__ = [
     "AreaRectangles",
@@ -41,6 +41,7 @@ __all__ = [
     "rectangle_distances",
     "rectangle_gaps",
     "rectangles_of",
+    "scan_table",
     "separation_gaps",
     "separation_lower_bound",
     "swept_areas",
@@ -661,6 +662,46 @@ def area_scans(
             )
         )
     return scans
+
+
+def scan_table(
+    agents: Sequence[Agent], scans: Sequence[AreaScan]
+) -> tuple[NDArray[np.float64], RegistryTables]:
+    """Return the agents' scans as the table of :func:`rs_gym._kernels.areas_near`, with its paths.
+
+    One row per agent (the columns are ``rs_gym._kernels``' constants): the scan's numbers,
+    its path's first row in the path registry and segment count; and the registry's tables
+    (:func:`rs_gym.path.registry_rows`) those rows index.
+    """
+    rows, tables = registry_rows([agent.path for agent in agents])
+    values = []
+    for agent, scan, row in zip(agents, scans, rows, strict=True):
+        tail, head, i, stop, grown, width, grow, shrink, _, curve, sharp = scan
+        near, far, count, low, high = (0.0, 0.0, 0, 0.0, 0.0) if curve is None else curve
+        values.append(
+            (
+                tail.real,
+                tail.imag,
+                head.real,
+                head.imag,
+                i,
+                stop,
+                row,
+                agent.path.segment_count,
+                grown,
+                width,
+                grow,
+                shrink,
+                curve is not None,
+                near,
+                far,
+                count,
+                low,
+                high,
+                sharp,
+            )
+        )
+    return np.array(values, dtype=float), tables
 
 
 def rectangles_of(agents: Sequence[Agent], scans: Sequence[AreaScan]) -> AreaRectangles:

@@ -90,6 +90,11 @@ class Path:
         return float(self._stations[-1])
 
     @property
+    def segment_count(self) -> int:
+        """Number of segments, ``N - 1``."""
+        return len(self._seg_len)
+
+    @property
     def directions(self) -> NDArray[np.float64]:
         """Unit direction of every segment, ``(N - 1, 2)`` (read-only)."""
         return self._dirs

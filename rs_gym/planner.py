@@ -155,6 +155,20 @@ class PlannerConfig:
             collision ahead for a predicted rear end from behind (a constant-speed follower
             made creeping into a car ahead look cheaper than waiting). False (default): every
             agent at constant speed, the paper's prediction.
+        terminal_horizon: Beyond the paper: how long a plan that ends standing is taken to
+            stand at its final pose after the horizon [s] (the *terminal standing risk*,
+            module docstring, :attr:`Plan.terminal_risk`); 0 switches it off (the paper's planner,
+            which judges every plan within the horizon only). Default 8 s, one more planning
+            horizon: a stopped ego needs a free way to leave, and the time it waits for one is
+            of the order of the horizon it plans with (the decision's stop check looks two
+            horizons ahead for the same reason, ``PipelineConfig.stop_horizon_factor``).
+        terminal_dt: Time step of the terminal standing risk [s]; ``terminal_horizon`` must
+            be a multiple of it. Default 0.5 s: beyond the horizon each other footprint is
+            already lengthened by at least ``2 * speed_uncertainty * horizon`` times its speed
+            (3.2 s of its travel), so in one 0.5 s step no agent can pass the ego unseen.
+        terminal_speed: A plan whose final speed is below this ends standing [m/s] (0.5 m/s,
+            the decision's ``PipelineConfig.stop_speed``: at that speed the ego moves less
+            than a car length in the terminal horizon, so it is taken to stand).
 
     Raises:
         ValueError: If a value is NaN/inf or out of range (naming the field), the horizon is
@@ -183,13 +197,16 @@ class PlannerConfig:
     overspeed_weight: float = 1.0
     return_deceleration: float = 0.0
     followers_yield: bool = False
+    terminal_horizon: float = 8.0
+    terminal_dt: float = 0.5
+    terminal_speed: float = 0.5
 
     def __post_init__(self) -> None:
         if not isinstance(self.followers_yield, bool):
             raise ValueError(
                 f"{_OWNER}.followers_yield must be True or False, got {self.followers_yield!r}"
             )
-        for name in ("v_max", "horizon", "dt", "collision_rate", "curve_rate"):
+        for name in ("v_max", "horizon", "dt", "collision_rate", "curve_rate", "terminal_dt"):
             object.__setattr__(self, name, check_positive(f"{_OWNER}.{name}", getattr(self, name)))
         for name in (
             "utility_weight",
@@ -205,6 +222,8 @@ class PlannerConfig:
             "speed_margin",
             "overspeed_weight",
             "return_deceleration",
+            "terminal_horizon",
+            "terminal_speed",
         ):
             value = check_non_negative(f"{_OWNER}.{name}", getattr(self, name))
             object.__setattr__(self, name, value)
@@ -220,6 +239,15 @@ class PlannerConfig:
                 " raise dt, shorten the horizon or use fewer candidates"
             )
         time_grid(self.horizon, self.dt, owner=_OWNER)
+        if self.terminal_horizon > 0.0:
+            steps = round(self.terminal_horizon / self.terminal_dt)
+            if steps < 1 or abs(steps * self.terminal_dt - self.terminal_horizon) > (
+                1e-6 * self.terminal_horizon
+            ):
+                raise ValueError(
+                    f"{_OWNER}.terminal_horizon ({self.terminal_horizon}) must be a positive"
+                    f" multiple of {_OWNER}.terminal_dt ({self.terminal_dt}), or 0 (off)"
+                )
 
     def _grid(self, name: str, *, positive: bool) -> tuple[float, ...]:
         values = getattr(self, name)
@@ -242,6 +270,18 @@ class PlannerConfig:
     def times(self) -> NDArray[np.float64]:
         """Planning times ``0, dt, ..., horizon`` [s]."""
         return time_grid(self.horizon, self.dt, owner=_OWNER)
+
+    @property
+    def terminal_times(self) -> NDArray[np.float64]:
+        """Times ``horizon, horizon + terminal_dt, ..., horizon + terminal_horizon`` [s].
+
+        Empty when the terminal standing risk is off (``terminal_horizon == 0``).
+        """
+        if self.terminal_horizon == 0.0:
+            return np.zeros(0)
+        steps = round(self.terminal_horizon / self.terminal_dt)
+        times: NDArray[np.float64] = self.horizon + np.arange(steps + 1) * self.terminal_dt
+        return times
 
     @property
     def n_candidates(self) -> int:
@@ -272,7 +312,10 @@ class Plan:
         curve_risk: Loss-of-control risk per candidate ``(n_candidates,)``.
         min_gap: Smallest predicted gap per candidate and agent ``(n_candidates, n_agents)``
             [m], as the risk model sees it: the other footprints lengthened by the speed
-            uncertainty (the bare footprints at t = 0).
+            uncertainty (the bare footprints at t = 0), within the horizon.
+        terminal_risk: The part of ``risk`` that is the terminal standing risk, per
+            candidate ``(n_candidates,)`` (0 for a plan that does not end standing; see the
+            module docstring); ``agent_risk`` includes it.
     """
 
     index: int
@@ -289,6 +332,7 @@ class Plan:
     agent_risk: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
     curve_risk: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     min_gap: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
+    terminal_risk: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     def __repr__(self) -> str:
         a_h, t_h = self.candidates[self.index]
@@ -335,7 +379,8 @@ class RiskMapsPlanner:
         grid = [(a, t) for a in config.accelerations for t in config.hold_times]
         self._candidates = np.array([(0.0, 0.0), *grid], dtype=float)
         self._held = np.minimum(self._times[None, :], self._candidates[:, 1:])
-        for array in (self._times, self._candidates, self._held):
+        self._terminal_times = config.terminal_times
+        for array in (self._times, self._candidates, self._held, self._terminal_times):
             array.setflags(write=False)
 
     def __repr__(self) -> str:
@@ -418,7 +463,7 @@ class RiskMapsPlanner:
         order = np.array(sorted(range(len(others)), key=lambda k: others[k].id), dtype=int)
         ranked = [others[k] for k in order]
         yielding = followers(ego, ranked) if cfg.followers_yield else np.zeros(len(ranked), bool)
-        agent_risk, curve_risk, no_event, min_gap = self._risk(
+        agent_risk, curve_risk, no_event, min_gap, terminal = self._risk(
             ego,
             [a for a, y in zip(ranked, yielding, strict=True) if not y],
             profiles,
@@ -448,7 +493,8 @@ class RiskMapsPlanner:
         index = int(np.argmin(cost))
         inverse = np.argsort(order)
         agent_risk, min_gap = agent_risk[:, inverse], min_gap[:, inverse]
-        for array in (profiles, risk, utility, comfort, cost, agent_risk, curve_risk, min_gap):
+        arrays = (profiles, risk, utility, comfort, cost, agent_risk, curve_risk, min_gap, terminal)
+        for array in arrays:
             array.setflags(write=False)
         return Plan(
             index=index,
@@ -465,6 +511,7 @@ class RiskMapsPlanner:
             agent_risk=agent_risk,
             curve_risk=curve_risk,
             min_gap=min_gap,
+            terminal_risk=terminal,
         )
 
     def _risk(
@@ -476,10 +523,11 @@ class RiskMapsPlanner:
         behaviour: BehaviourModel | None = None,
         queued: Collection[str] | None = None,
     ) -> tuple[NDArray[np.float64], ...]:
-        """Return ``(agent_risk, curve_risk, no_event, min_gap)`` of every candidate.
+        """Return ``(agent_risk, curve_risk, no_event, min_gap, terminal)`` of every candidate.
 
-        Shapes: ``(C, N)``, ``(C,)``, ``(C, K)`` (see :func:`rs_gym.risk.survival_risk`) and
-        ``(C, N)``, for C candidates, N others and K steps.
+        Shapes: ``(C, N)``, ``(C,)``, ``(C, K)`` (see :func:`rs_gym.risk.survival_risk`),
+        ``(C, N)`` and ``(C,)``, for C candidates, N others and K steps. ``agent_risk``
+        includes the terminal standing risk, whose sum over the agents is ``terminal``.
         """
         cfg = self._config
         # Step k covers (t_{k-1}, t_k]; its rates are sampled at its end, t_1 ... t_K.
@@ -491,8 +539,8 @@ class RiskMapsPlanner:
             lateral, rate=cfg.curve_rate, beta=cfg.curve_beta, limit=cfg.lateral_acceleration_max
         )
         c_sev = collision_severity(speed, base=cfg.severity_base, gain=cfg.severity_gain)
+        rows = None
         if others:
-            rows = None
             if behaviour is not None:
                 rows = behaviour.rows(others, queued=queued)
             gap, rel_speed = _gaps(ego, others, self._times[1:], ego_xy, ego_dir, speed, cfg, rows)
@@ -505,7 +553,52 @@ class RiskMapsPlanner:
         agent_risk, curve_risk, no_event = survival_risk(
             rates, sev, c_rate, c_sev, escape_rate=cfg.escape_rate, dt=cfg.dt
         )
-        return agent_risk, curve_risk, no_event, min_gap
+        terminal = np.zeros(len(profiles))
+        if others and self._terminal_times.size:
+            standing = np.flatnonzero(profiles[:, -1] < cfg.terminal_speed)
+            if standing.size:
+                # survival to the end of the horizon, the escape event included
+                survived = no_event[standing, -1] * math.exp(-cfg.escape_rate * cfg.horizon)
+                extra = survived[:, None] * self._terminal_risk(
+                    ego, others, arclength[standing, -1], rows
+                )
+                agent_risk[standing] += extra
+                terminal[standing] = extra.sum(axis=1)
+        return agent_risk, curve_risk, no_event, min_gap, terminal
+
+    def _terminal_risk(
+        self,
+        ego: Agent,
+        others: Sequence[Agent],
+        final: NDArray[np.float64],
+        rows: HypothesisRows | None,
+    ) -> NDArray[np.float64]:
+        """Terminal standing risk ``(S, N)`` of S plans ending standing at arc lengths ``final``.
+
+        Conditional on reaching the end of the horizon without an event (the caller weights it
+        with that survival): the ego stands at its final pose over ``terminal_times`` while
+        every other agent (each behaviour hypothesis) drives on as predicted; the rate each
+        adds to what it already had at the horizon, ``max(rate(t) - rate(horizon), 0)``, is
+        integrated with the survival analysis of :func:`rs_gym.risk.survival_risk` (its
+        escape rate included), at the severity of its own speed (the ego stands). Plans that
+        stop at the same pose share one evaluation.
+        """
+        cfg = self._config
+        poses, inverse = np.unique(final, return_inverse=True)
+        times = self._terminal_times
+        shape = (len(poses), len(times))
+        ego_xy = np.broadcast_to(ego.path.position(poses)[:, None, :], (*shape, 2))
+        ego_dir = np.broadcast_to(ego.path.direction(poses)[:, None, :], (*shape, 2))
+        gap, rel_speed = _gaps(ego, others, times, ego_xy, ego_dir, np.zeros(shape), cfg, rows)
+        rates = gap_rate(gap, rate=cfg.collision_rate, beta=cfg.collision_beta, d_min=cfg.d_min)
+        added = np.maximum(rates[..., 1:] - rates[..., :1], 0.0)  # (U, N, M)
+        sev = collision_severity(rel_speed[..., 1:], base=cfg.severity_base, gain=cfg.severity_gain)
+        none = np.zeros((len(poses), added.shape[-1]))
+        risk, _, _ = survival_risk(
+            added, sev, none, none, escape_rate=cfg.escape_rate, dt=cfg.terminal_dt
+        )
+        found: NDArray[np.float64] = risk[inverse.ravel()]
+        return found
 
 
 def followers(ego: Agent, others: Sequence[Agent]) -> NDArray[np.bool_]:

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rs_gym import _kernels
 from rs_gym._validation import check_positive
 from rs_gym.agent import Agent
 from rs_gym.path import Path, registry_rows
@@ -80,6 +81,9 @@ def predict_poses(
         arclength = predict_arclength(agents, times)
     else:
         arclength = np.asarray(arclength, dtype=float)
+    if _kernels.ENABLED:
+        xy, direction, _ = compiled_poses(agents, arclength)
+        return arclength, xy, direction
     members: dict[Path, list[int]] = {}
     for k, agent in enumerate(agents):
         members.setdefault(agent.path, []).append(k)
@@ -100,3 +104,24 @@ def predict_poses(
     xy = centre.view(np.float64).reshape(*arclength.shape, 2)
     direction = heading.view(np.float64).reshape(*arclength.shape, 2)
     return arclength, xy, direction
+
+
+def compiled_poses(
+    agents: Sequence[Agent], arclength: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """Return :func:`predict_poses`' ``(xy, direction)`` at ``arclength`` from the compiled kernel.
+
+    The same numbers (:func:`rs_gym._kernels.poses`), and the largest absolute coordinate of
+    the centres. Needs :data:`rs_gym._kernels.ENABLED`.
+    """
+    paths = [agent.path for agent in agents]
+    rows, (points, directions, stations) = registry_rows(paths)
+    segments = [path.segment_count for path in paths]
+    return _kernels.poses(
+        np.ascontiguousarray(arclength),
+        np.array(rows, dtype=np.intp),
+        np.array(segments, dtype=np.intp),
+        points,
+        directions,
+        stations,
+    )

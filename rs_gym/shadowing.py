@@ -44,6 +44,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from rs_gym import _kernels
 from rs_gym.agent import Agent, check_agents
 from rs_gym.behaviour import HypothesisRows
 from rs_gym.config import ShadowingConfig
@@ -54,6 +55,7 @@ from rs_gym.footprint import (
     half_diagonal,
     rectangle_gaps,
     rectangles_of,
+    scan_table,
     separation_gaps,
     swept_areas,
     swept_footprints_batch,
@@ -481,16 +483,20 @@ def _rectangles_near(
     """
     n = len(agents)
     d_thr = config.d_thr
+    if _kernels.ENABLED:  # the same rectangles and rounds, compiled
+        table, (points, directions, stations) = scan_table(agents, scans)
+        near, open_ = _kernels.areas_near(table, points, directions, stations, d_thr, slack)
+        return _measure_open(agents, lo, hi, config, near, open_)
     rects = rectangles_of(agents, scans)
     near = np.zeros(n - 1, dtype=bool)
     xy, grow, radius, owner = rects.xy, rects.grow, rects.radius, rects.owner
+    open_ = ~(rects.exact[1:] & rects.exact[0])
     mine = owner == 0
     p, q = mine.nonzero()[0], (~mine).nonzero()[0]
     # Every (other, ego) rectangle pair whose centres are close enough for d < d_thr + grow.
     reach = (radius[q] + grow[q] + (d_thr + slack))[:, None] + (radius[p] + grow[p])
     delta = xy[q][:, None] - xy[p]
     other, ego = (delta.real**2 + delta.imag**2 < reach * reach).nonzero()
-    open_ = ~(rects.exact[1:] & rects.exact[0])
     if len(other):
         p, q = p[ego], q[other]
         u, length, width, shrink = rects.direction, rects.length, rects.width, rects.shrink
@@ -516,12 +522,24 @@ def _rectangles_near(
             near = upper < d_thr - slack
             undecided &= ~near & (lower < d_thr + slack)
         open_ |= undecided
+    return _measure_open(agents, lo, hi, config, near, open_)
+
+
+def _measure_open(
+    agents: Sequence[Agent],
+    lo: np.ndarray,
+    hi: np.ndarray,
+    config: ShadowingConfig,
+    near: np.ndarray,
+    open_: np.ndarray,
+) -> np.ndarray:
+    """Return ``near`` with the ``open_`` agents measured on their shapely areas."""
     if open_.any():
         ask = open_.nonzero()[0]
-        scene = [agents[0], *(agents[k + 1] for k in ask)]
+        scene = [agents[0], *(agents[k + 1] for k in ask.tolist())]
         pick = np.concatenate([[0], ask + 1])
         parts = _area_parts(scene, lo[pick], hi[pick], config.margin)
-        near[ask] = _area_gaps(scene, parts, config) < d_thr
+        near[ask] = _area_gaps(scene, parts, config) < config.d_thr
     return near
 
 
