@@ -142,10 +142,9 @@ def _vertex_inside(
 
 @_jit
 def small_scene_entries(
-    z: np.ndarray,
-    u: np.ndarray,
-    length: np.ndarray,
-    width: np.ndarray,
+    xy: np.ndarray,
+    direction: np.ndarray,
+    size: np.ndarray,
     pi: np.ndarray,
     pj: np.ndarray,
     reach: float,
@@ -160,10 +159,9 @@ def small_scene_entries(
     entry to the selection of :func:`rs_gym.encounter._select_entries`, in one pass.
 
     Args:
-        z: ``(n, T)`` predicted centres, complex.
-        u: ``(n, T)`` unit headings, complex.
-        length: ``(n,)`` half lengths.
-        width: ``(n,)`` half widths.
+        xy: ``(n, T, 2)`` predicted centres.
+        direction: ``(n, T, 2)`` unit headings.
+        size: ``(n, 2)`` lengths and widths.
         pi: ``(P,)`` first agent of every candidate pair.
         pj: ``(P,)`` second agent (``pi < pj``, pairs sorted).
         reach: ``d_thr + TCE_TOLERANCE``: entries at least this far are culled.
@@ -173,13 +171,19 @@ def small_scene_entries(
         d_thr: The collision threshold.
 
     Returns:
-        ``(present, rows, cols, bound, todo, known, first)``: the candidate pairs still holding
+        ``(present, rows, cols, todo, known, first)``: the candidate pairs still holding
         entries (indices into ``pi``), and for their entries (sorted by pair, then time) the
-        pair's new index, the time step and the separating-axis gap, whether shapely measures
-        it, whether it is a proven 0.0; and per kept pair its first surely overlapping step
-        (``T`` if none).
+        pair's new index and the time step, whether shapely measures it, whether it is a
+        proven 0.0; and per kept pair its first surely overlapping step (``T`` if none).
     """
-    n_pairs, n_times = pi.shape[0], z.shape[1]
+    n, n_times, n_pairs = xy.shape[0], xy.shape[1], pi.shape[0]
+    z = np.empty((n, n_times), dtype=np.complex128)  # centres and headings as x + iy
+    u = np.empty((n, n_times), dtype=np.complex128)
+    for k in range(n):
+        for t in range(n_times):
+            z[k, t] = complex(xy[k, t, 0], xy[k, t, 1])
+            u[k, t] = complex(direction[k, t, 0], direction[k, t, 1])
+    length, width = 0.5 * size[:, 0], 0.5 * size[:, 1]
     size = n_pairs * n_times
     e_pair = np.empty(size, dtype=np.intp)
     e_col = np.empty(size, dtype=np.intp)
@@ -257,7 +261,7 @@ def small_scene_entries(
             known[e] = True
             measure = False
         todo[e] = measure
-    return present[:count].copy(), rows, cols, bound, todo, known, first
+    return present[:count].copy(), rows, cols, todo, known, first
 
 
 @_jit
@@ -377,22 +381,33 @@ def closest_rows(
     dist: np.ndarray,
     pi: np.ndarray,
     pj: np.ndarray,
+    times: np.ndarray,
+    arclength: np.ndarray,
     xy: np.ndarray,
     direction: np.ndarray,
     size: np.ndarray,
     d_thr: float,
     tolerance: float,
     same_direction: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Return the colliding pairs' ``(index, TCE step, DCE, rear-end code)`` from ``d(t)`` rows.
+) -> tuple[np.ndarray, ...]:
+    """Return the colliding pairs' encounters from their ``d(t)`` rows ``dist``.
 
     :func:`rs_gym.encounter._tce_index` and :func:`rs_gym.encounter._followers` (``size``:
-    full lengths and widths) of the pairs whose DCE is below ``d_thr``.
+    full lengths and widths) of the pairs whose DCE is below ``d_thr``: the fields of
+    :func:`rs_gym.encounter._colliding`.
+
+    Returns:
+        ``(i, j, dce, tce, l_i, l_j, xy_i, xy_j, code)`` of the colliding pairs, in order.
     """
     n_pairs, n_times = dist.shape
-    index = np.empty(n_pairs, dtype=np.intp)
-    step = np.empty(n_pairs, dtype=np.intp)
+    i = np.empty(n_pairs, dtype=np.intp)
+    j = np.empty(n_pairs, dtype=np.intp)
     dce = np.empty(n_pairs)
+    tce = np.empty(n_pairs)
+    l_i = np.empty(n_pairs)
+    l_j = np.empty(n_pairs)
+    xy_i = np.empty((n_pairs, 2))
+    xy_j = np.empty((n_pairs, 2))
     code = np.zeros(n_pairs, dtype=np.int8)
     m = 0
     for p in range(n_pairs):
@@ -407,12 +422,8 @@ def closest_rows(
             k += 1
         a, b = pi[p], pj[p]
         ax, ay, bx, by = xy[a, k, 0], xy[a, k, 1], xy[b, k, 0], xy[b, k, 1]
-        ux, uy, vx, vy = (
-            direction[a, k, 0],
-            direction[a, k, 1],
-            direction[b, k, 0],
-            direction[b, k, 1],
-        )
+        ux, uy = direction[a, k, 0], direction[a, k, 1]
+        vx, vy = direction[b, k, 0], direction[b, k, 1]
         reach = 0.5 * (size[a, 1] + size[b, 1])
         same = ux * vx + uy * vy >= same_direction
         ox, oy = ax - bx, ay - by  # a's centre seen from b
@@ -420,10 +431,22 @@ def closest_rows(
         a_behind = along < -0.5 * size[b, 0] and abs(ox * vy - oy * vx) < reach
         along = -ox * ux + -oy * uy
         b_behind = along < -0.5 * size[a, 0] and abs(-ox * uy - -oy * ux) < reach
-        index[m], step[m], dce[m] = p, k, least
+        i[m], j[m], dce[m], tce[m] = a, b, least, times[k]
+        l_i[m], l_j[m] = arclength[a, k], arclength[b, k]
+        xy_i[m, 0], xy_i[m, 1], xy_j[m, 0], xy_j[m, 1] = ax, ay, bx, by
         code[m] = 1 if same and a_behind else (-1 if same and b_behind else 0)
         m += 1
-    return index[:m].copy(), step[:m].copy(), dce[:m].copy(), code[:m].copy()
+    return (
+        i[:m].copy(),
+        j[:m].copy(),
+        dce[:m].copy(),
+        tce[:m].copy(),
+        l_i[:m].copy(),
+        l_j[:m].copy(),
+        xy_i[:m].copy(),
+        xy_j[:m].copy(),
+        code[:m].copy(),
+    )
 
 
 # Columns of the per-agent table of :func:`areas_near` (one row per agent, from its AreaScan).
@@ -595,33 +618,45 @@ def areas_near(
 
 @_jit
 def poses(
+    table: np.ndarray,
+    times: np.ndarray,
     arclength: np.ndarray,
-    base: np.ndarray,
-    segments: np.ndarray,
     points: np.ndarray,
     directions: np.ndarray,
     stations: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """Return the poses at ``arclength`` ``(n, T)`` on every path, and the largest coordinate.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Predict every agent along its path: :func:`rs_gym.prediction.predict_poses`' numbers.
 
-    :func:`rs_gym.prediction.predict_poses`' arithmetic (that of :meth:`rs_gym.Path.pose`):
-    the segment (the inner vertices at or before the arc length), then ``vertex + offset *
-    unit`` coordinate by coordinate. ``base``: every agent's first row in the path registry
-    (``points``, ``directions``, ``stations``); ``segments``: its path's segment count.
+    The arc lengths ``s + speed * t`` (:func:`rs_gym.prediction.predict_arclength`) unless
+    ``arclength`` ``(n, T)`` is given (an empty array: not given); then the arithmetic of
+    :meth:`rs_gym.Path.pose`: the segment (the inner vertices at or before the arc length),
+    and ``vertex + offset * unit`` coordinate by coordinate.
+
+    Args:
+        table: ``(n, 4)`` per agent: ``s``, speed, first row of its path in the registry
+            (``points``, ``directions``, ``stations``), its path's segment count.
+        times: ``(T,)`` prediction times.
+        arclength: ``(n, T)`` arc lengths to use, or an empty array.
+        points: The path registry's vertices, complex (:func:`rs_gym.path.registry_rows`).
+        directions: Its segment directions, complex.
+        stations: Its arc lengths.
 
     Returns:
-        ``(xy, direction, largest)``: ``(n, T, 2)`` centres and unit headings, and the largest
-        absolute centre coordinate (for the rounding allowances).
+        ``(arclength, xy, direction, largest)``: ``(n, T)`` arc lengths, ``(n, T, 2)`` centres
+        and unit headings, and the largest absolute centre coordinate.
     """
-    n, n_times = arclength.shape
+    n, n_times = table.shape[0], times.shape[0]
+    given = arclength.shape[0] == n and n > 0
+    arcs = np.empty((n, n_times))
     xy = np.empty((n, n_times, 2))
     direction = np.empty((n, n_times, 2))
     largest = 0.0
     for k in range(n):
-        first = base[k]
-        inner = stations[first + 1 : first + segments[k]]
+        s, speed, first, segments = table[k, 0], table[k, 1], int(table[k, 2]), int(table[k, 3])
+        inner = stations[first + 1 : first + segments]
         for t in range(n_times):
-            arc = arclength[k, t]
+            arc = arclength[k, t] if given else s + speed * times[t]
+            arcs[k, t] = arc
             row = first + np.searchsorted(inner, arc, side="right")
             vertex, unit = points[row], directions[row]
             offset = arc - stations[row]
@@ -630,4 +665,53 @@ def poses(
             xy[k, t, 0], xy[k, t, 1] = x, y
             direction[k, t, 0], direction[k, t, 1] = unit.real, unit.imag
             largest = max(largest, abs(x), abs(y))
-    return xy, direction, largest
+    return arcs, xy, direction, largest
+
+
+@_jit
+def first_points(
+    i: np.ndarray,
+    j: np.ndarray,
+    l_i: np.ndarray,
+    l_j: np.ndarray,
+    tce: np.ndarray,
+    code: np.ndarray,
+    rank: np.ndarray,
+    s: np.ndarray,
+    speed: np.ndarray,
+    horizon: float,
+    follower_only: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return every agent's reachability end and blocker index (-1: none) from the encounters.
+
+    :meth:`rs_gym.encounter._Colliding.first_points`: each agent's first collision point by
+    ``(l, tce, rank of the other's id)``; with ``follower_only`` a rear end's leader gets no
+    point. Without one, the end is ``s + speed * horizon``.
+    """
+    n = s.shape[0]
+    hi = np.empty(n)
+    for k in range(n):
+        hi[k] = s[k] + speed[k] * horizon
+    best_l = np.full(n, np.inf)
+    best_t = np.full(n, np.inf)
+    best_r = np.full(n, n, dtype=np.intp)
+    by = np.full(n, -1, dtype=np.intp)
+    for e in range(i.shape[0]):
+        for side in range(2):
+            owner, other = (i[e], j[e]) if side == 0 else (j[e], i[e])
+            if follower_only and code[e] == (-1 if side == 0 else 1):
+                continue  # the leader of a rear end gets no point
+            length = l_i[e] if side == 0 else l_j[e]
+            t, r = tce[e], rank[other]
+            bl, bt = best_l[owner], best_t[owner]
+            if (
+                by[owner] < 0
+                or length < bl
+                or (length == bl and (t < bt or (t == bt and r < best_r[owner])))
+            ):
+                best_l[owner], best_t[owner], best_r[owner] = length, t, r
+                by[owner] = other
+    for k in range(n):
+        if by[k] >= 0:
+            hi[k] = best_l[k]
+    return hi, by

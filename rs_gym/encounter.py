@@ -42,7 +42,7 @@ from rs_gym.footprint import (
     rectangle_gaps,
     separation_gaps,
 )
-from rs_gym.prediction import compiled_poses, predict_arclength, predict_poses
+from rs_gym.prediction import compiled_poses, predict_poses
 
 __all__ = [
     "REAR_END_ANGLE",
@@ -589,8 +589,25 @@ class _Colliding:
         """
         agents = self.agents
         lo = np.array([a.s for a in agents], dtype=float)
-        hi = lo + np.array([a.speed for a in agents], dtype=float) * horizon
         ids = [a.id for a in agents]
+        rank = np.empty(len(ids), dtype=np.intp)
+        rank[sorted(range(len(ids)), key=ids.__getitem__)] = np.arange(len(ids))
+        if _kernels.ENABLED:
+            hi, by = _kernels.first_points(
+                self.i,
+                self.j,
+                self.l_i,
+                self.l_j,
+                self.tce,
+                self.code,
+                rank,
+                lo,
+                np.array([a.speed for a in agents], dtype=float),
+                horizon,
+                rear_end == "follower",
+            )
+            return lo, hi, [None if k < 0 else ids[k] for k in by.tolist()]
+        hi = lo + np.array([a.speed for a in agents], dtype=float) * horizon
         blocked_by: list[str | None] = [None] * len(agents)
         if not len(self.i):
             return lo, hi, blocked_by
@@ -601,8 +618,6 @@ class _Colliding:
         if rear_end == "follower":  # a rear end's leader gets no point (collision_points_by_agent)
             keep = np.concatenate([self.code != -1, self.code != 1])
             owner, other, l, tce = owner[keep], other[keep], l[keep], tce[keep]  # noqa: E741
-        rank = np.empty(len(ids), dtype=np.intp)
-        rank[sorted(range(len(ids)), key=ids.__getitem__)] = np.arange(len(ids))
         order = np.lexsort((rank[other], tce, l, owner))
         owner, other, l = owner[order], other[order], l[order]  # noqa: E741
         first = np.concatenate([[True], owner[1:] != owner[:-1]])
@@ -723,63 +738,30 @@ def _collide(
     times = _times(config)
     d_thr = config.d_thr
     reach = d_thr + TCE_TOLERANCE  # culled entries are at least this far: never the TCE
+    largest = None
     if _kernels.ENABLED:
-        if arclength is None:
-            arclength = predict_arclength(agents, times)
-        xy, direction, largest = compiled_poses(agents, arclength)
+        arclength, xy, direction, largest = compiled_poses(agents, times, arclength)
     else:
         arclength, xy, direction = predict_poses(agents, times, arclength)
     size = np.array([[a.length, a.width] for a in agents])
-    radius = 0.5 * np.hypot(size[:, 0], size[:, 1])  # half_diagonal
 
     if len(agents) <= _TINY_SCENE:  # a few pairs: their entries are culled one by one below
         pi, pj = _all_pairs(len(agents))
     else:
-        pi, pj = _candidate_pairs(xy, radius, reach)
+        pi, pj = _candidate_pairs(xy, 0.5 * np.hypot(size[:, 0], size[:, 1]), reach)
     if groups is not None:
         other = groups[pi] != groups[pj]
         pi, pj = pi[other], pj[other]
     if len(pi) == 0:
         return _none(agents)
+    if largest is not None and len(pi) * len(times) <= _CHUNKED:  # compiled: one pass
+        return _collide_compiled(
+            agents, pi, pj, times, arclength, xy, direction, size, largest, d_thr
+        )
+    radius = 0.5 * np.hypot(size[:, 0], size[:, 1])  # half_diagonal
     z = xy.view(np.complex128)[..., 0]  # (n, T) centres as x + iy
     u = direction.view(np.complex128)[..., 0]
     length, width = 0.5 * size[:, 0], 0.5 * size[:, 1]
-    if len(pi) * len(times) <= _CHUNKED and _kernels.ENABLED:  # compiled: one pass
-        slack = _SLACK * (1.0 + largest)
-        present, rows, cols, bound, todo, known, first = _kernels.small_scene_entries(
-            z, u, length, width, pi, pj, reach, _OVERLAP, TCE_TOLERANCE, slack, d_thr
-        )
-        if not len(rows):
-            return _none(agents)
-        pi, pj = pi[present], pj[present]
-        a, b = pi[rows], pj[rows]
-
-        def measured(mask: NDArray[np.bool_]) -> NDArray[np.float64]:
-            return _footprint_distances(xy, direction, size, a[mask], b[mask], cols[mask])
-
-        dist, unconfirmed = _kernels.fill_distances(
-            len(times), rows, cols, todo, known, first, measured(todo)
-        )
-        if unconfirmed.any():  # never seen (see _entry_distances): measure their other entries
-            rest = ~todo & unconfirmed[rows]
-            dist[rows[rest], cols[rest]] = measured(rest)
-        index, k, dce, code = _kernels.closest_rows(
-            dist, pi, pj, xy, direction, size, d_thr, TCE_TOLERANCE, _SAME_DIRECTION
-        )
-        i, j = pi[index], pj[index]
-        return _Colliding(
-            agents,
-            i,
-            j,
-            dce,
-            times[k],
-            arclength[i, k],
-            arclength[j, k],
-            xy[i, k],
-            xy[j, k],
-            np.ones(len(index), dtype=bool),
-            code,
-        )
     if len(pi) * len(times) <= _CHUNKED:  # few entries: the separating axes on all of them
         li, wi, lj, wj = (v[:, None] for v in (length[pi], width[pi], length[pj], width[pj]))
         gaps = separation_gaps(z[pi], u[pi], li, wi, z[pj], u[pj], lj, wj)
@@ -869,4 +851,49 @@ def _collide(
         direction,
         size,
         d_thr,
+    )
+
+
+def _collide_compiled(
+    agents: Sequence[Agent],
+    pi: NDArray[np.intp],
+    pj: NDArray[np.intp],
+    times: NDArray[np.float64],
+    arclength: NDArray[np.float64],
+    xy: NDArray[np.float64],
+    direction: NDArray[np.float64],
+    size: NDArray[np.float64],
+    largest: float,
+    d_thr: float,
+) -> _Colliding:
+    """:func:`_collide`'s small-scene steps in the compiled kernels (:mod:`rs_gym._kernels`).
+
+    The same culling and choice of entries (:func:`rs_gym._kernels.small_scene_entries`), the
+    same shapely distances and :func:`_measure_entries`' rule for an unconfirmed overlap, and
+    :func:`_colliding`'s encounters (:func:`rs_gym._kernels.closest_rows`).
+    """
+    slack = _SLACK * (1.0 + largest)
+    reach = d_thr + TCE_TOLERANCE
+    present, rows, cols, todo, known, first = _kernels.small_scene_entries(
+        xy, direction, size, pi, pj, reach, _OVERLAP, TCE_TOLERANCE, slack, d_thr
+    )
+    if not len(rows):
+        return _none(agents)
+    pi, pj = pi[present], pj[present]
+    a, b = pi[rows], pj[rows]
+
+    def measured(mask: NDArray[np.bool_]) -> NDArray[np.float64]:
+        return _footprint_distances(xy, direction, size, a[mask], b[mask], cols[mask])
+
+    dist, unconfirmed = _kernels.fill_distances(
+        len(times), rows, cols, todo, known, first, measured(todo)
+    )
+    if unconfirmed.any():  # never seen (see _entry_distances): measure their other entries
+        rest = ~todo & unconfirmed[rows]
+        dist[rows[rest], cols[rest]] = measured(rest)
+    i, j, dce, tce, l_i, l_j, xy_i, xy_j, code = _kernels.closest_rows(
+        dist, pi, pj, times, arclength, xy, direction, size, d_thr, TCE_TOLERANCE, _SAME_DIRECTION
+    )
+    return _Colliding(
+        agents, i, j, dce, tce, l_i, l_j, xy_i, xy_j, np.ones(len(i), dtype=bool), code
     )

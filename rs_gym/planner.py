@@ -23,6 +23,24 @@ the lowest cost ``C = R - U + O``:
   limit, and a cost-free escape rate discounts far-future events. Each event costs its
   severity ``severity_base + severity_gain * dv^2``, ``dv`` the relative speed of the
   collision (the ego's speed for loss of control).
+- **Terminal standing risk** (beyond the paper; ``PlannerConfig.terminal_horizon``, on by
+  default, 0 switches it off): a plan that ends standing or creeping (final speed below
+  ``terminal_speed``) leaves the ego where it stopped after the horizon too, and an agent
+  that reaches that spot later, beyond the horizon, would be missed. So for such a plan the
+  risk goes on over ``terminal_horizon`` more seconds (step ``terminal_dt``): the ego stands
+  at its final pose (or creeps on at its final speed), every other agent drives on as
+  predicted (constant speed, or each behaviour hypothesis, footprints still lengthened by the
+  speed uncertainty), and the collision rate each agent *adds* to the one it had at the end of
+  the horizon, ``max(rate(t) - rate(horizon), 0)``, is integrated as above (same rates,
+  severities at the relative speed, escape rate), weighted by the probability of reaching the
+  end of the horizon without an event. Only what the others' motion brings counts: a scene
+  that no longer changes (the ego standing behind a standing car) costs what it cost within
+  the horizon, no more. So "stop before the conflict area" beats "stop inside it" when the
+  agent that will pass is still beyond the horizon. It is part of each agent's risk
+  (``Plan.agent_risk``; the sum is ``Plan.terminal_risk``), for the stopping candidates only
+  (those ending in the same state are evaluated once), so it costs a small fraction of a
+  plan. Its limit: it knows only the agents in the scene; an agent that appears later (a
+  vehicle entering the map) is not foreseen.
 - **Utility U**: the distance travelled along the ego's path within the horizon, counted only
   up to the end of the route: ``path.length`` is the goal, and driving beyond it earns nothing;
   speed above ``v_max`` earns nothing either (it is credited as ``v_max``). Each step's
@@ -39,7 +57,8 @@ The command to apply now is the chosen profile's first step ``(v_1 - v_0) / dt``
 acceleration, except that it never asks for a negative speed (a profile that stops within the
 first step commands ``-v_0 / dt``) nor a speed above the ceiling (it is 0 at ``v_max``).
 
-Known limits: the prediction is constant speed (no reaction of the others; the speed
+Known limits: beyond the horizon only plans that end standing or creeping are judged (the
+terminal standing risk); the prediction is constant speed (no reaction of the others; the speed
 uncertainty stands in for it), and the rate of a gap accumulates over time even when nothing
 moves, so two vehicles standing less than about 1 m apart already count as a near-certain
 contact (the planner then holds still rather than creep on).
@@ -163,12 +182,16 @@ class PlannerConfig:
             of the order of the horizon it plans with (the decision's stop check looks two
             horizons ahead for the same reason, ``PipelineConfig.stop_horizon_factor``).
         terminal_dt: Time step of the terminal standing risk [s]; ``terminal_horizon`` must
-            be a multiple of it. Default 0.5 s: beyond the horizon each other footprint is
-            already lengthened by at least ``2 * speed_uncertainty * horizon`` times its speed
-            (3.2 s of its travel), so in one 0.5 s step no agent can pass the ego unseen.
-        terminal_speed: A plan whose final speed is below this ends standing [m/s] (0.5 m/s,
-            the decision's ``PipelineConfig.stop_speed``: at that speed the ego moves less
-            than a car length in the terminal horizon, so it is taken to stand).
+            be a multiple of it. Default 1 s: beyond the horizon every other footprint is
+            lengthened by at least ``2 * speed_uncertainty * horizon`` = 3.2 s of its own
+            travel, so it covers any fixed spot for at least about 3.2 s as it passes, and
+            1 s steps sample every pass at least three times (a standing agent adds nothing).
+        terminal_speed: A plan whose final speed is below this ends standing or creeping
+            [m/s]; its terminal standing risk is judged with the ego going on at that final
+            speed. Default 1 m/s: slower, the ego does not clear a conflict area (its own
+            4.5 m plus a 3.5 m lane) within the 8 s terminal horizon, so it stays in the way
+            of whoever comes; faster plans leave the area by themselves and are judged within
+            the horizon only, as before.
 
     Raises:
         ValueError: If a value is NaN/inf or out of range (naming the field), the horizon is
@@ -198,8 +221,8 @@ class PlannerConfig:
     return_deceleration: float = 0.0
     followers_yield: bool = False
     terminal_horizon: float = 8.0
-    terminal_dt: float = 0.5
-    terminal_speed: float = 0.5
+    terminal_dt: float = 1.0
+    terminal_speed: float = 1.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.followers_yield, bool):
@@ -560,7 +583,7 @@ class RiskMapsPlanner:
                 # survival to the end of the horizon, the escape event included
                 survived = no_event[standing, -1] * math.exp(-cfg.escape_rate * cfg.horizon)
                 extra = survived[:, None] * self._terminal_risk(
-                    ego, others, arclength[standing, -1], rows
+                    ego, others, arclength[standing, -1], profiles[standing, -1], rows
                 )
                 agent_risk[standing] += extra
                 terminal[standing] = extra.sum(axis=1)
@@ -571,33 +594,41 @@ class RiskMapsPlanner:
         ego: Agent,
         others: Sequence[Agent],
         final: NDArray[np.float64],
+        final_speed: NDArray[np.float64],
         rows: HypothesisRows | None,
     ) -> NDArray[np.float64]:
-        """Terminal standing risk ``(S, N)`` of S plans ending standing at arc lengths ``final``.
+        """Terminal standing risk ``(S, N)`` of S plans ending at arc lengths ``final``.
 
         Conditional on reaching the end of the horizon without an event (the caller weights it
-        with that survival): the ego stands at its final pose over ``terminal_times`` while
+        with that survival): over ``terminal_times`` the ego goes on from its final pose at its
+        final speed ``final_speed`` (below ``terminal_speed``: it stands or creeps) while
         every other agent (each behaviour hypothesis) drives on as predicted; the rate each
         adds to what it already had at the horizon, ``max(rate(t) - rate(horizon), 0)``, is
         integrated with the survival analysis of :func:`rs_gym.risk.survival_risk` (its
-        escape rate included), at the severity of its own speed (the ego stands). Plans that
-        stop at the same pose share one evaluation.
+        escape rate included), at the severity of the relative speed. Plans that end in the
+        same state share one evaluation.
         """
         cfg = self._config
-        poses, inverse = np.unique(final, return_inverse=True)
+        # one evaluation per distinct final state (arc length, speed): one for a standing ego
+        order = np.lexsort((final_speed, final))
+        arc_end, speed_end = final[order], final_speed[order]
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = (arc_end[1:] != arc_end[:-1]) | (speed_end[1:] != speed_end[:-1])
+        inverse = np.empty(len(order), dtype=np.intp)
+        inverse[order] = np.cumsum(first) - 1
+        states = np.stack([arc_end[first], speed_end[first]], axis=1)
         times = self._terminal_times
-        shape = (len(poses), len(times))
-        ego_xy = np.broadcast_to(ego.path.position(poses)[:, None, :], (*shape, 2))
-        ego_dir = np.broadcast_to(ego.path.direction(poses)[:, None, :], (*shape, 2))
-        gap, rel_speed = _gaps(ego, others, times, ego_xy, ego_dir, np.zeros(shape), cfg, rows)
+        ego_speed = np.broadcast_to(states[:, 1:], (len(states), len(times)))
+        arc = states[:, :1] + ego_speed * (times - times[0])
+        ego_xy, ego_dir = ego.path.position(arc), ego.path.direction(arc)
+        gap, rel_speed = _gaps(ego, others, times, ego_xy, ego_dir, ego_speed, cfg, rows)
         rates = gap_rate(gap, rate=cfg.collision_rate, beta=cfg.collision_beta, d_min=cfg.d_min)
         added = np.maximum(rates[..., 1:] - rates[..., :1], 0.0)  # (U, N, M)
         sev = collision_severity(rel_speed[..., 1:], base=cfg.severity_base, gain=cfg.severity_gain)
-        none = np.zeros((len(poses), added.shape[-1]))
         risk, _, _ = survival_risk(
-            added, sev, none, none, escape_rate=cfg.escape_rate, dt=cfg.terminal_dt
+            added, sev, None, None, escape_rate=cfg.escape_rate, dt=cfg.terminal_dt
         )
-        found: NDArray[np.float64] = risk[inverse.ravel()]
+        found: NDArray[np.float64] = risk[inverse]
         return found
 
 

@@ -82,7 +82,7 @@ def predict_poses(
     else:
         arclength = np.asarray(arclength, dtype=float)
     if _kernels.ENABLED:
-        xy, direction, _ = compiled_poses(agents, arclength)
+        arclength, xy, direction, _ = compiled_poses(agents, times, arclength)
         return arclength, xy, direction
     members: dict[Path, list[int]] = {}
     for k, agent in enumerate(agents):
@@ -107,21 +107,26 @@ def predict_poses(
 
 
 def compiled_poses(
-    agents: Sequence[Agent], arclength: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
-    """Return :func:`predict_poses`' ``(xy, direction)`` at ``arclength`` from the compiled kernel.
+    agents: Sequence[Agent], times: ArrayLike, arclength: ArrayLike | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float]:
+    """Return :func:`predict_poses` computed by the compiled kernel, and the largest coordinate.
 
-    The same numbers (:func:`rs_gym._kernels.poses`), and the largest absolute coordinate of
-    the centres. Needs :data:`rs_gym._kernels.ENABLED`.
+    The same numbers (:func:`rs_gym._kernels.poses`); the fourth value is the largest
+    absolute coordinate of the centres. Needs :data:`rs_gym._kernels.ENABLED`.
     """
     paths = [agent.path for agent in agents]
     rows, (points, directions, stations) = registry_rows(paths)
-    segments = [path.segment_count for path in paths]
+    table = np.array(
+        [
+            (agent.s, agent.speed, row, path.segment_count)
+            for agent, path, row in zip(agents, paths, rows, strict=True)
+        ],
+        dtype=float,
+    ).reshape(-1, 4)
+    given = _NO_ARCLENGTH if arclength is None else np.asarray(arclength, dtype=float)
     return _kernels.poses(
-        np.ascontiguousarray(arclength),
-        np.array(rows, dtype=np.intp),
-        np.array(segments, dtype=np.intp),
-        points,
-        directions,
-        stations,
+        table, np.asarray(times, dtype=float), given, points, directions, stations
     )
+
+
+_NO_ARCLENGTH = np.empty((0, 0))  # compiled_poses: the constant-speed arc lengths

@@ -165,8 +165,8 @@ def collision_severity(
 def survival_risk(
     agent_rates: NDArray[np.float64],
     agent_severity: NDArray[np.float64],
-    curve_rates: NDArray[np.float64],
-    curve_severity: NDArray[np.float64],
+    curve_rates: NDArray[np.float64] | None,
+    curve_severity: NDArray[np.float64] | None,
     *,
     escape_rate: float,
     dt: float,
@@ -185,8 +185,9 @@ def survival_risk(
     Args:
         agent_rates: ``(..., n_agents, K)`` collision rates [1/s].
         agent_severity: ``(..., n_agents, K)`` collision severities.
-        curve_rates: ``(..., K)`` loss-of-control rates [1/s].
-        curve_severity: ``(..., K)`` loss-of-control severities.
+        curve_rates: ``(..., K)`` loss-of-control rates [1/s]; None: no such event (e.g.
+            the ego standing), and ``curve_risk`` is 0.
+        curve_severity: ``(..., K)`` loss-of-control severities (None with ``curve_rates``).
         escape_rate: Rate of the cost-free escape event [1/s], >= 0.
         dt: Step length [s].
 
@@ -195,7 +196,9 @@ def survival_risk(
         the probability that no costly event (collision, loss of control) has happened by the
         end of each step (the escape event left out).
     """
-    events = agent_rates.sum(axis=-2) + curve_rates
+    events = agent_rates.sum(axis=-2)
+    if curve_rates is not None:
+        events = events + curve_rates
     total = events + escape_rate
     hazard = total * dt
     cumulative = np.cumsum(hazard, axis=-1)
@@ -204,6 +207,9 @@ def survival_risk(
     safe_total = np.where(total > 0.0, total, 1.0)
     weight = np.where(total > 0.0, -np.expm1(-hazard) / safe_total, dt) * survival_start
     agent_risk = np.einsum("...ik,...ik,...k->...i", agent_rates, agent_severity, weight)
-    curve_risk = np.einsum("...k,...k,...k->...", curve_rates, curve_severity, weight)
+    if curve_rates is None or curve_severity is None:
+        curve_risk = np.zeros(weight.shape[:-1])
+    else:
+        curve_risk = np.einsum("...k,...k,...k->...", curve_rates, curve_severity, weight)
     no_event = np.exp(-np.cumsum(events * dt, axis=-1))
     return agent_risk, curve_risk, no_event

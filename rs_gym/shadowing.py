@@ -276,7 +276,8 @@ def risk_shadowing(
     if config.behaviour is None:
         colliding = _collide(agents, config)
         encounters: Callable[[], Sequence[Encounter]] = colliding.encounters
-        if config.expiring_shadows or len(colliding) <= _FEW_ENCOUNTERS:
+        few = len(colliding) <= _FEW_ENCOUNTERS and not _kernels.ENABLED  # compiled: arrays
+        if config.expiring_shadows or few:
             lo, hi, blocked_by, cleared, points = _intervals(agents, encounters(), config)
         else:  # the intervals from the arrays; the points only when asked for
             lo, hi, blocked_by = colliding.first_points(config.horizon, config.rear_end)
