@@ -4,7 +4,7 @@ At a few agents the filter's arithmetic is microseconds, and what a call costs i
 price of some hundred numpy calls on arrays of a few dozen numbers. These kernels do the same
 closed-form steps in one compiled loop each:
 
-- :func:`small_scene_entries`: the culling of :func:`rs_gym.encounter.collision_encounters`
+- :func:`scene_entries`: the culling of :func:`rs_gym.encounter.collision_encounters`
   in a small scene (separating-axis gaps on every (pair, time) entry, the closed-form
   rectangle distances of the pairs that do not surely overlap, the first-vertex test of the
   ones that do) and the choice of the entries that shapely measures;
@@ -13,11 +13,13 @@ closed-form steps in one compiled loop each:
 
 Exactness. The kernels only decide *which* distances shapely measures and which areas are
 proven near or apart; every value a result holds still comes from shapely or from the same
-numpy code. Their closed-form numbers are the numpy formulas, operation for operation and
-without fast-math, so they equal numpy's to the last bit or to an ulp where numpy's SIMD loops
-round differently; every decision compares them with a rounding allowance (``slack``) that
-covers both. ``tests/test_fast_paths.py`` checks the results against the exhaustive shapely
-computation with the kernels on and off.
+numpy code, or is computed with the same operations (the poses: bit for bit). Their
+closed-form gaps are the numpy formulas, operation for operation and without fast-math; they
+differ from numpy's by a few ulps where the two round differently (at most 3.6e-15 m on
+20,000 random rectangle pairs at 50 m coordinates), far inside the rounding allowance that
+every decision already has (``slack`` = 1e-9 x (1 + the largest coordinate)).
+``tests/test_fast_paths.py`` checks the results against the exhaustive shapely computation
+with the kernels on and off, ``tests/test_kernels.py`` the two paths against each other.
 
 numba is optional (the ``fast`` extra, included in ``rl`` and ``dev``). Without it, or with the
 environment variable ``RS_GYM_NUMBA=0``, :data:`ENABLED` is False and the numpy paths run. The
@@ -38,7 +40,16 @@ try:
 except ImportError:  # pragma: no cover - the numpy paths run instead
     numba = None  # type: ignore[assignment]  # the module or None: ENABLED tells which
 
-__all__ = ["ENABLED", "rectangles_near", "small_scene_entries"]
+__all__ = [
+    "ENABLED",
+    "areas_near",
+    "closest_rows",
+    "fill_distances",
+    "first_points",
+    "poses",
+    "rectangles_near",
+    "scene_entries",
+]
 
 #: Whether the compiled kernels are used (numba importable and ``RS_GYM_NUMBA`` not ``"0"``).
 ENABLED: bool = numba is not None and os.environ.get("RS_GYM_NUMBA", "1") != "0"
@@ -141,7 +152,48 @@ def _vertex_inside(
 
 
 @_jit
-def small_scene_entries(
+def _near_entries(
+    z: np.ndarray,
+    u: np.ndarray,
+    length: np.ndarray,
+    width: np.ndarray,
+    radius: np.ndarray,
+    pi: np.ndarray,
+    pj: np.ndarray,
+    reach: float,
+    overlap: float,
+    e_pair: np.ndarray,
+    e_col: np.ndarray,
+    e_bound: np.ndarray,
+    sure: np.ndarray,
+    fill: bool,
+) -> int:
+    """Count (``fill`` False) or write the entries :func:`scene_entries` keeps; return the count.
+
+    Written: the pair, the step and the separating-axis gap of each, and ``sure`` for the pairs
+    with a gap below ``-overlap``.
+    """
+    m = 0
+    for p in range(pi.shape[0]):
+        a, b = pi[p], pj[p]
+        la, wa, lb, wb = length[a], width[a], length[b], width[b]
+        lim = radius[a] + radius[b] + reach
+        for t in range(z.shape[1]):
+            delta = z[a, t] - z[b, t]
+            if not delta.real * delta.real + delta.imag * delta.imag < lim * lim:
+                continue
+            gap = _separation_gap(z[a, t], u[a, t], la, wa, z[b, t], u[b, t], lb, wb)
+            if gap < reach:
+                if fill:
+                    e_pair[m], e_col[m], e_bound[m] = p, t, gap
+                    if gap < -overlap:
+                        sure[p] = True
+                m += 1
+    return m
+
+
+@_jit
+def scene_entries(
     xy: np.ndarray,
     direction: np.ndarray,
     size: np.ndarray,
@@ -153,10 +205,12 @@ def small_scene_entries(
     slack: float,
     d_thr: float,
 ) -> tuple[np.ndarray, ...]:
-    """Cull the (pair, time) entries of a small scene and choose the ones shapely measures.
+    """Cull the (pair, time) entries of a scene and choose the ones shapely measures.
 
-    The steps of :func:`rs_gym.encounter._collide` from the separating-axis gaps on every
-    entry to the selection of :func:`rs_gym.encounter._select_entries`, in one pass.
+    The steps of :func:`rs_gym.encounter._collide` from the culling of the entries to the
+    selection of :func:`rs_gym.encounter._entry_distances`, in one pass: an entry whose
+    centres are at least both half diagonals plus ``reach`` apart, or whose separating-axis
+    gap is at least ``reach``, is culled (its footprints are at least ``reach`` apart).
 
     Args:
         xy: ``(n, T, 2)`` predicted centres.
@@ -184,22 +238,23 @@ def small_scene_entries(
             z[k, t] = complex(xy[k, t, 0], xy[k, t, 1])
             u[k, t] = complex(direction[k, t, 0], direction[k, t, 1])
     length, width = 0.5 * size[:, 0], 0.5 * size[:, 1]
-    size = n_pairs * n_times
-    e_pair = np.empty(size, dtype=np.intp)
-    e_col = np.empty(size, dtype=np.intp)
-    e_bound = np.empty(size)
+    radius = np.empty(n)
+    for k in range(n):
+        radius[k] = 0.5 * np.hypot(size[k, 0], size[k, 1])
+    # Two passes over the entries: count the ones left, then fill.
+    e_pair = np.empty(0, dtype=np.intp)
+    e_col = np.empty(0, dtype=np.intp)
+    e_bound = np.empty(0)
     sure = np.zeros(n_pairs, dtype=np.bool_)
-    m = 0
-    for p in range(n_pairs):
-        a, b = pi[p], pj[p]
-        la, wa, lb, wb = length[a], width[a], length[b], width[b]
-        for t in range(n_times):
-            gap = _separation_gap(z[a, t], u[a, t], la, wa, z[b, t], u[b, t], lb, wb)
-            if gap < reach:
-                e_pair[m], e_col[m], e_bound[m] = p, t, gap
-                m += 1
-                if gap < -overlap:
-                    sure[p] = True
+    m = _near_entries(
+        z, u, length, width, radius, pi, pj, reach, overlap, e_pair, e_col, e_bound, sure, False
+    )
+    e_pair = np.empty(m, dtype=np.intp)
+    e_col = np.empty(m, dtype=np.intp)
+    e_bound = np.empty(m)
+    _near_entries(
+        z, u, length, width, radius, pi, pj, reach, overlap, e_pair, e_col, e_bound, sure, True
+    )
     # The pairs that do not surely overlap: keep the entries within the tolerance (plus the
     # allowance) of the pair's least closed-form distance, none if that is not below d_thr.
     estimate = np.empty(m)

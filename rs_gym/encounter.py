@@ -754,7 +754,7 @@ def _collide(
         pi, pj = pi[other], pj[other]
     if len(pi) == 0:
         return _none(agents)
-    if largest is not None and len(pi) * len(times) <= _CHUNKED:  # compiled: one pass
+    if largest is not None:  # compiled: one pass
         return _collide_compiled(
             agents, pi, pj, times, arclength, xy, direction, size, largest, d_thr
         )
@@ -866,15 +866,15 @@ def _collide_compiled(
     largest: float,
     d_thr: float,
 ) -> _Colliding:
-    """:func:`_collide`'s small-scene steps in the compiled kernels (:mod:`rs_gym._kernels`).
+    """:func:`_collide`'s steps after the candidate pairs, in the compiled kernels.
 
-    The same culling and choice of entries (:func:`rs_gym._kernels.small_scene_entries`), the
+    The same culling and choice of entries (:func:`rs_gym._kernels.scene_entries`), the
     same shapely distances and :func:`_measure_entries`' rule for an unconfirmed overlap, and
     :func:`_colliding`'s encounters (:func:`rs_gym._kernels.closest_rows`).
     """
     slack = _SLACK * (1.0 + largest)
     reach = d_thr + TCE_TOLERANCE
-    present, rows, cols, todo, known, first = _kernels.small_scene_entries(
+    present, rows, cols, todo, known, first = _kernels.scene_entries(
         xy, direction, size, pi, pj, reach, _OVERLAP, TCE_TOLERANCE, slack, d_thr
     )
     if not len(rows):

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import shapely
 
-from rs_gym import Agent, Path, ShadowingConfig, risk_shadowing
+from rs_gym import Agent, Path, ShadowingConfig, _kernels, risk_shadowing
 from rs_gym.behaviour import BehaviourModel, HypothesisRows
 from rs_gym.encounter import (
     Encounter,
@@ -54,6 +54,15 @@ from rs_gym.shadowing import ShadowingResult, _area_gaps, _area_parts, _interval
 
 # ----------------------------------------------------------------------------------------------
 # The reference: the plain computation, exact shapely geometry everywhere.
+
+
+@pytest.fixture(params=[True, False], ids=["compiled", "numpy"])
+def kernels(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> bool:
+    """Run a test with the compiled kernels (rs_gym._kernels) and with the numpy paths."""
+    if request.param and not _kernels.ENABLED:
+        pytest.skip("numba is not installed (or RS_GYM_NUMBA=0): no compiled kernels")
+    monkeypatch.setattr(_kernels, "ENABLED", request.param)
+    return bool(request.param)
 
 
 def _exhaustive_encounters(
@@ -258,6 +267,7 @@ def _scenes(count: int, seed: int) -> list[tuple[Agent, list[Agent], ShadowingCo
 
 
 @pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.usefixtures("kernels")
 def test_the_filter_equals_the_plain_shapely_computation(seed: int) -> None:
     for k, (ego, others, config) in enumerate(_scenes(150, seed)):
         result = risk_shadowing(ego, others, config)
@@ -265,6 +275,7 @@ def test_the_filter_equals_the_plain_shapely_computation(seed: int) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("kernels")
 def test_the_filter_equals_the_plain_shapely_computation_on_5000_scenes() -> None:
     for k, (ego, others, config) in enumerate(_scenes(5000, 100)):
         result = risk_shadowing(ego, others, config)
@@ -475,6 +486,7 @@ def test_path_segment_lookup_matches_clipped_searchsorted() -> None:
         assert np.array_equal(path._segment(l_arr), expected)
 
 
+@pytest.mark.usefixtures("kernels")
 def test_predicted_poses_are_the_paths_poses_bit_for_bit() -> None:
     rng = np.random.default_rng(11)
     signed_zero = Path(np.array([[-0.0, -0.0], [0.0, -5.0], [-0.0, -10.0], [3.0, -12.0]]))
@@ -548,6 +560,7 @@ def test_chunked_near_entries_equal_the_direct_centre_test(monkeypatch: pytest.M
         assert np.array_equal(direct[0], chunked[0]) and np.array_equal(direct[1], chunked[1])
 
 
+@pytest.mark.usefixtures("kernels")
 def test_encounters_equal_the_exhaustive_pairwise_model_in_crowds() -> None:
     rng = np.random.default_rng(3)
     for n in (6, 30):  # the direct and the chunked entry culls
@@ -654,6 +667,7 @@ def test_parts_distance_equals_the_distance_between_collections() -> None:
 
 
 @pytest.mark.parametrize("room", [3, 20, 60])
+@pytest.mark.usefixtures("kernels")
 def test_a_registry_restart_within_one_call_changes_no_pose_nor_result(
     monkeypatch: pytest.MonkeyPatch, room: int
 ) -> None:
