@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -59,6 +60,31 @@ class Agent:
     acceleration: float = 0.0
 
     def __post_init__(self) -> None:
+        # The common case in one test (an env builds every agent at every step): plain floats,
+        # finite, in range; anything else goes through the checks below, which name the field.
+        s, speed, length, width, accel = (
+            self.s,
+            self.speed,
+            self.length,
+            self.width,
+            self.acceleration,
+        )
+        if (
+            type(s) is float
+            and type(speed) is float
+            and type(length) is float
+            and type(width) is float
+            and type(accel) is float
+            and math.isfinite(s + speed + length + width + accel)
+            and speed >= 0.0
+            and length > 0.0
+            and width > 0.0
+            and type(self.id) is str
+            and self.id
+            and type(self.path) is Path
+            and type(self.kind) is str
+        ):
+            return
         if not isinstance(self.id, str) or not self.id:
             raise ValueError(f"Agent.id must be a non-empty string, got {self.id!r}")
         if not isinstance(self.path, Path):

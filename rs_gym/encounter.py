@@ -589,25 +589,18 @@ class _Colliding:
         """
         agents = self.agents
         lo = np.array([a.s for a in agents], dtype=float)
+        speed = np.array([a.speed for a in agents], dtype=float)
         ids = [a.id for a in agents]
-        rank = np.empty(len(ids), dtype=np.intp)
-        rank[sorted(range(len(ids)), key=ids.__getitem__)] = np.arange(len(ids))
         if _kernels.ENABLED:
-            hi, by = _kernels.first_points(
-                self.i,
-                self.j,
-                self.l_i,
-                self.l_j,
-                self.tce,
-                self.code,
-                rank,
-                lo,
-                np.array([a.speed for a in agents], dtype=float),
-                horizon,
-                rear_end == "follower",
-            )
+            fields = (self.i, self.j, self.l_i, self.l_j, self.tce, self.code)
+            follower = rear_end == "follower"
+            hi, by, tied = _kernels.first_points(*fields, _UNRANKED, lo, speed, horizon, follower)
+            if tied:  # two points at the same (l, tce): the other's id decides
+                rank = np.empty(len(ids), dtype=np.intp)
+                rank[sorted(range(len(ids)), key=ids.__getitem__)] = np.arange(len(ids))
+                hi, by, _ = _kernels.first_points(*fields, rank, lo, speed, horizon, follower)
             return lo, hi, [None if k < 0 else ids[k] for k in by.tolist()]
-        hi = lo + np.array([a.speed for a in agents], dtype=float) * horizon
+        hi = lo + speed * horizon
         blocked_by: list[str | None] = [None] * len(agents)
         if not len(self.i):
             return lo, hi, blocked_by
@@ -615,6 +608,8 @@ class _Colliding:
         other = np.concatenate([self.j, self.i])
         l = np.concatenate([self.l_i, self.l_j])  # noqa: E741
         tce = np.concatenate([self.tce, self.tce])
+        rank = np.empty(len(ids), dtype=np.intp)
+        rank[sorted(range(len(ids)), key=ids.__getitem__)] = np.arange(len(ids))
         if rear_end == "follower":  # a rear end's leader gets no point (collision_points_by_agent)
             keep = np.concatenate([self.code != -1, self.code != 1])
             owner, other, l, tce = owner[keep], other[keep], l[keep], tce[keep]  # noqa: E741
@@ -625,6 +620,9 @@ class _Colliding:
         for k, by in zip(owner[first].tolist(), other[first].tolist(), strict=True):
             blocked_by[k] = ids[by]
         return lo, hi, blocked_by
+
+
+_UNRANKED = np.empty(0, dtype=np.intp)  # first_points' kernel: no id ranks (unless tied)
 
 
 def _colliding(

@@ -676,7 +676,7 @@ def scan_table(
     rows, tables = registry_rows([agent.path for agent in agents])
     values = []
     for agent, scan, row in zip(agents, scans, rows, strict=True):
-        tail, head, i, stop, grown, width, grow, shrink, _, curve, sharp = scan
+        tail, head, i, stop, grown, width, grow, shrink, box, curve, sharp = scan
         near, far, count, low, high = (0.0, 0.0, 0, 0.0, 0.0) if curve is None else curve
         values.append(
             (
@@ -699,6 +699,7 @@ def scan_table(
                 low,
                 high,
                 sharp,
+                *box,
             )
         )
     return np.array(values, dtype=float), tables

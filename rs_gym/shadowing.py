@@ -449,6 +449,10 @@ def _areas_near(
         return np.zeros(0, dtype=bool)
     d_thr = config.d_thr
     scans = area_scans(agents, lo, hi, config.margin)
+    if _kernels.ENABLED:  # the same rounds, compiled
+        table, (points, directions, stations) = scan_table(agents, scans)
+        near, open_ = _kernels.areas_near(table, points, directions, stations, d_thr, _SLACK)
+        return _measure_open(agents, lo, hi, config, near, open_)
     ex0, ey0, ex1, ey1 = scans[0].box
     scale = max(abs(ex0), abs(ey0), abs(ex1), abs(ey1))
     ask = []
@@ -484,10 +488,6 @@ def _rectangles_near(
     """
     n = len(agents)
     d_thr = config.d_thr
-    if _kernels.ENABLED:  # the same rectangles and rounds, compiled
-        table, (points, directions, stations) = scan_table(agents, scans)
-        near, open_ = _kernels.areas_near(table, points, directions, stations, d_thr, slack)
-        return _measure_open(agents, lo, hi, config, near, open_)
     rects = rectangles_of(agents, scans)
     near = np.zeros(n - 1, dtype=bool)
     xy, grow, radius, owner = rects.xy, rects.grow, rects.radius, rects.owner

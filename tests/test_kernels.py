@@ -112,9 +112,11 @@ def test_the_kernels_closed_form_gaps_are_numpys_to_a_few_ulps() -> None:
     zb = za + rng.uniform(-8, 8, m) + 1j * rng.uniform(-8, 8, m)
     ua, ub = np.exp(1j * rng.uniform(-np.pi, np.pi, m)), np.exp(1j * rng.uniform(-np.pi, np.pi, m))
     la, wa, lb, wb = (rng.uniform(0.5, 6.0, m) for _ in range(4))
+    from rs_gym import _kernels_numba
+
     for numpy_form, kernel in (
-        (separation_gaps, _kernels._separation_gap),
-        (rectangle_gaps, _kernels._rectangle_gap),
+        (separation_gaps, _kernels_numba._separation_gap),
+        (rectangle_gaps, _kernels_numba._rectangle_gap),
     ):
         expected = numpy_form(za, ua, la, wa, zb, ub, lb, wb)
         got = np.array([kernel(*args) for args in zip(za, ua, la, wa, zb, ub, lb, wb, strict=True)])
@@ -128,3 +130,29 @@ def test_rs_gym_numba_0_turns_the_kernels_off() -> None:
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
     )
     assert out.stdout.strip() == "False"
+
+
+def test_two_first_points_at_the_same_place_and_time_are_ranked_by_id_on_both_paths() -> None:
+    # A mirror-symmetric crossing: the ego meets "west" and "east" at the same arc length and
+    # time, so the other's id decides which one ends its area ("east" < "west").
+    north = rs_gym.Path([[0.0, -40.0], [0.0, 60.0]])
+    ego = rs_gym.Agent("ego", north, s=20.0, speed=10.0)
+    west = rs_gym.Agent("west", rs_gym.Path([[-60.0, 0.0], [60.0, 0.0]]), s=40.0, speed=10.0)
+    east = rs_gym.Agent("east", rs_gym.Path([[60.0, 0.0], [-60.0, 0.0]]), s=40.0, speed=10.0)
+    ties = []
+    first = _kernels.first_points
+
+    def recording(*args: object) -> tuple[np.ndarray, np.ndarray, bool]:
+        found = first(*args)
+        ties.append(found[2])
+        return found
+
+    for others in ([west, east], [east, west]):
+        _kernels.first_points = recording
+        try:
+            compiled, plain = _both(ego, others, ShadowingConfig())
+        finally:
+            _kernels.first_points = first
+        assert compiled == plain
+        assert risk_shadowing(ego, others).blocked_by["ego"] == "east"
+    assert any(ties)
