@@ -4,7 +4,9 @@ Trains stable-baselines3's PPO (the shipped ``ppo.yml`` hyperparameters) on one 
 ``DummyVecEnv``, with one torch thread, pinned to one core, for ``--steps`` timesteps per run;
 plain and wrapped runs alternate for ``--rounds`` rounds, so a busy machine slows both alike.
 Prints every run's timesteps per second (wall clock of ``learn``, rollouts and updates) and
-the wrapped throughput as a share of the plain one, median over the rounds.
+the wrapped throughput as a share of the plain one, median over the rounds; a third run per
+round wraps with the compiled kernels off (``rs_gym._kernels.ENABLED = False``: the numpy
+paths of the filter, as before the kernels).
 
 Run: ``python benchmarks/bench_ppo.py [--steps 16384] [--rounds 2] [--env intersection]``.
 Target (issue 14): the wrapped throughput at least 80 % of the plain one.
@@ -24,6 +26,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from policies.sb3.config import algorithm_kwargs, load_hyperparams, resolve_env_id
 from policies.sb3.env import make_run_env
+from rs_gym import _kernels
 
 warnings.filterwarnings("ignore", message=".*out of date.*")
 
@@ -55,15 +58,22 @@ def main() -> None:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     torch.set_num_threads(1)
     env_id = resolve_env_id(args.env)
-    runs: dict[bool, list[float]] = {False: [], True: []}
+    compiled = _kernels.ENABLED
+    variants = {"plain": (False, compiled), "wrapped": (True, compiled), "numpy": (True, False)}
+    runs: dict[str, list[float]] = {name: [] for name in variants}
     print(f"PPO on {env_id} ({args.scenario}, randomized), {args.steps} steps per run, one core")
     for k in range(args.rounds):
-        for shadowing in (False, True):
+        for name, (shadowing, enabled) in variants.items():
+            _kernels.ENABLED = enabled
             fps = throughput(env_id, args.scenario, shadowing, args.steps, seed=k)
-            runs[shadowing].append(fps)
-            print(f"round {k + 1}: {'wrapped' if shadowing else 'plain  '} {fps:8.0f} steps/s")
-    plain, wrapped = statistics.median(runs[False]), statistics.median(runs[True])
-    print(f"median: plain {plain:.0f}, wrapped {wrapped:.0f} steps/s: {wrapped / plain:.0%}")
+            _kernels.ENABLED = compiled
+            runs[name].append(fps)
+            print(f"round {k + 1}: {name:<8} {fps:8.0f} steps/s")
+    plain, wrapped, numpy = (statistics.median(runs[name]) for name in variants)
+    print(
+        f"median: plain {plain:.0f}, wrapped {wrapped:.0f} ({wrapped / plain:.0%}),"
+        f" wrapped on the numpy paths {numpy:.0f} ({numpy / plain:.0%}) steps/s"
+    )
 
 
 if __name__ == "__main__":

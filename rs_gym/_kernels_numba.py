@@ -469,33 +469,8 @@ def closest_rows(
     )
 
 
-# Columns of the per-agent table of :func:`areas_near` (one row per agent, from its AreaScan).
-(
-    TAIL_X,
-    TAIL_Y,
-    HEAD_X,
-    HEAD_Y,
-    FIRST,
-    STOP,
-    ROW,
-    SEGMENTS,
-    GROWN,
-    WIDTH,
-    GROW,
-    SHRINK,
-    CURVE,
-    NEAR,
-    FAR,
-    COUNT,
-    LOW,
-    HIGH,
-    SHARP,
-    BOX_X0,
-    BOX_Y0,
-    BOX_X1,
-    BOX_Y1,
-) = range(23)
-SCAN_COLUMNS = 23
+# Columns of a path's band table (rs_gym.footprint._Band.table; one row per vertex).
+STATION, PX, PY, DX, DY, WEDGE, BENDS, SHARPS, TURNING = range(9)
 FEW_VERTICES = 4  # rs_gym.footprint._FEW_VERTICES: up to this many inner vertices, pairwise
 DEGENERATE = 1e-9  # rs_gym.footprint._DEGENERATE
 
@@ -528,26 +503,137 @@ def _add_piece(
 
 
 @_jit
+def _bisect_right(band: np.ndarray, first: int, count: int, x: float) -> int:
+    """``bisect.bisect_right`` on the stations of the band rows ``first ... first + count - 1``."""
+    return int(np.searchsorted(band[first : first + count, STATION], x, side="right"))
+
+
+@_jit
+def _bisect_left(band: np.ndarray, first: int, count: int, x: float) -> int:
+    """``bisect.bisect_left`` on the stations of the band rows ``first ... first + count - 1``."""
+    return int(np.searchsorted(band[first : first + count, STATION], x, side="left"))
+
+
+@_jit
+def area_scans(
+    agents: np.ndarray,
+    band: np.ndarray,
+    margin: float,
+    spacing: float,
+    mitre_slack: float,
+) -> np.ndarray:
+    """Return :func:`rs_gym.footprint.area_scans` as a table (one row per agent), same arithmetic.
+
+    Args:
+        agents: ``(n, 6)`` per agent: ``lo``, ``hi``, length, width, its path's first row in
+            ``band`` and its vertex count.
+        band: The paths' band tables laid end to end (:attr:`rs_gym.footprint._Band.table`).
+        margin: The areas' margin [m].
+        spacing: ``CURVE_SPACING`` [m].
+        mitre_slack: ``BUFFER_SLACK``.
+
+    Returns:
+        ``(n, 19)``: tail x, y, head x, y, first, stop, grown, width, grow, shrink, box
+        (x0, y0, x1, y1), curve (0/1), near, far, count, low, high, sharp (0/1); first and
+        stop as in the scan (vertex indices of the path).
+    """
+    n = agents.shape[0]
+    out = np.zeros((n, 19))
+    for k in range(n):
+        low, high, length, agent_width = agents[k, 0], agents[k, 1], agents[k, 2], agents[k, 3]
+        base, count = int(agents[k, 4]), int(agents[k, 5])
+        half = 0.5 * length
+        grown = half + margin
+        width = 0.5 * agent_width + margin
+        start, end = low - grown, high + grown
+        top = count - 2  # the last segment
+        i = _bisect_right(band, base, count, start)
+        stop = _bisect_left(band, base, count, end)
+        g = i - 1 if 0 < i <= top else (0 if i <= 0 else top)
+        off = start - band[base + g, STATION]
+        ax = band[base + g, PX] + off * band[base + g, DX]
+        ay = band[base + g, PY] + off * band[base + g, DY]
+        g = _bisect_right(band, base, count, end) - 1
+        g = g if 0 <= g <= top else (0 if g < 0 else top)
+        off = end - band[base + g, STATION]
+        bx = band[base + g, PX] + off * band[base + g, DX]
+        by = band[base + g, PY] + off * band[base + g, DY]
+        sharp = False
+        if stop <= i:  # one segment: the band is exactly this rectangle
+            grow = shrink = 0.0
+            ux, uy = bx - ax, by - ay
+            norm = np.hypot(ux, uy)
+            if norm > 0.0:
+                ox, oy = width * abs(uy) / norm, width * abs(ux) / norm
+            else:
+                ox, oy = width, width
+            x0, x1 = (ax, bx) if ax < bx else (bx, ax)
+            y0, y1 = (ay, by) if ay < by else (by, ay)
+        else:  # its vertices, and how far the joins reach out of them
+            reach = band[base + i, WEDGE]
+            x0, x1 = min(ax, bx), max(ax, bx)
+            y0, y1 = min(ay, by), max(ay, by)
+            for v in range(base + i, base + stop):
+                reach = max(reach, band[v, WEDGE])
+                x0, x1 = min(x0, band[v, PX]), max(x1, band[v, PX])
+                y0, y1 = min(y0, band[v, PY]), max(y1, band[v, PY])
+            grow = width * (reach + mitre_slack)
+            straight = band[base + stop, BENDS] == band[base + i, BENDS]
+            shrink = width * (mitre_slack if straight else 1.0)
+            sharp = band[base + stop, SHARPS] != band[base + i, SHARPS]
+            ox = oy = width + grow
+        curve = False
+        near = far = 0.0
+        steps = 0
+        # curve footprints: the turning vertices within [low - half, high + half]
+        first_turn, last_turn = -1, -1
+        lo_v = _bisect_left(band, base, count, low - half)
+        hi_v = _bisect_right(band, base, count, high + half)
+        for v in range(lo_v, hi_v):
+            if band[base + v, TURNING] > 0.0:
+                if first_turn < 0:
+                    first_turn = v
+                last_turn = v
+        if first_turn >= 0:
+            curve = True
+            near = max(low, band[base + first_turn, STATION] - half)
+            far = min(high, band[base + last_turn, STATION] + half)
+            steps = max(2, int(np.ceil((far - near) / spacing)) + 1)
+            pad = 0.5 * np.hypot(length + 2.0 * margin, agent_width + 2.0 * margin)
+            ox, oy = max(ox, pad), max(oy, pad)
+        row = out[k]
+        row[0], row[1], row[2], row[3] = ax, ay, bx, by
+        row[4], row[5], row[6], row[7], row[8], row[9] = i, stop, grown, width, grow, shrink
+        row[10], row[11], row[12], row[13] = x0 - ox, y0 - oy, x1 + ox, y1 + oy
+        row[14] = 1.0 if curve else 0.0
+        row[15], row[16], row[17] = near, far, steps
+        row[18] = 1.0 if sharp else 0.0
+    return out
+
+
+@_jit
 def areas_near(
-    scans: np.ndarray,
-    points: np.ndarray,
-    directions: np.ndarray,
-    stations: np.ndarray,
+    agents: np.ndarray,
+    band: np.ndarray,
+    margin: float,
+    spacing: float,
+    mitre_slack: float,
     d_thr: float,
     rounding: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The overlap check of :func:`rs_gym.shadowing._areas_near` before shapely (row 0: the ego).
 
-    Round 1, the areas' boxes (the same test, with the allowance of the largest coordinate of
-    all boxes); then, for the agents it leaves open, :func:`rs_gym.footprint.rectangles_of`
-    (the same rectangles: band segments, then curve footprints) and :func:`rectangles_near`.
+    :func:`area_scans`; round 1, the areas' boxes (the same test, with the allowance of the
+    largest coordinate of all boxes); then, for the agents it leaves open, the rectangles of
+    :func:`rs_gym.footprint.rectangles_of` (band segments, then curve footprints) and
+    :func:`rectangles_near`.
 
     Args:
-        scans: ``(n, SCAN_COLUMNS)`` table of the agents' :class:`rs_gym.footprint.AreaScan`
-            values and path rows (the column constants of this module).
-        points: The path registry's vertices, complex (:func:`rs_gym.path.registry_rows`).
-        directions: Its segment directions, complex.
-        stations: Its arc lengths.
+        agents: ``(n, 6)`` per agent as in :func:`area_scans`.
+        band: The paths' band tables laid end to end.
+        margin: The areas' margin [m].
+        spacing: ``CURVE_SPACING`` [m].
+        mitre_slack: ``BUFFER_SLACK``.
         d_thr: The threshold.
         rounding: The rounding allowance per unit of coordinate (``slack = rounding * (1 +
             the largest |coordinate| of the boxes)``).
@@ -556,25 +642,26 @@ def areas_near(
         ``(near, open)`` per other agent: proven near; to be measured with shapely (undecided,
         or an area whose rectangles bound it only with a sharp turn or a degenerate segment).
     """
-    n = scans.shape[0]
+    n = agents.shape[0]
+    scans = area_scans(agents, band, margin, spacing, mitre_slack)
     scale = 0.0
     for k in range(n):
-        for c in range(BOX_X0, BOX_Y1 + 1):
+        for c in range(10, 14):
             scale = max(scale, abs(scans[k, c]))
     slack = rounding * (1.0 + scale)
-    ex0, ey0, ex1, ey1 = scans[0, BOX_X0], scans[0, BOX_Y0], scans[0, BOX_X1], scans[0, BOX_Y1]
+    ex0, ey0, ex1, ey1 = scans[0, 10], scans[0, 11], scans[0, 12], scans[0, 13]
     ask = np.zeros(n, dtype=np.bool_)  # round 1: boxes (d_thr + slack) apart prove it apart
     ask[0] = True
     for k in range(1, n):
-        gx = max(0.0, scans[k, BOX_X0] - ex1, ex0 - scans[k, BOX_X1])
-        gy = max(0.0, scans[k, BOX_Y0] - ey1, ey0 - scans[k, BOX_Y1])
+        gx = max(0.0, scans[k, 10] - ex1, ex0 - scans[k, 12])
+        gy = max(0.0, scans[k, 11] - ey1, ey0 - scans[k, 13])
         ask[k] = gx * gx + gy * gy < (d_thr + slack) ** 2
     total = 0
     for k in range(n):
         if ask[k]:
-            total += max(int(scans[k, STOP]) - int(scans[k, FIRST]) + 1, 1)
-            if scans[k, CURVE] > 0.0:
-                total += int(scans[k, COUNT]) + 2
+            total += max(int(scans[k, 5]) - int(scans[k, 4]) + 1, 1)
+            if scans[k, 14] > 0.0:
+                total += int(scans[k, 17]) + 2
     rects = np.empty((total, 9))
     exact = np.ones(n, dtype=np.bool_)
     m = 0
@@ -582,10 +669,11 @@ def areas_near(
         if not ask[k]:
             continue
         row = scans[k]
-        tail, head = complex(row[TAIL_X], row[TAIL_Y]), complex(row[HEAD_X], row[HEAD_Y])
-        i, stop, base = int(row[FIRST]), int(row[STOP]), int(row[ROW])
-        width, grow, shrink = row[WIDTH], row[GROW], row[SHRINK]
-        if row[SHARP] > 0.0:
+        base, count = int(agents[k, 4]), int(agents[k, 5])
+        tail, head = complex(row[0], row[1]), complex(row[2], row[3])
+        i, stop = int(row[4]), int(row[5])
+        width, grow, shrink = row[7], row[8], row[9]
+        if row[18] > 0.0:
             exact[k] = False
         if stop <= i:
             m, ok = _add_piece(rects, m, tail, head, width, k, grow, shrink)
@@ -593,44 +681,48 @@ def areas_near(
         elif stop - i <= FEW_VERTICES:
             a = tail
             for v in range(i, stop):
-                b = points[base + v]
+                b = complex(band[base + v, PX], band[base + v, PY])
                 m, ok = _add_piece(rects, m, a, b, width, k, grow, shrink)
                 exact[k] &= ok
                 a = b
             m, ok = _add_piece(rects, m, a, head, width, k, grow, shrink)
             exact[k] &= ok
         else:
-            m, ok = _add_piece(rects, m, tail, points[base + i], width, k, grow, shrink)
+            first = complex(band[base + i, PX], band[base + i, PY])
+            m, ok = _add_piece(rects, m, tail, first, width, k, grow, shrink)
             exact[k] &= ok
-            for v in range(i, stop - 1):
-                p0, p1 = points[base + v], points[base + v + 1]
+            for v in range(base + i, base + stop - 1):
+                p0 = complex(band[v, PX], band[v, PY])
+                p1 = complex(band[v + 1, PX], band[v + 1, PY])
                 centre = 0.5 * (p0 + p1)
                 rects[m, 0], rects[m, 1] = centre.real, centre.imag
-                rects[m, 2], rects[m, 3] = directions[base + v].real, directions[base + v].imag
+                rects[m, 2], rects[m, 3] = band[v, DX], band[v, DY]
                 rects[m, 4], rects[m, 5], rects[m, 6] = 0.5 * abs(p1 - p0), width, k
                 rects[m, 7], rects[m, 8] = grow, shrink
                 m += 1
-            m, ok = _add_piece(rects, m, points[base + stop - 1], head, width, k, grow, shrink)
+            last = complex(band[base + stop - 1, PX], band[base + stop - 1, PY])
+            m, ok = _add_piece(rects, m, last, head, width, k, grow, shrink)
             exact[k] &= ok
-        if row[CURVE] > 0.0:  # the footprints' centres: Path.pose at the arc lengths
-            near, far, count = row[NEAR], row[FAR], int(row[COUNT])
-            segments = int(row[SEGMENTS])
-            step = (far - near) / (count - 1)
-            for c in range(count + 2):
+        if row[14] > 0.0:  # the footprints' centres: Path.pose at the arc lengths
+            near, far, steps = row[15], row[16], int(row[17])
+            step = (far - near) / (steps - 1)
+            for c in range(steps + 2):
                 arc = c * step + near
-                if c == count - 1:
+                if c == steps - 1:
                     arc = far
-                elif c == count:
-                    arc = row[LOW]
-                elif c == count + 1:
-                    arc = row[HIGH]
+                elif c == steps:
+                    arc = agents[k, 0]
+                elif c == steps + 1:
+                    arc = agents[k, 1]
                 # the inner vertices at or before arc (Path._segment)
-                seg = np.searchsorted(stations[base + 1 : base + segments], arc, side="right")
-                unit = directions[base + seg]
-                centre = points[base + seg] + (arc - stations[base + seg]) * unit
-                rects[m, 0], rects[m, 1] = centre.real, centre.imag
-                rects[m, 2], rects[m, 3] = unit.real, unit.imag
-                rects[m, 4], rects[m, 5], rects[m, 6] = row[GROWN], width, k
+                seg = _bisect_right(band, base + 1, count - 2, arc)
+                v = base + seg
+                ux, uy = band[v, DX], band[v, DY]
+                offset = arc - band[v, STATION]
+                rects[m, 0] = band[v, PX] + offset * ux
+                rects[m, 1] = band[v, PY] + offset * uy
+                rects[m, 2], rects[m, 3] = ux, uy
+                rects[m, 4], rects[m, 5], rects[m, 6] = row[6], width, k
                 rects[m, 7], rects[m, 8] = 0.0, 0.0
                 m += 1
     xy = rects[:m, 0] + 1j * rects[:m, 1]
@@ -638,18 +730,9 @@ def areas_near(
     length, half_width = rects[:m, 4].copy(), rects[:m, 5].copy()
     radius = np.hypot(length, half_width)
     owner = rects[:m, 6].astype(np.intp)
+    grows, shrinks = rects[:m, 7].copy(), rects[:m, 8].copy()
     near_, undecided = rectangles_near(
-        xy,
-        heading,
-        length,
-        half_width,
-        radius,
-        owner,
-        rects[:m, 7].copy(),
-        rects[:m, 8].copy(),
-        n,
-        d_thr,
-        slack,
+        xy, heading, length, half_width, radius, owner, grows, shrinks, n, d_thr, slack
     )
     open_ = undecided.copy()
     for k in range(1, n):

@@ -26,7 +26,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from rs_gym.agent import Agent
-from rs_gym.path import Path, RegistryTables, registry_rows
+from rs_gym.path import Path, registry_rows
 
 __all__ = [
     "AreaRectangles",
@@ -34,6 +34,7 @@ __all__ = [
     "agent_footprints",
     "area_rectangles",
     "area_scans",
+    "band_table",
     "footprint_corners",
     "footprint_polygons",
     "half_diagonal",
@@ -41,7 +42,6 @@ __all__ = [
     "rectangle_distances",
     "rectangle_gaps",
     "rectangles_of",
-    "scan_table",
     "separation_gaps",
     "separation_lower_bound",
     "swept_areas",
@@ -483,6 +483,10 @@ class _Band:
     centre: NDArray[np.complex128]  # per segment: the midpoint
     heading: NDArray[np.complex128]  # per segment: the unit direction
     half: NDArray[np.float64]  # per segment: half its length
+    # The same per vertex as one (N + 1, 9) array for the compiled kernels: station, x, y, dx,
+    # dy, wedge, bends, sharps, turning (1.0 at a turning vertex); the extra last row holds
+    # bends and sharps after the last vertex.
+    table: NDArray[np.float64]
 
 
 def _band(path: Path) -> _Band:
@@ -494,6 +498,15 @@ def _band(path: Path) -> _Band:
         within = 1.0 + cos >= 2.0 / MITRE_LIMIT**2  # mitre ratio 1 / cos(theta / 2) <= the limit
         wedge = np.where(within, sin / np.where(within, 1.0 + cos, 1.0), MITRE_LIMIT)
         stations, x, y, dx, dy = path.lists
+        bends = np.concatenate([[0], np.cumsum(1.0 - cos > _COLLINEAR)]).astype(int)
+        sharps = np.concatenate([[0], np.cumsum(cos < SHARP_TURN)]).astype(int)
+        count = len(stations)
+        table = np.zeros((count + 1, 9))
+        table[:count, :5] = np.c_[stations, x, y, dx, dy]
+        table[count, :5] = table[count - 1, :5]
+        table[:count, 5] = wedge
+        table[:, 6], table[:, 7] = bends, sharps
+        table[:count, 8] = np.isin(path.stations, path.turning_stations)
         band = _Band(
             stations=stations,
             x=x,
@@ -502,11 +515,12 @@ def _band(path: Path) -> _Band:
             dy=dy,
             turning=path.turning_list,
             wedge=wedge.tolist(),
-            bends=np.concatenate([[0], np.cumsum(1.0 - cos > _COLLINEAR)]).astype(int).tolist(),
-            sharps=np.concatenate([[0], np.cumsum(cos < SHARP_TURN)]).astype(int).tolist(),
+            bends=bends.tolist(),
+            sharps=sharps.tolist(),
             centre=0.5 * (points[:-1] + points[1:]),
             heading=heading[:-1],
             half=0.5 * np.abs(points[1:] - points[:-1]),
+            table=table,
         )
         path.__dict__["_band"] = band
     return band
@@ -664,45 +678,28 @@ def area_scans(
     return scans
 
 
-def scan_table(
-    agents: Sequence[Agent], scans: Sequence[AreaScan]
-) -> tuple[NDArray[np.float64], RegistryTables]:
-    """Return the agents' scans as the table of :func:`rs_gym._kernels.areas_near`, with its paths.
+def band_table(
+    agents: Sequence[Agent], lo: NDArray[np.float64], hi: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Return the inputs of :func:`rs_gym._kernels.areas_near`: the agents and their paths' bands.
 
-    One row per agent (the columns are ``rs_gym._kernels``' constants): the scan's numbers,
-    its path's first row in the path registry and segment count; and the registry's tables
-    (:func:`rs_gym.path.registry_rows`) those rows index.
+    ``(agents, band)``: per agent ``lo``, ``hi``, length, width, its path's first row in
+    ``band`` and vertex count; and the paths' :class:`_Band` tables laid end to end (each path
+    once).
     """
-    rows, tables = registry_rows([agent.path for agent in agents])
-    values = []
-    for agent, scan, row in zip(agents, scans, rows, strict=True):
-        tail, head, i, stop, grown, width, grow, shrink, box, curve, sharp = scan
-        near, far, count, low, high = (0.0, 0.0, 0, 0.0, 0.0) if curve is None else curve
-        values.append(
-            (
-                tail.real,
-                tail.imag,
-                head.real,
-                head.imag,
-                i,
-                stop,
-                row,
-                agent.path.segment_count,
-                grown,
-                width,
-                grow,
-                shrink,
-                curve is not None,
-                near,
-                far,
-                count,
-                low,
-                high,
-                sharp,
-                *box,
-            )
-        )
-    return np.array(values, dtype=float), tables
+    tables: list[NDArray[np.float64]] = []
+    first: dict[int, tuple[int, int]] = {}  # id(path): (first row, vertex count)
+    rows, total = [], 0
+    for agent, low, high in zip(agents, lo.tolist(), hi.tolist(), strict=True):
+        path = agent.path
+        place = first.get(id(path))
+        if place is None:
+            table = _band(path).table
+            place = first[id(path)] = (total, len(table) - 1)
+            tables.append(table)
+            total += len(table)
+        rows.append((low, high, agent.length, agent.width, *place))
+    return np.array(rows, dtype=float), np.concatenate(tables)
 
 
 def rectangles_of(agents: Sequence[Agent], scans: Sequence[AreaScan]) -> AreaRectangles:

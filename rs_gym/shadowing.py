@@ -50,12 +50,14 @@ from rs_gym.behaviour import HypothesisRows
 from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import CollisionPoint, Encounter, _collide, collision_encounters
 from rs_gym.footprint import (
+    BUFFER_SLACK,
+    CURVE_SPACING,
     AreaScan,
     area_scans,
+    band_table,
     half_diagonal,
     rectangle_gaps,
     rectangles_of,
-    scan_table,
     separation_gaps,
     swept_areas,
     swept_footprints_batch,
@@ -448,11 +450,13 @@ def _areas_near(
     if n < 2:
         return np.zeros(0, dtype=bool)
     d_thr = config.d_thr
-    scans = area_scans(agents, lo, hi, config.margin)
-    if _kernels.ENABLED:  # the same rounds, compiled
-        table, (points, directions, stations) = scan_table(agents, scans)
-        near, open_ = _kernels.areas_near(table, points, directions, stations, d_thr, _SLACK)
+    if _kernels.ENABLED:  # the same scans and rounds, compiled
+        table, band = band_table(agents, lo, hi)
+        near, open_ = _kernels.areas_near(
+            table, band, config.margin, CURVE_SPACING, BUFFER_SLACK, d_thr, _SLACK
+        )
         return _measure_open(agents, lo, hi, config, near, open_)
+    scans = area_scans(agents, lo, hi, config.margin)
     ex0, ey0, ex1, ey1 = scans[0].box
     scale = max(abs(ex0), abs(ey0), abs(ex1), abs(ey1))
     ask = []
