@@ -11,6 +11,9 @@
    scene): *shadowed* (a third agent's collision point hides them) or *out of reach* (filtered
    even alone with the ego), from ``ShadowingResult.reason``.
 
+3. The same on scenes of the dense intersection (``rs_gym/intersection-dense-v0``, heavy
+   flows, 17-23 other vehicles, from ``--dense-seeds`` episodes of a constant-speed ego).
+
 Each figure is the median of ``--repeats`` scenes x ``--inner`` calls per scene
 (``time.perf_counter`` around each call). Pinned to one core where the OS allows it.
 
@@ -107,12 +110,72 @@ def filter_table(planner: RiskMapsPlanner, paths: list[Path], args: argparse.Nam
     print(f"{'speed-up of the filtered system':<36} {base / shad:>9.2f}x")
 
 
+def dense_scenes(seeds: int, lo: int = 17, hi: int = 23) -> list[tuple[Agent, list[Agent]]]:
+    """Scenes of ``rs_gym/intersection-dense-v0`` (heavy flows) with ``lo``-``hi`` others.
+
+    A constant-speed ego (zero action) for 20 s per seed; every 10th decision with that many
+    other vehicles is kept.
+    """
+    import gymnasium as gym
+
+    import rs_gym  # noqa: F401  (registers the environments)
+
+    found = []
+    for seed in range(seeds):
+        env = gym.make("rs_gym/intersection-dense-v0", config={"flow_rate": "heavy"})
+        env.reset(seed=seed)
+        for step in range(200):
+            _, _, terminated, truncated, _ = env.step(np.zeros(1, dtype=np.float32))
+            if terminated or truncated:
+                break
+            ego, others = env.unwrapped.agents()
+            if step % 10 == 0 and lo <= len(others) <= hi:
+                found.append((ego, others))
+        env.close()
+    return found
+
+
+def dense_table(planner: RiskMapsPlanner, args: argparse.Namespace) -> None:
+    """Print risk_shadowing, plan(relevant) and plan(all) on dense-intersection scenes."""
+    batch = dense_scenes(args.dense_seeds)
+    if not batch:
+        print("\nDense intersection: no scene with 17-23 others")
+        return
+    times: dict[str, list[float]] = {"filter": [], "relevant": [], "all": [], "filtered": []}
+    kept, shadowed = [], []
+    for ego, others in batch:
+        result = risk_shadowing(ego, others)
+        chosen = result.select(others)
+        kept.append(len(chosen))
+        shadowed.append(len(result.shadowed))
+        times["filter"] += timed_ms(lambda e=ego, o=others: risk_shadowing(e, o), args.inner)
+        times["relevant"] += timed_ms(lambda e=ego, c=chosen: planner.plan(e, c), args.inner)
+        times["all"] += timed_ms(lambda e=ego, o=others: planner.plan(e, o), args.inner)
+    med = {key: statistics.median(value) for key, value in times.items() if value}
+    others_n = [len(o) for _, o in batch]
+    print()
+    print(
+        f"Dense intersection (rs_gym/intersection-dense-v0, heavy): {len(batch)} scenes with"
+        f" {min(others_n)}-{max(others_n)} others (mean {statistics.mean(others_n):.1f}),"
+        f" {statistics.mean(kept):.1f} relevant, {statistics.mean(shadowed):.1f} shadowed"
+    )
+    print(f"{'system':<36} {'median ms':>10}")
+    print(f"{'risk_shadowing alone':<36} {med['filter']:>10.2f}")
+    print(f"{'plan(relevant)':<36} {med['relevant']:>10.2f}")
+    print(f"{'plan(all)':<36} {med['all']:>10.2f}")
+    both = med["filter"] + med["relevant"]
+    print(f"{'filter + plan(relevant) vs plan(all)':<36} {med['all'] / both:>9.2f}x")
+
+
 def main() -> None:
     """Print the tables of median times."""
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--repeats", type=int, default=40, help="scenes per figure")
     parser.add_argument("--inner", type=int, default=5, help="calls per scene")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--dense-seeds", type=int, default=20, help="dense-intersection episodes (0: skip)"
+    )
     args = parser.parse_args()
     pin_to_one_core()
     planner = RiskMapsPlanner()
@@ -122,6 +185,8 @@ def main() -> None:
     }
     plan_table(planner, grids, args)
     filter_table(planner, grids["sparse (3x3 blocks of 80 m)"], args)
+    if args.dense_seeds:
+        dense_table(planner, args)
 
 
 if __name__ == "__main__":
