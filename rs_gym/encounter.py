@@ -709,6 +709,10 @@ def collision_encounters(
       rounding, :func:`rs_gym.footprint.rectangle_gaps`) pick the entries within
       ``TCE_TOLERANCE`` plus the rounding allowance of their minimum, which shapely measures.
 
+    With :data:`rs_gym._kernels.ENABLED` (numba) the poses, the culling and the choice of
+    entries run in compiled kernels (:func:`_collide_compiled`: the same entries measured,
+    the same encounters); the numpy code here is the reference.
+
     Args:
         agents: All agents of the scene (ego included), unique ids.
         config: Horizon, time step and ``d_thr``.

@@ -444,7 +444,9 @@ def _areas_near(
 
     Only an agent that none decides (an area ending within a few centimetres of ``d_thr``
     from the ego's, or next to a band that turns) is measured with shapely, as
-    :func:`_area_gaps` always did.
+    :func:`_area_gaps` always did. With :data:`rs_gym._kernels.ENABLED` the scans and the
+    three rounds run in one compiled call (:func:`rs_gym._kernels.areas_near`, the same
+    decisions).
     """
     n = len(agents)
     if n < 2:
