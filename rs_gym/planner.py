@@ -23,8 +23,8 @@ the lowest cost ``C = R - U + O``:
   limit, and a cost-free escape rate discounts far-future events. Each event costs its
   severity ``severity_base + severity_gain * dv^2``, ``dv`` the relative speed of the
   collision (the ego's speed for loss of control).
-- **Terminal standing risk** (beyond the paper; ``PlannerConfig.terminal_horizon``, on by
-  default, 0 switches it off): a plan that ends standing or creeping (final speed below
+- **Terminal standing risk** (beyond the paper, opt-in: ``PlannerConfig.terminal_horizon``,
+  0 by default, i.e. off; 8 s turns it on): a plan that ends standing or creeping (final speed below
   ``terminal_speed``) leaves the ego where it stopped after the horizon too, and an agent
   that reaches that spot later, beyond the horizon, would be missed. So for such a plan the
   risk goes on over ``terminal_horizon`` more seconds (step ``terminal_dt``): the ego stands
@@ -177,10 +177,17 @@ class PlannerConfig:
         terminal_horizon: Beyond the paper: how long a plan that ends standing is taken to
             stand at its final pose after the horizon [s] (the *terminal standing risk*,
             module docstring, :attr:`Plan.terminal_risk`); 0 switches it off (the paper's planner,
-            which judges every plan within the horizon only). Default 8 s, one more planning
-            horizon: a stopped ego needs a free way to leave, and the time it waits for one is
-            of the order of the horizon it plans with (the decision's stop check looks two
-            horizons ahead for the same reason, ``PipelineConfig.stop_horizon_factor``).
+            which judges every plan within the horizon only). Default 0 (off). The value to
+            turn it on with is 8 s, one more planning horizon: a stopped ego needs a free way
+            to leave, and the time it waits for one is of the order of the horizon it plans
+            with (the decision's stop check looks two horizons ahead for the same reason,
+            ``PipelineConfig.stop_horizon_factor``). Off by default because it did not pay
+            for itself: on in both default systems, the 201-episode dense suite (seed 1000)
+            kept one baseline collision (left 1011 instead of left 1018) and lost goals
+            (baseline 187 -> 183; unseen seeds 5000-5019: 56 -> 53), jerk rose, and the
+            shadowing system's false filters grew (0 -> 15 entries in one episode). Left
+            1011 fails through the speed-uncertainty stretch, a straight rectangle along a
+            turning car's heading that sticks out of its curve (``tests/test_dense_safety``).
         terminal_dt: Time step of the terminal standing risk [s]; ``terminal_horizon`` must
             be a multiple of it. Default 1 s: beyond the horizon every other footprint is
             lengthened by at least ``2 * speed_uncertainty * horizon`` = 3.2 s of its own
@@ -220,7 +227,7 @@ class PlannerConfig:
     overspeed_weight: float = 1.0
     return_deceleration: float = 0.0
     followers_yield: bool = False
-    terminal_horizon: float = 8.0
+    terminal_horizon: float = 0.0
     terminal_dt: float = 1.0
     terminal_speed: float = 1.0
 

@@ -8,11 +8,11 @@ it was out of reach (1052) or harmless to the planner, and the ego turned in fro
 behaviour model's kept acceleration (``BehaviourModel.keep_acceleration``, on by default)
 removed those collisions; these tests keep them removed.
 
-What the kept acceleration did not fix, the baseline's left 1018, the planner's terminal
-standing risk (``PlannerConfig.terminal_horizon``) removed: that collision is kept removed by
-``test_the_ego_no_longer_waits_where_a_turning_truck_will_pass``. Anything the method still
-fails is a strict xfail (``FAILURES``): when the method stops failing it, the xfail turns into a
-failure and the README's figures need re-measuring.
+What the kept acceleration did not fix is a strict xfail (``FAILURES``): when the method stops
+failing it, the xfail turns into a failure and the README's figures need re-measuring. The
+planner's opt-in terminal standing risk (``PlannerConfig(terminal_horizon=8.0)``) removes the
+baseline's left 1018 but adds left 1011 and costs goals, so it is off by default
+(:mod:`rs_gym.planner`).
 """
 
 from __future__ import annotations
@@ -38,27 +38,17 @@ def test_a_car_pulling_away_from_its_hold_line_no_longer_hits_the_ego(
     assert not record.metrics().collided, f"collided; false filters: {len(false_filters(record))}"
 
 
-FIXED_BY_TERMINAL_RISK = [("left", 1018, "risk-maps")]
-
-
-@pytest.mark.parametrize(("route", "seed", "policy"), FIXED_BY_TERMINAL_RISK)
-def test_the_ego_no_longer_waits_where_a_turning_truck_will_pass(
-    route: str, seed: int, policy: str
-) -> None:
-    # Without the terminal standing risk the baseline waited at s = 99.4-99.8 m from 14 s on,
-    # 0.2-0.3 m from the swept path of a truck (w22) that turns left into the lane beside the
-    # ego's; the truck entered the map at 23.8 s, 111 m away (15 s, beyond the 8 s horizon),
-    # the ego crept to 101.4 m and the truck hit it at 39.4 s. With it the ego waits at 96.7 m
-    # (the stream's earlier agents make that spot costly), creeps to 98.5 m when the truck
-    # appears, and the truck passes 0.32 m away; the episode then times out (40 s, no goal).
-    # The margin is small: the fix is the spot where it waits, and that it owes to agents that
-    # happened to be in the scene before the truck (an agent that enters the map later is not
-    # foreseen; see rs_gym.planner).
-    record = run_episode(EpisodeSpec("dense", route, policy, seed, randomize=True))
-    assert not record.metrics().collided
-
-
-FAILURES: dict[tuple[str, int, str], str] = {}
+FAILURES = {
+    ("left", 1018, "risk-maps"): (
+        "the baseline waits at its stop line (99.4-99.8 m from 14 s on), 0.2-0.3 m from the"
+        " swept path of a 12 m truck (w22) that turns left from the west into the lane beside"
+        " the ego's; the truck enters the map at 23.8 s, 111 m away (15 s, beyond the 8 s"
+        " horizon: no agent-based check can foresee it), the ego creeps to 101.4 m and the"
+        " truck hits it at 39.4 s. The opt-in terminal standing risk"
+        " (PlannerConfig(terminal_horizon=8.0)) makes it wait at 96.7 m and the truck passes"
+        " 0.32 m away, but it adds a collision in left 1011 and costs goals, so it is off"
+    ),
+}
 
 
 @pytest.mark.parametrize(

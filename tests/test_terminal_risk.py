@@ -23,8 +23,8 @@ from rs_gym.risk import rectangle_gap
 DT = 0.1  # [s] closed-loop step
 EGO_ROAD = Path([[0.0, 0.0], [300.0, 0.0]])
 CROSSING = Path([[50.0, -300.0], [50.0, 300.0]])  # crosses EGO_ROAD at x = 50
-ON = RiskMapsPlanner()
-OFF = RiskMapsPlanner(PlannerConfig(terminal_horizon=0.0))
+ON = RiskMapsPlanner(PlannerConfig(terminal_horizon=8.0))  # opt-in (off by default)
+OFF = RiskMapsPlanner()
 
 
 def crossing_car(distance: float, speed: float = 10.0) -> Agent:
@@ -36,12 +36,13 @@ def standing(s: float) -> Agent:
     return Agent("ego", EGO_ROAD, s, 0.0)
 
 
-def test_defaults_are_on_and_documented_in_seconds() -> None:
-    cfg = PlannerConfig()
-    assert (cfg.terminal_horizon, cfg.terminal_dt, cfg.terminal_speed) == (8.0, 1.0, 1.0)
+def test_it_is_off_by_default_and_documented_in_seconds() -> None:
+    off = PlannerConfig()
+    assert (off.terminal_horizon, off.terminal_dt, off.terminal_speed) == (0.0, 1.0, 1.0)
+    assert off.terminal_times.size == 0
+    cfg = ON.config
     assert cfg.terminal_times[0] == cfg.horizon
     assert cfg.terminal_times[-1] == pytest.approx(cfg.horizon + cfg.terminal_horizon)
-    assert PlannerConfig(terminal_horizon=0.0).terminal_times.size == 0
 
 
 def test_standing_inside_the_way_of_a_car_beyond_the_horizon_is_risky() -> None:
