@@ -46,6 +46,7 @@ if TYPE_CHECKING:  # at run time, loaded by __getattr__ on first use
     from rs_gym._kernels_numba import (
         areas_near,
         closest_rows,
+        entry_corners,
         fill_distances,
         first_points,
         poses,
@@ -57,6 +58,7 @@ __all__ = [
     "ENABLED",
     "areas_near",
     "closest_rows",
+    "entry_corners",
     "fill_distances",
     "first_points",
     "poses",

@@ -14,6 +14,7 @@ import numpy as np
 __all__ = [
     "areas_near",
     "closest_rows",
+    "entry_corners",
     "fill_distances",
     "first_points",
     "poses",
@@ -363,6 +364,39 @@ def rectangles_near(
         near = upper < d_thr - slack
         undecided &= ~near & (lower < d_thr + slack)
     return near, undecided
+
+
+@_jit
+def entry_corners(
+    xy: np.ndarray,
+    direction: np.ndarray,
+    size: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    cols: np.ndarray,
+) -> np.ndarray:
+    """Return the footprint corners of agents ``a`` and then ``b`` at steps ``cols``.
+
+    ``(2m, 4, 2)``: :func:`rs_gym.footprint.footprint_corners` of ``a[k]`` at ``cols[k]``
+    (rows ``0 ... m - 1``), then of ``b[k]`` (rows ``m ... 2m - 1``); the same operations,
+    so the same bits: corner ``(xy + f * forward) + s * left`` with signs ``f`` and ``s``.
+    """
+    m = a.shape[0]
+    corners = np.empty((2 * m, 4, 2))
+    forward_signs = (-1.0, 1.0, 1.0, -1.0)
+    sideways_signs = (-1.0, -1.0, 1.0, 1.0)
+    for r in range(2 * m):
+        k = a[r] if r < m else b[r - m]
+        t = cols[r] if r < m else cols[r - m]
+        x, y = xy[k, t, 0], xy[k, t, 1]
+        ux, uy = direction[k, t, 0], direction[k, t, 1]
+        half_length, half_width = 0.5 * size[k, 0], 0.5 * size[k, 1]
+        fx, fy = ux * half_length, uy * half_length
+        lx, ly = (uy * -1.0) * half_width, (ux * 1.0) * half_width
+        for c in range(4):
+            corners[r, c, 0] = (x + forward_signs[c] * fx) + sideways_signs[c] * lx
+            corners[r, c, 1] = (y + forward_signs[c] * fy) + sideways_signs[c] * ly
+    return corners
 
 
 @_jit

@@ -37,6 +37,7 @@ from rs_gym import _kernels
 from rs_gym.agent import Agent
 from rs_gym.config import ShadowingConfig
 from rs_gym.footprint import (
+    corner_polygons,
     footprint_corners,
     footprint_polygons,
     rectangle_gaps,
@@ -379,6 +380,10 @@ def _footprint_distances(
     m = len(cols)
     if m == 0:
         return np.empty(0)
+    if _kernels.ENABLED:  # the same corners (bit for bit), gathered in one compiled loop
+        polygons = corner_polygons(_kernels.entry_corners(xy, direction, size, a, b, cols))
+        measured: NDArray[np.float64] = shapely.distance(polygons[:m], polygons[m:])
+        return measured
     n_times = xy.shape[1]
     agent = np.concatenate([a, b])
     flat = agent * n_times + np.concatenate([cols, cols])

@@ -35,6 +35,7 @@ __all__ = [
     "area_rectangles",
     "area_scans",
     "band_table",
+    "corner_polygons",
     "footprint_corners",
     "footprint_polygons",
     "half_diagonal",
@@ -88,7 +89,11 @@ def footprint_polygons(
     xy: ArrayLike, direction: ArrayLike, length: ArrayLike, width: ArrayLike
 ) -> NDArray[np.object_]:
     """Return shapely footprint polygons, an object array of shape ``xy.shape[:-1]``."""
-    corners = footprint_corners(xy, direction, length, width)
+    return corner_polygons(footprint_corners(xy, direction, length, width))
+
+
+def corner_polygons(corners: NDArray[np.float64]) -> NDArray[np.object_]:
+    """Return the shapely polygons of ``(..., 4, 2)`` corner rings, shape ``corners.shape[:-2]``."""
     count = math.prod(corners.shape[:-2])
     polygons: NDArray[np.object_]
     if count < _RAGGED_MIN:
