@@ -275,11 +275,17 @@ def test_the_filter_equals_the_plain_shapely_computation(seed: int) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.usefixtures("kernels")
-def test_the_filter_equals_the_plain_shapely_computation_on_5000_scenes() -> None:
+def test_the_filter_equals_the_plain_shapely_computation_on_5000_scenes(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # Both paths (the compiled kernels where numba is there, and the numpy paths) against one
+    # reference per scene: the reference is most of the cost.
+    paths = [True, False] if _kernels.ENABLED else [False]
     for k, (ego, others, config) in enumerate(_scenes(5000, 100)):
-        result = risk_shadowing(ego, others, config)
-        _assert_same(result, reference(ego, others, config), geometry=k % 25 == 0)
+        expected = reference(ego, others, config)
+        for enabled in paths:
+            monkeypatch.setattr(_kernels, "ENABLED", enabled)
+            _assert_same(risk_shadowing(ego, others, config), expected, geometry=k % 25 == 0)
 
 
 def test_the_reference_encounters_are_the_pairwise_closest_encounters() -> None:
