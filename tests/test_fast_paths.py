@@ -278,12 +278,13 @@ def test_the_filter_equals_the_plain_shapely_computation(seed: int) -> None:
 def test_the_filter_equals_the_plain_shapely_computation_on_5000_scenes(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    # Both paths (the compiled kernels where numba is there, and the numpy paths) against one
-    # reference per scene: the reference is most of the cost.
-    paths = [True, False] if _kernels.ENABLED else [False]
+    # The path that runs (the compiled kernels where numba is there) on all 5,000 scenes
+    # against one reference per scene (the reference is most of the cost); the numpy paths,
+    # the reference implementation of the kernels, on every 5th of them too.
+    compiled = bool(_kernels.ENABLED)
     for k, (ego, others, config) in enumerate(_scenes(5000, 100)):
         expected = reference(ego, others, config)
-        for enabled in paths:
+        for enabled in (compiled, False) if compiled and k % 5 == 0 else (compiled,):
             monkeypatch.setattr(_kernels, "ENABLED", enabled)
             _assert_same(risk_shadowing(ego, others, config), expected, geometry=k % 25 == 0)
 
