@@ -11,6 +11,9 @@ from typing import Any, TypeVar, cast
 import numba
 import numpy as np
 
+# Constants of the numpy rectangles (rs_gym.footprint.rectangles_of), frozen into the kernels.
+from rs_gym.footprint import _DEGENERATE, _FEW_VERTICES
+
 __all__ = [
     "areas_near",
     "closest_rows",
@@ -505,8 +508,6 @@ def closest_rows(
 
 # Columns of a path's band table (rs_gym.footprint._Band.table; one row per vertex).
 STATION, PX, PY, DX, DY, WEDGE, BENDS, SHARPS, TURNING = range(9)
-FEW_VERTICES = 4  # rs_gym.footprint._FEW_VERTICES: up to this many inner vertices, pairwise
-DEGENERATE = 1e-9  # rs_gym.footprint._DEGENERATE
 
 
 @_jit
@@ -524,7 +525,7 @@ def _add_piece(
     delta = b - a
     length = abs(delta)
     exact = True
-    if length < DEGENERATE:
+    if length < _DEGENERATE:
         exact = False
         length = 1.0
     rects[m, 0] = (0.5 * (a + b)).real
@@ -712,7 +713,7 @@ def areas_near(
         if stop <= i:
             m, ok = _add_piece(rects, m, tail, head, width, k, grow, shrink)
             exact[k] &= ok
-        elif stop - i <= FEW_VERTICES:
+        elif stop - i <= _FEW_VERTICES:
             a = tail
             for v in range(i, stop):
                 b = complex(band[base + v, PX], band[base + v, PY])

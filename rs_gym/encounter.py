@@ -40,6 +40,7 @@ from rs_gym.footprint import (
     corner_polygons,
     footprint_corners,
     footprint_polygons,
+    half_diagonal,
     rectangle_gaps,
     separation_gaps,
 )
@@ -601,8 +602,7 @@ class _Colliding:
             follower = rear_end == "follower"
             hi, by, tied = _kernels.first_points(*fields, _UNRANKED, lo, speed, horizon, follower)
             if tied:  # two points at the same (l, tce): the other's id decides
-                rank = np.empty(len(ids), dtype=np.intp)
-                rank[sorted(range(len(ids)), key=ids.__getitem__)] = np.arange(len(ids))
+                rank = _id_ranks(ids)
                 hi, by, _ = _kernels.first_points(*fields, rank, lo, speed, horizon, follower)
             return lo, hi, [None if k < 0 else ids[k] for k in by.tolist()]
         hi = lo + speed * horizon
@@ -613,8 +613,7 @@ class _Colliding:
         other = np.concatenate([self.j, self.i])
         l = np.concatenate([self.l_i, self.l_j])  # noqa: E741
         tce = np.concatenate([self.tce, self.tce])
-        rank = np.empty(len(ids), dtype=np.intp)
-        rank[sorted(range(len(ids)), key=ids.__getitem__)] = np.arange(len(ids))
+        rank = _id_ranks(ids)
         if rear_end == "follower":  # a rear end's leader gets no point (collision_points_by_agent)
             keep = np.concatenate([self.code != -1, self.code != 1])
             owner, other, l, tce = owner[keep], other[keep], l[keep], tce[keep]  # noqa: E741
@@ -628,6 +627,13 @@ class _Colliding:
 
 
 _UNRANKED = np.empty(0, dtype=np.intp)  # first_points' kernel: no id ranks (unless tied)
+
+
+def _id_ranks(ids: Sequence[str]) -> NDArray[np.intp]:
+    """Return every id's rank in sorted order (the tie-break of two points at one place)."""
+    rank = np.empty(len(ids), dtype=np.intp)
+    rank[sorted(range(len(ids)), key=ids.__getitem__)] = np.arange(len(ids))
+    return rank
 
 
 def _colliding(
@@ -751,11 +757,12 @@ def _collide(
     else:
         arclength, xy, direction = predict_poses(agents, times, arclength)
     size = np.array([[a.length, a.width] for a in agents])
+    radius = half_diagonal(size[:, 0], size[:, 1])
 
     if len(agents) <= _TINY_SCENE:  # a few pairs: their entries are culled one by one below
         pi, pj = _all_pairs(len(agents))
     else:
-        pi, pj = _candidate_pairs(xy, 0.5 * np.hypot(size[:, 0], size[:, 1]), reach)
+        pi, pj = _candidate_pairs(xy, radius, reach)
     if groups is not None:
         other = groups[pi] != groups[pj]
         pi, pj = pi[other], pj[other]
@@ -765,7 +772,6 @@ def _collide(
         return _collide_compiled(
             agents, pi, pj, times, arclength, xy, direction, size, largest, d_thr
         )
-    radius = 0.5 * np.hypot(size[:, 0], size[:, 1])  # half_diagonal
     z = xy.view(np.complex128)[..., 0]  # (n, T) centres as x + iy
     u = direction.view(np.complex128)[..., 0]
     length, width = 0.5 * size[:, 0], 0.5 * size[:, 1]
