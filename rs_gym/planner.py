@@ -17,7 +17,9 @@ the lowest cost ``C = R - U + O``:
   exponentially as the exact footprint gap to the ego shrinks (vehicle rectangles, so a 12 m
   truck is a 12 m truck). A constant-speed prediction is uncertain along the path, so each
   predicted footprint is lengthened by ``2 * speed_uncertainty * speed * t`` along its heading
-  (0 for a stopped car, nothing sideways, so neighbours in adjacent lanes stay harmless). A
+  (0 for a stopped car, nothing sideways, so neighbours in adjacent lanes stay harmless); with
+  ``stretch_along_path`` (beyond the paper, opt-in) the lengthened footprint follows the
+  agent's path in pieces instead, so it does not stick out of a curve. A
   loss-of-control rate grows with the ego's lateral acceleration ``v^2 |curvature|`` (the
   path's curvature sampled at each candidate's predicted arc length) above a comfortable
   limit, and a cost-free escape rate discounts far-future events. Each event costs its
@@ -156,6 +158,29 @@ class PlannerConfig:
         speed_uncertainty: Along-path uncertainty of the constant-speed prediction, as a
             fraction of the distance the other agent drives [-]: its footprint is lengthened
             by ``2 * speed_uncertainty * speed * t`` along its heading (0: bare footprints).
+        stretch_along_path: Beyond the paper: the lengthened footprint follows the other
+            agent's path (pieces of at most ``stretch_piece`` of stretch each, centred on
+            the path and heading along it) instead of one straight rectangle along its
+            heading, which sticks out of a curve: a turning car 8 s ahead at 10 m/s is
+            stretched by 32 m, and a straight rectangle that long reaches about 10 m outside
+            a 12 m turn radius, onto whoever waits beside the turn. On a straight path both
+            are the same footprint. False (default): the straight rectangle. Measured on
+            the dense suite's 67 left turns (seed 1000, both default systems, the other
+            routes not run), it is off by default because the straight rectangle's excess was
+            keeping the ego back: alone it made the ego more decisive (baseline goal 0.82 ->
+            0.90) but more often caught inside the intersection (collisions: baseline
+            1 -> 3, shadowing 0 -> 1); with ``terminal_horizon=8`` too, left 1011 and 1018
+            no longer collide (baseline goal 0.88), but left 1053 does, in both systems
+            (the ego creeps past its stop line into a gap, aborts when the oncoming stream
+            speeds up, and stops in the way of a truck still 60 m away;
+            ``tests/test_dense_safety``).
+        stretch_piece: With ``stretch_along_path``: the most stretch one piece carries [m].
+            A piece is straight, ``L + p`` long (``L`` the bare length, ``p`` its share of the
+            stretch), so on a curve of radius R its ends leave the footprint swept along the
+            path by up to about ``p (2 L + p) / (8 R)`` more than a bare vehicle's (0.54 m
+            for a car at the default 4 m and R = 12 m; 0.27 m measured in
+            ``tests/test_path_stretch``, against about 10 m for the one straight rectangle).
+            Smaller is closer to the curve and costs more pieces.
         speed_margin: How far candidates may exceed ``v_max`` [m/s]; 0 (default) clips them
             to ``[0, v_max]``. With a margin, progress still counts only up to ``v_max`` and
             ``overspeed_weight`` pulls the speed back, so the planner may briefly speed up to
@@ -187,7 +212,9 @@ class PlannerConfig:
             (baseline 187 -> 183; unseen seeds 5000-5019: 56 -> 53), jerk rose, and the
             shadowing system's false filters grew (0 -> 15 entries in one episode). Left
             1011 fails through the speed-uncertainty stretch, a straight rectangle along a
-            turning car's heading that sticks out of its curve (``tests/test_dense_safety``).
+            turning car's heading that sticks out of its curve; ``stretch_along_path``
+            removes that failure and adds another (see there, and
+            ``tests/test_dense_safety``).
         terminal_dt: Time step of the terminal standing risk [s]; ``terminal_horizon`` must
             be a multiple of it. Default 1 s: beyond the horizon every other footprint is
             lengthened by at least ``2 * speed_uncertainty * horizon`` = 3.2 s of its own
@@ -223,6 +250,8 @@ class PlannerConfig:
     lateral_acceleration_max: float = 3.0
     escape_rate: float = 0.1
     speed_uncertainty: float = 0.2
+    stretch_along_path: bool = False
+    stretch_piece: float = 4.0
     speed_margin: float = 0.0
     overspeed_weight: float = 1.0
     return_deceleration: float = 0.0
@@ -236,7 +265,20 @@ class PlannerConfig:
             raise ValueError(
                 f"{_OWNER}.followers_yield must be True or False, got {self.followers_yield!r}"
             )
-        for name in ("v_max", "horizon", "dt", "collision_rate", "curve_rate", "terminal_dt"):
+        if not isinstance(self.stretch_along_path, bool):
+            raise ValueError(
+                f"{_OWNER}.stretch_along_path must be True or False, got"
+                f" {self.stretch_along_path!r}"
+            )
+        for name in (
+            "v_max",
+            "horizon",
+            "dt",
+            "collision_rate",
+            "curve_rate",
+            "terminal_dt",
+            "stretch_piece",
+        ):
             object.__setattr__(self, name, check_positive(f"{_OWNER}.{name}", getattr(self, name)))
         for name in (
             "utility_weight",
@@ -741,7 +783,7 @@ def _gaps(
         attains = np.where(gap == closest[:, rows.owner], rel_speed, -np.inf)
         return closest, np.maximum.reduceat(attains, starts, axis=1)
     if travelled is None:
-        _, xy, direction = predict_poses(others, times)  # (N, K, 2)
+        arc, xy, direction = predict_poses(others, times)  # (N, K, 2)
         speed = np.array([a.speed for a in others])[None, :, None]
         stretch = 2.0 * cfg.speed_uncertainty * speed * times
     else:
@@ -751,18 +793,30 @@ def _gaps(
         _, xy, direction = predict_poses(others, times, arc)
         speed = speeds[None]
         stretch = 2.0 * cfg.speed_uncertainty * travelled[None]
-    length = np.array([a.length for a in others])[None, :, None] + stretch  # (1, N, K)
+    bare = np.array([a.length for a in others])[None, :, None]
+    length = bare + stretch  # (1, N, K)
     width = np.broadcast_to(np.array([a.width for a in others])[None, :, None], length.shape)
     rel_v = ego_speed[:, None, :, None] * ego_dir[:, None] - speed[..., None] * direction[None]
     rel_speed = np.hypot(rel_v[..., 0], rel_v[..., 1])
     offset = ego_xy[:, None] - xy[None]
     centre = np.hypot(offset[..., 0], offset[..., 1])
-    gap = centre - (0.5 * math.hypot(ego.length, ego.width) + 0.5 * np.hypot(length, width))
+    pieces = None
+    if cfg.stretch_along_path:
+        pieces = _path_pieces(others, arc, direction, stretch[0], bare[0], cfg)
+    radius = 0.5 * np.hypot(length, width) if pieces is None else pieces.radius[None]
+    gap = centre - (0.5 * math.hypot(ego.length, ego.width) + radius)
     cutoff = cfg.d_min + _RATE_EXPONENT / cfg.collision_beta if cfg.collision_beta > 0 else np.inf
-    near = np.nonzero(gap < cutoff)
-    if near[0].size:
-        c, n, k = near
-        gap[near] = rectangle_gap(
+    c, n, k = np.nonzero(gap < cutoff)
+    if pieces is not None and c.size:
+        bent = pieces.bent[n, k]
+        if bent.any():
+            cb, nb, kb = c[bent], n[bent], k[bent]
+            gap[cb, nb, kb] = _piece_gaps(
+                ego, ego_xy[cb, kb], ego_dir[cb, kb], pieces, nb, kb, cutoff
+            )
+            c, n, k = c[~bent], n[~bent], k[~bent]
+    if c.size:
+        gap[c, n, k] = rectangle_gap(
             ego_xy[c, k],
             ego_dir[c, k],
             ego.length,
@@ -773,6 +827,105 @@ def _gaps(
             width[0, n, k],
         )
     return np.maximum(gap, 0.0), rel_speed
+
+
+def _piece_gaps(
+    ego: Agent,
+    ego_xy: NDArray[np.float64],
+    ego_dir: NDArray[np.float64],
+    pieces: _Pieces,
+    n: NDArray[np.intp],
+    k: NDArray[np.intp],
+    cutoff: float,
+) -> NDArray[np.float64]:
+    """Gaps of E ego poses to the pieced footprints of agents ``n`` at steps ``k`` (``(E,)``).
+
+    The smallest gap over the pieces; exact for the pieces whose bounding circle comes within
+    ``cutoff``, the bounding-circle gap (a lower bound) for the others, as in :func:`_gaps`.
+    """
+    length = pieces.length[n, k][:, None]  # (E, 1)
+    width = pieces.width[n][:, None]
+    offset = ego_xy[:, None] - pieces.xy[n, k]  # (E, M, 2)
+    gap = np.hypot(offset[..., 0], offset[..., 1]) - (
+        0.5 * math.hypot(ego.length, ego.width) + 0.5 * np.hypot(length, width)
+    )
+    near = np.nonzero(gap < cutoff)
+    if near[0].size:
+        e, m = near
+        gap[near] = rectangle_gap(
+            ego_xy[e],
+            ego_dir[e],
+            ego.length,
+            ego.width,
+            pieces.xy[n[e], k[e], m],
+            pieces.direction[n[e], k[e], m],
+            length[e, 0],
+            width[e, 0],
+        )
+    found: NDArray[np.float64] = gap.min(axis=1)
+    return found
+
+
+@dataclass(frozen=True)
+class _Pieces:
+    """A stretched footprint as pieces along the agent's path (:func:`_path_pieces`).
+
+    Attributes:
+        xy: Piece centres ``(N, K, M, 2)`` [m].
+        direction: Piece headings ``(N, K, M, 2)``: the path's direction at each centre.
+        length: Piece length ``(N, K)`` [m]: the bare length plus one M-th of the stretch.
+        bent: ``(N, K)``: whether the path turns within the stretched footprint (some piece
+            heads otherwise than the centre); only these need the pieces, elsewhere the one
+            straight rectangle is the same footprint.
+        radius: ``(N, K)`` [m]: a circle about the predicted centre that holds the footprint
+            (every piece where it is bent, the one rectangle elsewhere).
+        width: ``(N,)`` [m]: the agents' widths.
+    """
+
+    xy: NDArray[np.float64]
+    direction: NDArray[np.float64]
+    length: NDArray[np.float64]
+    bent: NDArray[np.bool_]
+    radius: NDArray[np.float64]
+    width: NDArray[np.float64]
+
+
+def _path_pieces(
+    others: Sequence[Agent],
+    arc: NDArray[np.float64],
+    heading: NDArray[np.float64],
+    stretch: NDArray[np.float64],
+    bare: NDArray[np.float64],
+    cfg: PlannerConfig,
+) -> _Pieces:
+    """Split every stretched footprint into M pieces that follow the agent's path.
+
+    The uncertain footprint covers the arc lengths ``[l - L/2 - u, l + L/2 + u]`` of the
+    agent's path (``l`` its predicted centre, ``L`` its bare length, ``2u`` the stretch). Its
+    centre range ``[l - u, l + u]`` is cut into M equal parts; piece m is the footprint
+    centred at the middle of part m, on the path there, lengthened by the part's width
+    ``2u / M``. On a straight stretch of path the pieces tile the one long rectangle exactly;
+    on a curve they follow it instead of sticking out along the heading (a 32 m straight
+    rectangle of a turning car reaches 10 m beyond a 12 m radius). ``M`` is the smallest
+    count that keeps every piece's extension within ``cfg.stretch_piece``.
+    """
+    count = max(1, math.ceil(float(stretch.max(initial=0.0)) / cfg.stretch_piece))
+    n_agents, steps = arc.shape
+    part = stretch / count  # (N, K)
+    fractions = (np.arange(count) + 0.5) / count - 0.5  # (M,) in (-1/2, 1/2)
+    centres = arc[..., None] + stretch[..., None] * fractions  # (N, K, M)
+    _, xy, direction = predict_poses(
+        others, np.zeros(steps * count), centres.reshape(n_agents, steps * count)
+    )
+    xy = xy.reshape(n_agents, steps, count, 2)
+    direction = direction.reshape(n_agents, steps, count, 2)
+    ahead = np.einsum("nkmi,nki->nkm", direction, heading)
+    bent = (count > 1) & np.any(ahead < 1.0 - 1e-12, axis=-1)
+    # every piece centre lies within (u - part/2) of the centre, along the path or closer
+    widths = np.array([a.width for a in others])
+    union = 0.5 * (stretch - part) + 0.5 * np.hypot(bare + part, widths[:, None])
+    radius = np.where(bent, union, 0.5 * np.hypot(bare + stretch, widths[:, None]))
+    return _Pieces(xy, direction, bare + part, bent, radius, widths)
 
 
 def _initial_gap(ego: Agent, others: Sequence[Agent]) -> NDArray[np.float64]:

@@ -12,15 +12,20 @@ What the kept acceleration did not fix is a strict xfail (``FAILURES``): when th
 failing it, the xfail turns into a failure and the README's figures need re-measuring. The
 planner's opt-in terminal standing risk (``PlannerConfig(terminal_horizon=8.0)``) removes the
 baseline's left 1018 but adds left 1011 and costs goals, so it is off by default
-(:mod:`rs_gym.planner`).
+(:mod:`rs_gym.planner`). With the opt-in stretch along the path too
+(``stretch_along_path=True``), left 1018 and 1011 pass but left 1053 collides (``OPT_IN``).
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from policies.evaluation.audit import false_filters
-from policies.evaluation.rollout import EpisodeSpec, run_episode
+from policies.evaluation.rollout import EpisodeSpec, make_env, run_episode
+from policies.risk_maps import RiskMapsPolicy
+from rs_gym.pipeline import PipelineConfig
 
 FIXED = [
     ("left", 1049, "risk-maps-shadowing"),
@@ -61,3 +66,34 @@ FAILURES = {
 def test_the_default_system_survives_the_dense_episode(route: str, seed: int, policy: str) -> None:
     record = run_episode(EpisodeSpec("dense", route, policy, seed, randomize=True))
     assert not record.metrics().collided
+
+
+#: The planner's two opt-in changes together (``rs_gym.planner``): the terminal standing risk
+#: and the speed-uncertainty stretch along the other agents' paths.
+OPT_IN = {"terminal_horizon": 8.0, "stretch_along_path": True}
+
+
+def _opt_in_episode(route: str, seed: int, shadowing: bool) -> bool:
+    """Whether the default system with ``OPT_IN`` collides in the dense episode."""
+    spec = EpisodeSpec("dense", route, "risk-maps-opt-in", seed, randomize=True)
+    env = make_env(spec)
+    base = PipelineConfig.default(shadowing)
+    config = dataclasses.replace(base, planner=dataclasses.replace(base.planner, **OPT_IN))
+    record = run_episode(spec, policy=RiskMapsPolicy(env, shadowing, config), env=env)
+    return record.metrics().collided
+
+
+def test_the_opt_in_planner_waits_outside_the_late_truck_s_way() -> None:
+    """Left 1018 (the baseline's strict xfail above): with both opt-in changes it passes."""
+    assert not _opt_in_episode("left", 1018, shadowing=False)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the ego creeps past its stop line into a gap at 11.5 s, aborts at 13 s when the"
+    " oncoming stream speeds up, and stops at 102.7 m in the way of a 12 m truck (w19) that is"
+    " 53-60 m away at 7.4 m/s; the truck hits it at 21.8 s (with the straight stretch the ego"
+    " waits at 94 m and passes at 40 s)",
+)
+def test_the_opt_in_planner_survives_left_1053() -> None:
+    assert not _opt_in_episode("left", 1053, shadowing=False)
