@@ -63,6 +63,19 @@ Letting every slow agent with another just ahead pull away (``BehaviourModel(sto
 with ``queued_only``) instead gave 9 collisions in ``turning``: the planner's worst case over
 the hypotheses then made it dart ahead of cars it used to wait for.
 
+**Filter speed-up** (``filter_speed_up``, beyond the paper, opt-in): the filter alone may give
+every moving agent one more hypothesis, speeding up (1 m/s^2, by up to 2 m/s), while the
+planner keeps the shared model; it can only keep more agents. Measured on 100 strict
+randomized ``turning`` episodes (seeds 1000-1099, default shadowing system): false filters
+91 entries in 9 episodes -> 0, shadowed fraction 0.25 -> 0.20, goal rate 0.91 both, no
+collision either way. But it undoes the paper's point in its own constellations: the truck
+that holds the car up may itself speed up and clear the car's way, so in ``crossing``,
+``following`` and ``turning`` the car becomes relevant before the ego is out of its reach
+(``tests/test_constellations.py`` fails with it on); and the filter takes longer (79 dense
+scenes: median 0.86 -> 2.12 ms, a small part of the decision). So it is off by default; a
+speed-up that counts for an agent's own reach but not against a blocker's shadow is the
+variant to try next.
+
 Example:
     >>> from rs_gym.examples import truck_example
     >>> ego, others = truck_example()
@@ -79,7 +92,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rs_gym._validation import check_positive
+from rs_gym._validation import check_non_negative, check_positive
 from rs_gym.agent import Agent
 from rs_gym.behaviour import BehaviourModel, queued_agents
 from rs_gym.config import ShadowingConfig
@@ -116,13 +129,25 @@ class PipelineConfig:
             to brake for it (it adds no risk, so the ego never creeps into a car ahead to
             escape a constant-speed follower).
         filter: The filter's settings, or None for the baseline (every agent planned with).
-            Its own ``behaviour`` is replaced by this config's.
+            Its own ``behaviour`` is replaced by this config's ``filter_behaviour``.
         behaviour: The other agents' behaviour model (:mod:`rs_gym.behaviour`), the same for
             the filter and the planner; None: constant speed (the paper). Default:
             ``BehaviourModel(pull_away=2.0, pull_away_speed=3.0, queued_only=True,
             keep_acceleration=True, keep_speed=12.0)``: a queued agent may pull away at 2 m/s^2
             up to 3 m/s, and an accelerating or braking agent may keep its acceleration (up to
             12 m/s, or to a stop).
+        filter_speed_up: Beyond the paper: the filter alone also lets every moving agent
+            speed up at this acceleration [m/s^2] (``BehaviourModel.speed_up``, on top of
+            ``behaviour``; the planner keeps ``behaviour``); 0: the filter uses ``behaviour``
+            as it is. The filter must not drop an agent that may still reach the ego, the
+            planner must not wait for every agent that might: a hypothesis the filter adds
+            can only keep more agents (and shadow fewer: a blocker that may speed up out of
+            the way no longer surely blocks), so the shadowing system stays between the
+            behaviour model's filter and the baseline. Default 0 (off); 1 m/s^2 with
+            ``filter_speed_gain=2`` is the measured setting (module docstring, "Filter
+            speed-up"): it removed every false filter of strict ``turning`` but also the
+            paper's constellations, so it is opt-in.
+        filter_speed_gain: ... by at most this much [m/s] (``BehaviourModel.speed_gain``).
         plan_check: Re-run the filter at the plan's top speed (module docstring).
         max_plan_checks: At most this many plan-check filter runs per decision.
         speed_tolerance: A plan at most this much faster than the ego needs no check [m/s].
@@ -137,6 +162,8 @@ class PipelineConfig:
     planner: PlannerConfig = field(default_factory=_default_planner)
     filter: ShadowingConfig | None = field(default_factory=ShadowingConfig)
     behaviour: BehaviourModel | None = field(default_factory=_default_behaviour)
+    filter_speed_up: float = 0.0
+    filter_speed_gain: float = 2.0
     plan_check: bool = True
     max_plan_checks: int = 3
     speed_tolerance: float = 0.05
@@ -168,6 +195,26 @@ class PipelineConfig:
         for name in ("speed_tolerance", "stop_speed"):
             value = check_positive(f"PipelineConfig.{name}", getattr(self, name))
             object.__setattr__(self, name, value)
+        for name in ("filter_speed_up", "filter_speed_gain"):
+            value = check_non_negative(f"PipelineConfig.{name}", getattr(self, name))
+            object.__setattr__(self, name, value)
+        if self.filter_speed_up > 0.0 and self.filter_speed_gain == 0.0:
+            raise ValueError(
+                "PipelineConfig.filter_speed_gain must be > 0 when filter_speed_up is set"
+                f" ({self.filter_speed_up}); or set filter_speed_up=0 to switch it off"
+            )
+
+    @property
+    def filter_behaviour(self) -> BehaviourModel | None:
+        """The filter's behaviour model: ``behaviour`` plus ``filter_speed_up`` (if set)."""
+        if self.filter_speed_up == 0.0:
+            return self.behaviour
+        base = BehaviourModel() if self.behaviour is None else self.behaviour
+        return dataclasses.replace(
+            base,
+            speed_up=max(base.speed_up, self.filter_speed_up),
+            speed_gain=max(base.speed_gain, self.filter_speed_gain),
+        )
 
     @classmethod
     def paper(cls, shadowing: bool = True) -> PipelineConfig:
@@ -181,6 +228,7 @@ class PipelineConfig:
             planner=PlannerConfig(),
             filter=ShadowingConfig(rear_end="both") if shadowing else None,
             behaviour=None,
+            filter_speed_up=0.0,
             plan_check=False,
             stop_check=False,
         )
@@ -234,7 +282,7 @@ class ShadowedPlanner:
         self._planner = RiskMapsPlanner(config.planner)
         self._filter = None
         if config.filter is not None:
-            self._filter = dataclasses.replace(config.filter, behaviour=config.behaviour)
+            self._filter = dataclasses.replace(config.filter, behaviour=config.filter_behaviour)
 
     @property
     def planner(self) -> RiskMapsPlanner:

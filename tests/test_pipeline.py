@@ -97,11 +97,11 @@ def test_stop_check_sees_an_agent_whose_blocker_leaves_before_the_horizon() -> N
         "truck", straight_path((0.0, 20.0), (0.0, -200.0)), s=20.0, speed=2.0, length=12.0
     )
     others = [van, car, truck]
-    unchecked = dataclasses.replace(PipelineConfig(), stop_check=False)
+    config = PipelineConfig()  # the filter's opt-in speed-up would see the car (next test)
+    unchecked = dataclasses.replace(config, stop_check=False)
     paper = ShadowedPlanner(unchecked).decide(ego, others, v_max=10.0)
     assert paper.filtered == ("car", "truck")
     assert paper.plan.speeds[-1] == 0.0  # it stops behind the van
-    config = PipelineConfig()
     checked = ShadowedPlanner(config).decide(ego, others, v_max=10.0)
     assert checked.result.filtered == ("car", "truck")
     stop_check = checked.checks[-1]
@@ -110,6 +110,51 @@ def test_stop_check_sees_an_agent_whose_blocker_leaves_before_the_horizon() -> N
     assert checked.filtered == ("truck",)
     assert "car" in checked.plan.agent_ids
     assert checked.plan.acceleration < paper.plan.acceleration  # stops earlier
+
+
+def test_the_filter_s_speed_up_keeps_an_agent_whose_blocker_may_speed_away() -> None:
+    # The scene above: the truck (2 m/s) may speed up by 2 m/s at 1 m/s^2 under the filter's
+    # extra hypothesis, so it no longer surely blocks the car, which is kept without any
+    # stop check; the planner still predicts with the shared behaviour model.
+    lane = straight_path((30.0, -40.0), (30.0, 100.0))
+    ego = Agent("ego", lane, s=30.0, speed=5.0)
+    van = Agent("van", lane, s=46.0, speed=0.0)
+    car = Agent("car", straight_path((-60.0, 0.0), (120.0, 0.0)), s=30.0, speed=10.0)
+    truck = Agent(
+        "truck", straight_path((0.0, 20.0), (0.0, -200.0)), s=20.0, speed=2.0, length=12.0
+    )
+    assert PipelineConfig().filter_speed_up == 0.0  # opt-in
+    config = dataclasses.replace(PipelineConfig(), stop_check=False, filter_speed_up=1.0)
+    assert config.filter_behaviour.speed_up == 1.0 and config.filter_behaviour.speed_gain == 2.0
+    assert config.behaviour.speed_up == 0.0  # the planner's model is unchanged
+    decision = ShadowedPlanner(config).decide(ego, [van, car, truck], v_max=10.0)
+    assert "car" in decision.result.relevant and decision.checks == ()
+    assert decision.filtered == ("truck",)
+    off = dataclasses.replace(config, filter_speed_up=0.0)
+    assert off.filter_behaviour is off.behaviour
+    assert ShadowedPlanner(off).decide(ego, [van, car, truck], v_max=10.0).filtered == (
+        "car",
+        "truck",
+    )
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"filter_speed_up": -1.0}, "PipelineConfig.filter_speed_up"),
+        ({"filter_speed_up": float("nan")}, "PipelineConfig.filter_speed_up"),
+        ({"filter_speed_gain": -2.0}, "PipelineConfig.filter_speed_gain"),
+        ({"filter_speed_up": 1.0, "filter_speed_gain": 0.0}, "PipelineConfig.filter_speed_gain"),
+    ],
+)
+def test_bad_filter_speed_up_raises_naming_the_field(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        PipelineConfig(**kwargs)
+
+
+def test_the_paper_preset_filters_at_constant_speed() -> None:
+    paper = PipelineConfig.paper()
+    assert paper.filter_speed_up == 0.0 and paper.filter_behaviour is None
 
 
 def _queue(van_ahead: bool) -> tuple[Agent, list[Agent]]:
