@@ -54,8 +54,9 @@ Example:
     >>> [h.acceleration for h in model.hypotheses(Agent("car", road, s=10.0, speed=9.0))]
     [0.0, -4.0]
     >>> kept = BehaviourModel(keep_acceleration=True, keep_speed=12.0)
-    >>> kept.hypotheses(Agent("car", road, s=10.0, speed=1.0, acceleration=2.0))
-    (Hypothesis(acceleration=0.0, cap=1.0), Hypothesis(acceleration=2.0, cap=12.0))
+    >>> car = Agent("car", road, s=10.0, speed=1.0, acceleration=2.0)
+    >>> [(h.acceleration, h.cap) for h in kept.hypotheses(car)]
+    [(0.0, 1.0), (2.0, 12.0)]
 """
 
 from __future__ import annotations
@@ -128,10 +129,14 @@ class Hypothesis:
         acceleration: Held acceleration [m/s^2] (0: constant speed).
         cap: The speed at which the acceleration ends [m/s]: the top speed when speeding up,
             0 when braking (the agent then stands), the current speed at constant speed.
+        blocks: Whether the filter judges the agent as a blocker under this hypothesis too
+            (``BehaviourModel.speed_up_blocks``); False: it counts for the agent's own reach
+            only. Every constant-speed hypothesis blocks.
     """
 
     acceleration: float
     cap: float
+    blocks: bool = True
 
 
 CONSTANT_SPEED = 0.0  # the acceleration of the paper's hypothesis
@@ -162,6 +167,13 @@ class BehaviourModel:
         keep_speed: The speed at which a kept positive acceleration ends [m/s] (an agent
             already faster keeps its speed).
         keep_min: Smaller accelerations count as steady driving [m/s^2].
+        speed_up_blocks: Whether the filter also judges an agent as a *blocker* under its
+            ``speed_up`` hypothesis (True, default: a blocker shadows only if it surely
+            blocks, its speed-up included). False: the speed-up counts for the agent's own
+            reach only, and its shadow over others is judged on its other hypotheses: an
+            agent held up behind a slow truck may speed up when the truck lets it, but the
+            truck's own possible speed-up does not lift its shadow (what the planner, which
+            takes no speed-up, expects of it). Only the filter reads it.
 
     Raises:
         ValueError: If a value is negative, NaN/inf or not a number (naming the field), or a
@@ -180,6 +192,7 @@ class BehaviourModel:
     keep_acceleration: bool = False
     keep_speed: float = 12.0
     keep_min: float = 0.2
+    speed_up_blocks: bool = True
 
     def __post_init__(self) -> None:
         for name in (
@@ -195,7 +208,7 @@ class BehaviourModel:
         ):
             value = check_non_negative(f"BehaviourModel.{name}", getattr(self, name))
             object.__setattr__(self, name, value)
-        for name in ("queued_only", "keep_acceleration"):
+        for name in ("queued_only", "keep_acceleration", "speed_up_blocks"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(
                     f"BehaviourModel.{name} must be True or False, got {getattr(self, name)!r}"
@@ -239,7 +252,9 @@ class BehaviourModel:
         if self.brake > 0:
             found.append(Hypothesis(-self.brake, 0.0))
         if self.speed_up > 0:
-            found.append(Hypothesis(self.speed_up, agent.speed + self.speed_gain))
+            found.append(
+                Hypothesis(self.speed_up, agent.speed + self.speed_gain, self.speed_up_blocks)
+            )
         return tuple(found)
 
     def rows(
@@ -270,7 +285,7 @@ class BehaviourModel:
                 agents, stopped=self.stopped, queue_gap=self.queue_gap, d_thr=d_thr, skip=fixed
             )
         queued = set(queued or ())
-        owner, acceleration, cap = [], [], []
+        owner, acceleration, cap, blocks = [], [], [], []
         for k, agent in enumerate(agents):
             if k >= fixed:
                 options = self.hypotheses(agent, queued=agent.id in queued)
@@ -282,6 +297,7 @@ class BehaviourModel:
                 owner.append(k)
                 acceleration.append(hypothesis.acceleration)
                 cap.append(hypothesis.cap)
+                blocks.append(hypothesis.blocks)
         s = np.array([agents[k].s for k in owner], dtype=float)
         speed = np.array([agents[k].speed for k in owner], dtype=float)
         rows = HypothesisRows(
@@ -291,6 +307,7 @@ class BehaviourModel:
             speed=speed,
             acceleration=np.array(acceleration, dtype=float),
             cap=np.array(cap, dtype=float),
+            blocks=None if all(blocks) else np.array(blocks, dtype=bool),
         )
         return rows
 
@@ -306,6 +323,8 @@ class HypothesisRows:
         speed: ``(rows,)`` start speeds [m/s].
         acceleration: ``(rows,)`` held accelerations [m/s^2].
         cap: ``(rows,)`` speeds at which the accelerations end [m/s].
+        blocks: ``(rows,)`` whether the filter judges each row as a blocker too
+            (:attr:`Hypothesis.blocks`); None: every row does (see :attr:`blocking`).
     """
 
     ids: tuple[str, ...]
@@ -314,6 +333,14 @@ class HypothesisRows:
     speed: NDArray[np.float64]
     acceleration: NDArray[np.float64]
     cap: NDArray[np.float64]
+    blocks: NDArray[np.bool_] | None = None
+
+    @property
+    def blocking(self) -> NDArray[np.bool_]:
+        """``(rows,)`` whether each row counts as a blocker (all True unless ``blocks``)."""
+        if self.blocks is None:
+            return np.ones(len(self.ids), dtype=bool)
+        return self.blocks
 
     def arclength(self, times: ArrayLike) -> NDArray[np.float64]:
         """Return every row's arc lengths ``(rows, T)`` at ``times``."""
@@ -344,7 +371,13 @@ class HypothesisRows:
         owner = np.array([renumber[k] for k in self.owner[mask].tolist()], dtype=np.intp)
         ids = tuple(key for key, m in zip(self.ids, mask.tolist(), strict=True) if m)
         return HypothesisRows(
-            ids, owner, self.s[mask], self.speed[mask], self.acceleration[mask], self.cap[mask]
+            ids,
+            owner,
+            self.s[mask],
+            self.speed[mask],
+            self.acceleration[mask],
+            self.cap[mask],
+            None if self.blocks is None else self.blocks[mask],
         )
 
 

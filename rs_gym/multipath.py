@@ -205,7 +205,7 @@ class _Scene:
     agent_of_row: NDArray[np.intp]  # (rows,) agent index of every row
     encounters: list[Encounter]
     row_index: dict[str, int]  # row id -> row
-    count: NDArray[np.intp]  # (agents,) rows per agent
+    count: NDArray[np.intp]  # (agents,) blocking rows per agent
     owner_first: NDArray[np.intp]  # (agents,) index of every agent's first path hypothesis
 
 
@@ -235,20 +235,21 @@ def _row_ends(
 ) -> dict[int, tuple[float, int]]:
     """Return ``{row: (end, blocker agent)}`` for every row that a blocker SURELY stops.
 
-    A blocker surely stops a row when every row of the blocker (all its paths and behaviours)
-    gives it a collision point (the rear-end rule per pair of rows); the furthest of those
-    points counts, and the nearest such blocker ends the row's area. Rows not in the dict
-    run to their free end.
+    A blocker surely stops a row when every blocking row of the blocker (all its paths and
+    behaviours, ``HypothesisRows.blocking``) gives it a collision point (the rear-end rule
+    per pair of rows); the furthest of those points counts, and the nearest such blocker
+    ends the row's area. Rows not in the dict run to their free end.
     """
     index = scene.row_index
     agent = scene.agent_of_row
     hits: dict[int, dict[int, dict[int, float]]] = {}
+    blocks = scene.rows.blocking.tolist()
     for e in encounters:
         ra, rb = index[e.a], index[e.b]
         follower = e.follower if rear_end == "follower" else None
-        if follower != e.b:
+        if follower != e.b and blocks[rb]:
             hits.setdefault(ra, {}).setdefault(int(agent[rb]), {})[rb] = e.l_a
-        if follower != e.a:
+        if follower != e.a and blocks[ra]:
             hits.setdefault(rb, {}).setdefault(int(agent[ra]), {})[ra] = e.l_b
     ends: dict[int, tuple[float, int]] = {}
     for r, found in hits.items():
@@ -359,7 +360,7 @@ def risk_shadowing_hypotheses(
         agent_of_row,
         found,
         row_index={key: r for r, key in enumerate(rows.ids)},
-        count=np.bincount(agent_of_row, minlength=len(first)),
+        count=np.bincount(agent_of_row[rows.blocking], minlength=len(first)),
         owner_first=starts[:-1],
     )
     lo = np.array([a.s for a in paths], dtype=float)

@@ -13,8 +13,8 @@ is a field of :class:`PipelineConfig`; two presets name the systems that are com
   rather than a wall and expects followers to brake for the ego (``PlannerConfig.
   speed_margin``, ``return_deceleration``, ``followers_yield``), a behaviour model in which
   queued agents may pull away and every agent may keep its observed acceleration
-  (``behaviour``, :mod:`rs_gym.behaviour`), and the plan and stop checks (``plan_check``,
-  ``stop_check``).
+  (``behaviour``, :mod:`rs_gym.behaviour`), a filter that also lets moving agents speed up
+  (``filter_speed_up``), and the plan and stop checks (``plan_check``, ``stop_check``).
 
 Either preset with ``shadowing=False`` is its baseline: the same planner with the same
 settings, fed every agent (``PipelineConfig.filter`` is None).
@@ -63,18 +63,23 @@ Letting every slow agent with another just ahead pull away (``BehaviourModel(sto
 with ``queued_only``) instead gave 9 collisions in ``turning``: the planner's worst case over
 the hypotheses then made it dart ahead of cars it used to wait for.
 
-**Filter speed-up** (``filter_speed_up``, beyond the paper, opt-in): the filter alone may give
-every moving agent one more hypothesis, speeding up (1 m/s^2, by up to 2 m/s), while the
-planner keeps the shared model; it can only keep more agents. Measured on 100 strict
-randomized ``turning`` episodes (seeds 1000-1099, default shadowing system): false filters
-91 entries in 9 episodes -> 0, shadowed fraction 0.25 -> 0.20, goal rate 0.91 both, no
-collision either way. But it undoes the paper's point in its own constellations: the truck
-that holds the car up may itself speed up and clear the car's way, so in ``crossing``,
-``following`` and ``turning`` the car becomes relevant before the ego is out of its reach
-(``tests/test_constellations.py`` fails with it on); and the filter takes longer (79 dense
-scenes: median 0.86 -> 2.12 ms, a small part of the decision). So it is off by default; a
-speed-up that counts for an agent's own reach but not against a blocker's shadow is the
-variant to try next.
+**Filter speed-up** (``filter_speed_up``, ``filter_speed_gain``, ``filter_speed_up_blocks``,
+beyond the paper, on in the default system): the filter alone gives every moving agent one
+more hypothesis, speeding up at 1 m/s^2 by up to 2 m/s, that counts for the agent's own reach
+only (``BehaviourModel.speed_up_blocks=False``); the planner keeps the shared model. It can
+only keep more agents. An agent held up to a crawl behind a slow truck is "out of reach" at
+its current speed, but it speeds up as soon as the truck lets it; that was every false filter
+of the strict ``turning`` suite (the car slowing behind the turning truck while the ego
+stands in its way). Measured on 100 strict randomized ``turning`` episodes (seeds
+1000-1099, default shadowing system): false filters 91 entries in 9 episodes -> 1 entry
+(seed 1027: the car, shadowed by the truck at 6.2 s, comes within 0.88 m at 14.2 s, the
+horizon's last step), shadowed fraction 0.25 both, goal rate 0.91 both, no collision. The
+blocker's own speed-up is left out of its shadow on purpose: counted there too
+(``filter_speed_up_blocks=True``), false filters went to 0 but the slow truck no longer
+"surely" holds the car in the paper's own constellations (the car turns relevant in
+``crossing``, ``following`` and ``turning``: the paper's point undone) and the shadowed
+fraction fell to 0.20. The filter takes longer (79 dense scenes: median 0.86 -> 2.12 ms with
+the symmetric variant, a small part of a decision).
 
 Example:
     >>> from rs_gym.examples import truck_example
@@ -139,15 +144,17 @@ class PipelineConfig:
         filter_speed_up: Beyond the paper: the filter alone also lets every moving agent
             speed up at this acceleration [m/s^2] (``BehaviourModel.speed_up``, on top of
             ``behaviour``; the planner keeps ``behaviour``); 0: the filter uses ``behaviour``
-            as it is. The filter must not drop an agent that may still reach the ego, the
-            planner must not wait for every agent that might: a hypothesis the filter adds
-            can only keep more agents (and shadow fewer: a blocker that may speed up out of
-            the way no longer surely blocks), so the shadowing system stays between the
-            behaviour model's filter and the baseline. Default 0 (off); 1 m/s^2 with
-            ``filter_speed_gain=2`` is the measured setting (module docstring, "Filter
-            speed-up"): it removed every false filter of strict ``turning`` but also the
-            paper's constellations, so it is opt-in.
+            as it is (the paper's preset). The filter must not drop an agent that may still
+            reach the ego, the planner must not wait for every agent that might: a
+            hypothesis the filter adds can only keep more agents, so the shadowing system
+            stays between the behaviour model's filter and the baseline. Default 1 m/s^2
+            (module docstring, "Filter speed-up").
         filter_speed_gain: ... by at most this much [m/s] (``BehaviourModel.speed_gain``).
+            Default 2 m/s.
+        filter_speed_up_blocks: Whether an agent's filter speed-up also counts against its
+            shadow over others (``BehaviourModel.speed_up_blocks``): True, a slow truck that
+            may speed up no longer surely holds up the car behind it; False (default), the
+            speed-up counts for the agent's own reach only.
         plan_check: Re-run the filter at the plan's top speed (module docstring).
         max_plan_checks: At most this many plan-check filter runs per decision.
         speed_tolerance: A plan at most this much faster than the ego needs no check [m/s].
@@ -162,8 +169,9 @@ class PipelineConfig:
     planner: PlannerConfig = field(default_factory=_default_planner)
     filter: ShadowingConfig | None = field(default_factory=ShadowingConfig)
     behaviour: BehaviourModel | None = field(default_factory=_default_behaviour)
-    filter_speed_up: float = 0.0
+    filter_speed_up: float = 1.0
     filter_speed_gain: float = 2.0
+    filter_speed_up_blocks: bool = False
     plan_check: bool = True
     max_plan_checks: int = 3
     speed_tolerance: float = 0.05
@@ -183,7 +191,7 @@ class PipelineConfig:
                 raise ValueError(
                     f"PipelineConfig.{name} must be {allowed}, got {type(value).__name__}"
                 )
-        for name in ("plan_check", "stop_check"):
+        for name in ("plan_check", "stop_check", "filter_speed_up_blocks"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(
                     f"PipelineConfig.{name} must be True or False, got {getattr(self, name)!r}"
@@ -214,6 +222,7 @@ class PipelineConfig:
             base,
             speed_up=max(base.speed_up, self.filter_speed_up),
             speed_gain=max(base.speed_gain, self.filter_speed_gain),
+            speed_up_blocks=self.filter_speed_up_blocks,
         )
 
     @classmethod

@@ -175,7 +175,8 @@ def hypothesis_intervals(
     """Return the reachability intervals under behaviour hypotheses (beyond the paper).
 
     A hypothesis (row) of agent i gets a *sure* collision point with agent j when every
-    hypothesis of j gives it one (the rear-end rule applied per pair of rows); it lies at the
+    blocking hypothesis of j (``rows.blocking``; all of them unless a model says otherwise)
+    gives it one (the rear-end rule applied per pair of rows); it lies at the
     furthest of those points along i's path (where j stops i at the latest). The row's area
     ends at its first sure point (ties: the earlier, then the smaller id), else at its free
     end. The agent's interval is its furthest-reaching row's: it is kept if any hypothesis
@@ -191,21 +192,24 @@ def hypothesis_intervals(
 
     Returns:
         ``(lo, hi, blocked_by, points)`` per agent: interval ends, the blocker whose sure
-        collision point ends the interval (None: the horizon), and the sure collision points
+        collision point ends the interval (where the furthest hypothesis runs free but another
+        one is cut, the blocker of the cut hypothesis that would have reached furthest: the
+        agent a shadow comes from; None: no hypothesis is cut), and the sure collision points
         of the furthest-reaching hypothesis, sorted along the path (``other`` an agent id).
     """
     index = {key: r for r, key in enumerate(rows.ids)}
     owner = rows.owner.tolist()
     free_end = rows.arclength(np.array([horizon]))[:, 0]
-    count = np.bincount(rows.owner, minlength=len(agents))
+    blocks = rows.blocking.tolist()
+    count = np.bincount(rows.owner[rows.blocking], minlength=len(agents))
     hits: list[dict[int, dict[int, CollisionPoint]]] = [{} for _ in owner]
     for encounter in encounters:
         ra, rb = index[encounter.a], index[encounter.b]
         point_a, point_b = encounter.points()
         follower = encounter.follower if rear_end == "follower" else None
-        if follower != encounter.b:
+        if follower != encounter.b and blocks[rb]:
             hits[ra].setdefault(owner[rb], {})[rb] = point_a
-        if follower != encounter.a:
+        if follower != encounter.a and blocks[ra]:
             hits[rb].setdefault(owner[ra], {})[ra] = point_b
     hi_row = free_end.copy()
     sure_points: list[list[CollisionPoint]] = []
@@ -230,4 +234,8 @@ def hypothesis_intervals(
         points[agent.id] = tuple(sure_points[best])
         if sure_points[best]:
             blocked_by[k] = sure_points[best][0].other
+        else:  # a free furthest row; name the blocker of the furthest-reaching cut row
+            cut = [int(r) for r in mine if sure_points[r]]
+            if cut:
+                blocked_by[k] = sure_points[max(cut, key=lambda r: free_end[r])][0].other
     return lo, hi, blocked_by, points

@@ -136,7 +136,9 @@ class ShadowingResult:
         collision_points: Every agent's collision points, sorted along its path (in scenes
             with many colliding pairs built on first access: the intervals come from arrays).
         blocked_by: Per agent, the id whose collision point ends its reachability area (None:
-            the area ends at the prediction horizon).
+            the area ends at the prediction horizon). With behaviour hypotheses, where the
+            furthest-reaching hypothesis runs free but another is cut: the blocker of the cut
+            hypothesis that would have reached furthest (the agent a shadow comes from).
         distances: Per other agent, the distance between its 2-D reachability area and the
             ego's [m] (shapely); filtered iff ``>= d_thr``. Where the areas' bands are far
             enough apart to prove this, the bands' distance. Measured on first access (the

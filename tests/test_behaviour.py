@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from rs_gym import Agent, ShadowingConfig, risk_shadowing, risk_shadowing_multipath
 from rs_gym.behaviour import BehaviourModel, Hypothesis, hypothesis_arclength
 from rs_gym.examples import grid_paths, random_scene, straight_path
+from rs_gym.multipath import risk_shadowing_hypotheses
 
 PATHS = grid_paths(blocks=1, spacing=60.0)
 PULL = BehaviourModel(pull_away=2.0, pull_away_speed=3.0)
@@ -219,3 +220,52 @@ def test_the_planner_brakes_for_a_car_that_may_pull_away_and_counts_it_once() ->
     plan = planner.plan(ego, [car], behaviour=PULL)
     assert plan.acceleration < 0.0
     assert plan.agent_ids == ("car",) and plan.agent_risk.shape == (len(plan.cost), 1)
+
+
+# -- a speed-up for reach only (BehaviourModel.speed_up_blocks) -------------------------------
+
+
+def _held_car() -> tuple[Agent, list[Agent]]:
+    """A car held up by a slow truck crossing its way; the ego waits beyond both."""
+    lane = straight_path((30.0, -40.0), (30.0, 100.0))
+    ego = Agent("ego", lane, s=30.0, speed=5.0)
+    car = Agent("car", straight_path((-60.0, 0.0), (120.0, 0.0)), s=30.0, speed=10.0)
+    truck = Agent(
+        "truck", straight_path((0.0, 20.0), (0.0, -200.0)), s=20.0, speed=2.0, length=12.0
+    )
+    return ego, [car, truck]
+
+
+def test_the_speed_up_rows_are_marked_reach_only() -> None:
+    model = BehaviourModel(speed_up=1.0, speed_gain=2.0, speed_up_blocks=False)
+    ego, others = _held_car()
+    rows = model.rows([ego, *others], fixed=1)
+    speed_up = rows.acceleration == 1.0
+    assert speed_up.sum() == 2  # the car's and the truck's
+    np.testing.assert_array_equal(rows.blocking, ~speed_up)
+    part = rows.restrict([0, 2])
+    np.testing.assert_array_equal(part.blocking, part.acceleration != 1.0)
+    assert BehaviourModel(speed_up=1.0).rows([ego, *others], fixed=1).blocks is None
+
+
+@pytest.mark.parametrize("hypotheses", [False, True])
+def test_a_reach_only_speed_up_keeps_the_blocker_s_shadow(hypotheses: bool) -> None:
+    """The truck may speed up out of the car's way: with its speed-up blocking too, it no
+    longer surely holds the car (kept); reach-only, its shadow stays (the car is filtered,
+    shadowed by the truck), in the one-path filter and the multi-path one alike."""
+    ego, others = _held_car()
+    found = {}
+    for blocks in (True, False):
+        model = BehaviourModel(speed_up=1.0, speed_gain=2.0, speed_up_blocks=blocks)
+        config = ShadowingConfig(behaviour=model)
+        if hypotheses:
+            found[blocks] = risk_shadowing_hypotheses(ego, others, config).filtered
+        else:
+            found[blocks] = risk_shadowing(ego, others, config).filtered
+    assert "car" not in found[True]
+    assert "car" in found[False]
+
+
+def test_speed_up_blocks_must_be_a_bool() -> None:
+    with pytest.raises(ValueError, match=r"BehaviourModel\.speed_up_blocks"):
+        BehaviourModel(speed_up_blocks=0)  # type: ignore[arg-type]

@@ -97,7 +97,7 @@ def test_stop_check_sees_an_agent_whose_blocker_leaves_before_the_horizon() -> N
         "truck", straight_path((0.0, 20.0), (0.0, -200.0)), s=20.0, speed=2.0, length=12.0
     )
     others = [van, car, truck]
-    config = PipelineConfig()  # the filter's opt-in speed-up would see the car (next test)
+    config = PipelineConfig()
     unchecked = dataclasses.replace(config, stop_check=False)
     paper = ShadowedPlanner(unchecked).decide(ego, others, v_max=10.0)
     assert paper.filtered == ("car", "truck")
@@ -112,10 +112,27 @@ def test_stop_check_sees_an_agent_whose_blocker_leaves_before_the_horizon() -> N
     assert checked.plan.acceleration < paper.plan.acceleration  # stops earlier
 
 
-def test_the_filter_s_speed_up_keeps_an_agent_whose_blocker_may_speed_away() -> None:
-    # The scene above: the truck (2 m/s) may speed up by 2 m/s at 1 m/s^2 under the filter's
-    # extra hypothesis, so it no longer surely blocks the car, which is kept without any
-    # stop check; the planner still predicts with the shared behaviour model.
+def test_the_filter_s_speed_up_keeps_a_slow_agent_that_may_reach_the_ego() -> None:
+    # A car at 3 m/s, 29 m before the ego's way: at constant speed it stops short of the
+    # ego's area within the horizon, speeding up by 2 m/s (1 m/s^2) it reaches it.
+    ego = Agent("ego", straight_path((0.0, -60.0), (0.0, 100.0)), s=20.0, speed=10.0)
+    car = Agent("car", straight_path((-60.0, 0.0), (120.0, 0.0)), s=29.0, speed=3.0)
+    config = dataclasses.replace(PipelineConfig(), plan_check=False, stop_check=False)
+    assert config.filter_speed_up == 1.0 and config.filter_speed_gain == 2.0
+    model = config.filter_behaviour
+    assert model.speed_up == 1.0 and model.speed_gain == 2.0 and not model.speed_up_blocks
+    assert config.behaviour.speed_up == 0.0  # the planner's model is unchanged
+    decision = ShadowedPlanner(config).decide(ego, [car], v_max=10.0)
+    assert decision.result.reason["car"] == "relevant" and decision.filtered == ()
+    off = dataclasses.replace(config, filter_speed_up=0.0)
+    assert off.filter_behaviour is off.behaviour
+    assert ShadowedPlanner(off).decide(ego, [car], v_max=10.0).filtered == ("car",)
+
+
+def test_a_blocker_s_speed_up_does_not_lift_its_shadow_unless_asked() -> None:
+    # The scene of the stop-check test: the slow truck (2 m/s) may speed up under the filter's
+    # hypothesis; by default that counts for the truck's own reach only, so it still holds up
+    # the car; with filter_speed_up_blocks it no longer surely does, and the car is kept.
     lane = straight_path((30.0, -40.0), (30.0, 100.0))
     ego = Agent("ego", lane, s=30.0, speed=5.0)
     van = Agent("van", lane, s=46.0, speed=0.0)
@@ -123,19 +140,13 @@ def test_the_filter_s_speed_up_keeps_an_agent_whose_blocker_may_speed_away() -> 
     truck = Agent(
         "truck", straight_path((0.0, 20.0), (0.0, -200.0)), s=20.0, speed=2.0, length=12.0
     )
-    assert PipelineConfig().filter_speed_up == 0.0  # opt-in
-    config = dataclasses.replace(PipelineConfig(), stop_check=False, filter_speed_up=1.0)
-    assert config.filter_behaviour.speed_up == 1.0 and config.filter_behaviour.speed_gain == 2.0
-    assert config.behaviour.speed_up == 0.0  # the planner's model is unchanged
-    decision = ShadowedPlanner(config).decide(ego, [van, car, truck], v_max=10.0)
-    assert "car" in decision.result.relevant and decision.checks == ()
-    assert decision.filtered == ("truck",)
-    off = dataclasses.replace(config, filter_speed_up=0.0)
-    assert off.filter_behaviour is off.behaviour
-    assert ShadowedPlanner(off).decide(ego, [van, car, truck], v_max=10.0).filtered == (
-        "car",
-        "truck",
-    )
+    config = dataclasses.replace(PipelineConfig(), stop_check=False)
+    shadowed = ShadowedPlanner(config).decide(ego, [van, car, truck], v_max=10.0)
+    assert shadowed.filtered == ("car", "truck")
+    assert shadowed.reasons["car"] == "shadowed" and shadowed.result.blocked_by["car"] == "truck"
+    lifted = dataclasses.replace(config, filter_speed_up_blocks=True)
+    kept = ShadowedPlanner(lifted).decide(ego, [van, car, truck], v_max=10.0)
+    assert kept.filtered == ("truck",) and kept.checks == ()
 
 
 @pytest.mark.parametrize(
@@ -145,6 +156,7 @@ def test_the_filter_s_speed_up_keeps_an_agent_whose_blocker_may_speed_away() -> 
         ({"filter_speed_up": float("nan")}, "PipelineConfig.filter_speed_up"),
         ({"filter_speed_gain": -2.0}, "PipelineConfig.filter_speed_gain"),
         ({"filter_speed_up": 1.0, "filter_speed_gain": 0.0}, "PipelineConfig.filter_speed_gain"),
+        ({"filter_speed_up_blocks": 1}, "PipelineConfig.filter_speed_up_blocks"),
     ],
 )
 def test_bad_filter_speed_up_raises_naming_the_field(kwargs: dict, match: str) -> None:
@@ -223,9 +235,15 @@ def test_the_behaviour_model_reaches_the_filter_and_the_planner() -> None:
     config = PipelineConfig(behaviour=model)
     ego, others = _queue(van_ahead=True)
     decision = ShadowedPlanner(config).decide(ego, others, v_max=8.0)
-    assert decision.result.config.behaviour == model
+    # the filter's: the pipeline's model plus its own speed-up (filter_speed_up)
+    assert decision.result.config.behaviour == config.filter_behaviour
+    assert config.filter_behaviour == dataclasses.replace(
+        model, speed_up=1.0, speed_gain=2.0, speed_up_blocks=False
+    )
     assert "car" in decision.plan.agent_ids
     assert decision.acceleration < 0.0  # the car may pull away into the ego's way
     # The filter's own behaviour is replaced by the pipeline's (one model for both).
-    other = PipelineConfig(filter=ShadowingConfig(behaviour=BehaviourModel(brake=1.0)))
+    other = PipelineConfig(
+        filter=ShadowingConfig(behaviour=BehaviourModel(brake=1.0)), filter_speed_up=0.0
+    )
     assert ShadowedPlanner(other).decide(ego, others).result.config.behaviour == other.behaviour
