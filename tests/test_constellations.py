@@ -60,9 +60,10 @@ def test_the_car_stays_shadowed_by_the_truck_until_the_ego_is_out_of_its_reach(
     scenario: str,
 ) -> None:
     # Measured (seed 0): shadowed by the truck until 4.3 s (truck_obstruction, crossing),
-    # 5.6 s (following), 5.4 s (turning); from then on out of reach (the ego has passed the
-    # car's way). The car is never relevant: the paper's "filtered out until around 5 s" is
-    # our "shadowed until 4.3 s, then out of reach".
+    # 7.3 s (following; 5.6 s before the filter's speed-up, whose hypothesis of the car the
+    # truck still holds up), 5.4 s (turning); from then on out of reach (the ego has passed
+    # the car's way). The car is never relevant: the paper's "filtered out until around 5 s"
+    # is our "shadowed until 4.3 s, then out of reach".
     timeline = _reasons(episode(scenario, SHADOWING), "car")
     shadowed_until = _first_change(timeline, ("shadowed", "truck"))
     assert shadowed_until >= 4.0
