@@ -24,6 +24,23 @@ How a vehicle becomes an :class:`rs_gym.Agent`:
 - **Speed**: ``max(vehicle.speed, 0)``. highway-env's bicycle model lets speeds go negative
   (a braking vehicle reverses); :class:`rs_gym.Agent` needs ``speed >= 0``, so a reversing
   vehicle is taken as standing.
+- **Acceleration** (:func:`applied_acceleration`): the longitudinal acceleration highway-env
+  applied in its latest simulation frame, ``vehicle.action["acceleration"]``. Every
+  highway-env vehicle keeps that dict (``Vehicle.__init__`` starts it at 0): ``IDMVehicle``
+  stores its IDM command clipped to ``±ACC_MAX`` (6 m/s^2), a ``ControlledVehicle`` /
+  ``MDPVehicle`` ego its speed controller's command ``KP_A * (target_speed - speed)``
+  (unclipped, e.g. 7.5 m/s^2 when ``intersection-v0``'s ego steps from 4.5 to 9 m/s), a
+  continuous-action ego the mapped action; ``Vehicle.step`` then overwrites it in place with
+  what it integrates (``clip_actions``: ``-speed`` for a crashed vehicle, the limits at
+  ``MAX_SPEED`` / ``MIN_SPEED``), so the value is the one that moved the vehicle. A vehicle
+  never stepped has 0 (``intersection-v0`` steps its traffic a few frames at reset, so there
+  it is set from the start). Missing (no ``action`` dict, no ``"acceleration"`` key, a value that is
+  not a number) or non-finite: 0, which :class:`rs_gym.Agent` reads as "unknown or steady".
+  Road objects: 0. It is used only by a behaviour model with ``keep_acceleration``
+  (:class:`rs_gym.behaviour.BehaviourModel`); :data:`STOCK_BEHAVIOUR` does not keep it, so the
+  default filter is unchanged by it (with ``keep_acceleration=True`` the audit found the same
+  filtered shares and false filters on ``intersection-v0``, ``roundabout-v0`` and ``merge-v0``:
+  ``docs/rl/stock.md``).
 - **Size and kind**: the vehicle's ``LENGTH`` and ``WIDTH``; kind ``"car"``, or ``"truck"``
   for vehicles longer than :data:`TRUCK_LENGTH`. Collidable static road objects (the
   ``Obstacle`` at the end of ``merge-v0``'s merging lane) become standing agents of kind
@@ -77,6 +94,7 @@ hypotheses (``highway-v0``, 50 vehicles, about 2.5 paths and 3 behaviours each: 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -102,6 +120,7 @@ __all__ = [
     "STOCK_CONFIG",
     "StockScene",
     "StockShadowingObservation",
+    "applied_acceleration",
     "check_observation",
     "wrap",
 ]
@@ -192,6 +211,35 @@ def _continues(before: AbstractLane, after: AbstractLane) -> bool:
 
 def _normal(heading: float) -> NDArray[np.float64]:
     return np.array([-math.sin(heading), math.cos(heading)])
+
+
+def applied_acceleration(vehicle: Any) -> float:
+    """Return the longitudinal acceleration highway-env applied to ``vehicle`` [m/s^2].
+
+    ``vehicle.action["acceleration"]`` (module docstring: what each vehicle class stores
+    there); 0 when the vehicle has no ``action`` mapping, the key is missing, or the value is
+    not a finite number.
+
+    Example:
+        >>> from highway_env.vehicle.kinematics import Vehicle
+        >>> vehicle = Vehicle(None, [0.0, 0.0], speed=5.0)
+        >>> applied_acceleration(vehicle)
+        0.0
+        >>> vehicle.action["acceleration"] = 2.5
+        >>> applied_acceleration(vehicle)
+        2.5
+        >>> vehicle.action["acceleration"] = float("nan")
+        >>> applied_acceleration(vehicle)
+        0.0
+    """
+    action = getattr(vehicle, "action", None)
+    if not isinstance(action, Mapping):
+        return 0.0
+    try:
+        value = float(action.get("acceleration", 0.0))
+    except (TypeError, ValueError):
+        return 0.0
+    return value if math.isfinite(value) else 0.0
 
 
 def check_observation(env: gym.Env) -> KinematicObservation:
@@ -379,12 +427,22 @@ class StockScene:
             s = float(path.project(np.asarray(obj.position, dtype=float)))
             kind = "truck" if length > TRUCK_LENGTH else "car"
             speed = max(float(obj.speed), 0.0)
+            acceleration = applied_acceleration(obj)
         else:
             xy = np.asarray(obj.position, dtype=float)
             u = np.array([math.cos(obj.heading), math.sin(obj.heading)])
             path = Path([xy - OBJECT_HALF_PATH * u, xy + OBJECT_HALF_PATH * u])
-            s, kind, speed = OBJECT_HALF_PATH, "obstacle", 0.0
-        return Agent(label, path, s=s, speed=speed, length=length, width=width, kind=kind)
+            s, kind, speed, acceleration = OBJECT_HALF_PATH, "obstacle", 0.0, 0.0
+        return Agent(
+            label,
+            path,
+            s=s,
+            speed=speed,
+            length=length,
+            width=width,
+            kind=kind,
+            acceleration=acceleration,
+        )
 
     def agents(self) -> tuple[Agent, list[Agent]]:
         """Return ``(ego, others)``: every vehicle and collidable object on the road.
@@ -462,6 +520,7 @@ class StockScene:
             length=agent.length,
             width=agent.width,
             kind=agent.kind,
+            acceleration=agent.acceleration,
         )
 
     def _hook(self, obs_type: KinematicObservation) -> None:

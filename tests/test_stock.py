@@ -387,3 +387,115 @@ def test_wrapper_with_ego_speed_hypotheses() -> None:
     assert set(info["filtered"]) <= set(plain_info["filtered"])  # never filters more
     with pytest.raises(ValueError, match="lane_changes"):
         wrap("intersection-v0", lane_changes=False, ego_behaviour=STOCK_BEHAVIOUR)
+
+
+# -- Agent.acceleration: highway-env's applied longitudinal acceleration --------------------
+
+
+def test_agents_carry_the_applied_acceleration() -> None:
+    """Ego (MDPVehicle), IDMVehicles and every hypothesis copy: vehicle.action['acceleration']."""
+    from highway_env.vehicle.behavior import IDMVehicle
+    from highway_env.vehicle.controller import MDPVehicle
+
+    env = make("intersection-v0")
+    env.reset(seed=0)
+    env.step(2)  # FASTER: the ego's speed controller accelerates
+    objects = env.scene.objects()
+    ego, others = env.scene.agents()
+    assert isinstance(objects[EGO_ID], MDPVehicle)
+    assert ego.acceleration == objects[EGO_ID].action["acceleration"]
+    assert all(isinstance(objects[a.id], IDMVehicle) for a in others)
+    for agent in others:
+        assert agent.acceleration == float(objects[agent.id].action["acceleration"])
+        assert np.isfinite(agent.acceleration)
+        assert abs(agent.acceleration) <= IDMVehicle.ACC_MAX + 1e-9  # IDM clips its command
+    assert any(a.acceleration != 0.0 for a in others)
+    _, hypotheses = env.scene.hypotheses()
+    by_id = {a.id: a.acceleration for a in others}
+    for options in hypotheses:
+        assert {o.acceleration for o in options} == {by_id[options[0].id]}
+
+
+def test_applied_acceleration_is_what_moved_the_vehicle() -> None:
+    """Vehicle.step integrates action['acceleration'] (after its clipping) into the speed."""
+    from highway_env.vehicle.kinematics import Vehicle
+
+    env = make("highway-v0")
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    plain = Vehicle(road, road.vehicles[1].position + np.array([0.0, 40.0]), speed=10.0)
+    road.vehicles.append(plain)
+    plain.act({"acceleration": 2.0, "steering": 0.0})
+    plain.step(0.1)
+    assert plain.speed == pytest.approx(10.2)
+    agent = next(a for a in env.scene.agents()[1] if a.id == env.scene.id_of(plain))
+    assert agent.acceleration == 2.0
+    plain.crashed = True
+    plain.step(0.1)  # highway-env brakes a crashed vehicle with -speed
+    agent = next(a for a in env.scene.agents()[1] if a.id == env.scene.id_of(plain))
+    assert agent.acceleration == pytest.approx(-10.2)
+
+
+@pytest.mark.parametrize(
+    "action",
+    [
+        None,
+        "IDLE",
+        {},
+        {"steering": 0.1},
+        {"acceleration": float("nan")},
+        {"acceleration": float("inf")},
+        {"acceleration": "fast"},
+        {"acceleration": None},
+    ],
+    ids=["none", "string", "empty", "no-key", "nan", "inf", "text", "null"],
+)
+def test_missing_or_non_finite_acceleration_is_zero(action: Any) -> None:
+    from envs.stock import applied_acceleration
+
+    class Bare:
+        pass
+
+    vehicle = Bare()
+    vehicle.action = action  # type: ignore[attr-defined]
+    assert applied_acceleration(vehicle) == 0.0
+    assert applied_acceleration(Bare()) == 0.0
+    env = make("intersection-v0")
+    env.reset(seed=0)
+    env.unwrapped.road.vehicles[1].action = action
+    _, others = env.scene.agents()  # Agent validation would raise on NaN/inf
+    assert all(np.isfinite(a.acceleration) for a in others)
+
+
+def test_stock_behaviour_ignores_the_acceleration() -> None:
+    """STOCK_BEHAVIOUR has no keep_acceleration: the default filter is unchanged by the field."""
+    import dataclasses
+
+    assert not STOCK_BEHAVIOUR.keep_acceleration
+    env = make("intersection-v0")
+    env.reset(seed=3)
+    for action in (2, 2, 0, 1):
+        env.step(action)
+        ego, others = env.scene.hypotheses()
+        zeroed = [tuple(dataclasses.replace(o, acceleration=0.0) for o in opts) for opts in others]
+        assert any(o.acceleration != 0.0 for opts in others for o in opts)
+        filled = risk_shadowing_hypotheses(ego, others, STOCK_CONFIG)
+        plain = risk_shadowing_hypotheses(ego, zeroed, STOCK_CONFIG)
+        assert filled.filtered == plain.filtered
+        assert filled.reason == plain.reason
+
+
+def test_kept_acceleration_uses_the_filled_field() -> None:
+    """With keep_acceleration an accelerating vehicle gets its observed acceleration."""
+    env = make("intersection-v0")
+    env.reset(seed=0)
+    env.step(1)
+    _, others = env.scene.agents()
+    model = BehaviourModel(keep_acceleration=True)
+    moving = [a for a in others if abs(a.acceleration) >= model.keep_min and a.speed > 0.0]
+    assert moving
+    for agent in moving:
+        if agent.acceleration > 0.0 and agent.speed >= model.keep_speed:
+            continue  # already at the kept acceleration's top speed
+        accelerations = [h.acceleration for h in model.hypotheses(agent)]
+        assert agent.acceleration in accelerations

@@ -321,6 +321,23 @@ MORE_BAD_INPUTS: dict[str, BadInput] = {
         "margin",
     ),
     "blank_without_shadowing": (["--blank", "out_of_reach"], {}, "needs --shadowing"),
+    "stock_scenario": (
+        ["--env", "intersection-v0", "--scenario", "crossing"],
+        {},
+        "--scenario: the stock env intersection-v0 has no scenarios",
+    ),
+    "stock_randomize": (["--env", "intersection-v0", "--randomize"], {}, "--randomize: the"),
+    "stock_blank": (
+        ["--env", "intersection-v0", "--shadowing", "--blank", "out_of_reach"],
+        {},
+        "--blank out_of_reach: a stock env's wrapper",
+    ),
+    "stock_unknown_id": (["--env", "intersection-v9"], {}, "stock highway-env id: intersection-v0"),
+    "stock_shadowing_config": (
+        ["--env", "intersection-v0", "--shadowing", "--shadowing-config", "margin=-1"],
+        {},
+        "margin",
+    ),
 }
 
 
@@ -546,3 +563,132 @@ def test_runs_from_before_the_blank_option_load_as_filtered(
     assert resume(run_dir, timesteps=128, progress_bar=False) == run_dir
     assert read_args(run_dir)["blank"] == "filtered"
     assert saved_timesteps(run_dir / "model.zip") == 128
+
+
+# -- stock highway-env envs (--env intersection-v0) -----------------------------------------
+
+
+STOCK = "intersection-v0"
+STOCK_TINY = ["n_steps=32", "batch_size=16", "n_epochs=1", "policy_kwargs={net_arch: [16]}"]
+
+
+def _train_stock(tmp_path: Path, capsys: pytest.CaptureFixture, *extra: str) -> Path:
+    argv = [
+        "--env",
+        STOCK,
+        "--runs-dir",
+        str(tmp_path),
+        "--timesteps",
+        "64",
+        "--eval-freq",
+        "32",
+        "--eval-episodes",
+        "1",
+        "--no-progress-bar",
+        "--hp",
+        *STOCK_TINY,
+        *extra,
+    ]
+    assert _train_module().main(argv) == 0
+    return Path(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("shadowing", [False, True], ids=["plain", "shadowing"])
+def test_train_on_a_stock_env(
+    tmp_path: Path, capsys: pytest.CaptureFixture, shadowing: bool
+) -> None:
+    from envs.stock import STOCK_CONFIG, StockShadowingObservation
+    from policies.sb3.env import StockInfo
+    from policies.sb3.run import load_policy, observation_config, wrap_for_run
+
+    run = _train_stock(tmp_path, capsys, *(["--shadowing"] if shadowing else []))
+    kind = "shadowing" if shadowing else "plain"
+    assert run.name.startswith(f"stock-{STOCK}__ppo__{kind}__0__")
+    args = read_args(run)
+    assert args["env"] == STOCK and args["scenarios"] == [] and args["env_config"] == {}
+    # the stock filter: STOCK_CONFIG's plain fields (its behaviour model is implied)
+    assert "behaviour" not in args["shadowing_config"]
+    assert args["shadowing_config"]["rear_end"] == STOCK_CONFIG.rear_end
+    evaluations = rows(run / "evaluations.csv")
+    assert [int(r["timesteps"]) for r in evaluations] == [0, 32, 64]
+    lines = next((run / "monitor").glob("*.monitor.csv")).read_text().splitlines()
+    assert lines[1] == "r,l,t,crashed,goal_reached"
+    # reload as evaluate.py does: the run's env config and wrapper
+    env = make_run_env(
+        STOCK, [], randomize=False, shadowing=False, env_config=observation_config(str(run))
+    )
+    assert is_wrapped(env, StockInfo)
+    env = wrap_for_run(env, str(run))
+    assert isinstance(env, StockShadowingObservation) == shadowing
+    if shadowing:
+        assert env.config == STOCK_CONFIG
+    model = load_policy(str(run), env)
+    obs, info = env.reset(seed=5)
+    action, _ = model.predict(obs, deterministic=True)
+    _, _, _, _, info = env.step(action)
+    assert {"time", "acceleration", "jerk", "goal_reached", "is_success"} <= set(info)
+    # resume keeps the stock env and its (empty) config
+    assert _train_module().main(["--resume", str(run), "--timesteps", "96"]) == 0
+    capsys.readouterr()
+    assert saved_timesteps(run / "model.zip") >= 96
+    assert read_args(run)["env_config"] == {}
+
+
+def test_stock_info_and_env_options() -> None:
+    import highway_env  # noqa: F401
+
+    from envs.stock import StockShadowingObservation, applied_acceleration
+    from policies.sb3.config import (
+        STOCK_ENV_IDS,
+        is_stock_env,
+        resolve_env_id,
+        stock_shadowing_config,
+    )
+    from policies.sb3.env import StockInfo, observation_config_of
+
+    assert resolve_env_id(STOCK) == STOCK and is_stock_env(STOCK)
+    assert all(is_stock_env(env_id) for env_id in STOCK_ENV_IDS)
+    assert observation_config_of(STOCK) == {}
+    assert observation_config_of("intersection") == {"observation_flatten": True}
+    assert resolve_scenarios(STOCK, []) == []
+    with pytest.raises(ValueError, match="has no scenarios"):
+        resolve_scenarios(STOCK, ["crossing"])
+    for bad in ({"scenarios": ["crossing"]}, {"randomize": True}, {"blank": "out_of_reach"}):
+        kwargs = {"scenarios": [], "randomize": False, "shadowing": True, **bad}
+        with pytest.raises(ValueError, match="the stock env intersection-v0 takes no"):
+            make_run_env(STOCK, **kwargs)
+    env = make_run_env(STOCK, [], randomize=False, shadowing=True)
+    assert isinstance(env, StockShadowingObservation)
+    _, info = env.reset(seed=0)
+    assert info["time"] == 0.0 and info["jerk"] == 0.0 and info["is_success"] is False
+    previous = info["acceleration"]
+    for action in (2, 0):
+        _, _, _, _, info = env.step(action)
+        ego = env.unwrapped.vehicle
+        assert info["acceleration"] == applied_acceleration(ego)
+        assert info["jerk"] == pytest.approx(info["acceleration"] - previous)  # 1 Hz policy
+        assert info["speed"] == ego.speed and info["goal_reached"] is False
+        previous = info["acceleration"]
+    with pytest.raises(ValueError, match="STOCK_BEHAVIOUR"):
+        stock_shadowing_config({"behaviour": {"brake": 1.0}})
+    assert isinstance(StockInfo(env.unwrapped).unwrapped, type(env.unwrapped))
+
+
+def test_stock_hyperparams_are_highway_envs_ppo_script() -> None:
+    params = load_hyperparams("ppo", STOCK)
+    assert params["gamma"] == 0.8 and params["learning_rate"] == 5e-4
+    assert params["n_steps"] == 768 and params["batch_size"] == 64 and params["n_epochs"] == 10
+    assert params["policy_kwargs"] == {"net_arch": {"pi": [256, 256], "vf": [256, 256]}}
+
+
+@pytest.mark.parametrize("env_id", ["intersection-v1", "intersection-v2", "highway-fast-v0"])
+def test_every_stock_id_builds_with_the_filter(env_id: str) -> None:
+    """The stock ids beyond tests/test_stock.py's: built, wrapped, stepped, rs-gym info keys."""
+    from envs.stock import StockShadowingObservation
+
+    env = make_run_env(env_id, [], randomize=False, shadowing=True)
+    assert isinstance(env, StockShadowingObservation)
+    obs, info = env.reset(seed=0)
+    assert obs in env.observation_space and info["agent_ids"][0] == "ego"
+    _, _, _, _, info = env.step(env.action_space.sample())
+    assert {"time", "acceleration", "jerk", "goal_reached", "is_success", "filtered"} <= set(info)

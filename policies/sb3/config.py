@@ -47,22 +47,39 @@ if TYPE_CHECKING:
 __all__ = [
     "ALGOS",
     "SHORT_NAMES",
+    "STOCK_ENV_IDS",
     "TrainArgs",
     "algorithm_kwargs",
     "check_device",
+    "check_stock_options",
     "default_hyperparams_file",
     "env_class",
     "hyperparams_keys",
+    "is_stock_env",
     "load_hyperparams",
     "parse_assignments",
     "read_yaml",
     "resolve_env_id",
     "resolve_scenarios",
     "scenario_key",
+    "stock_shadowing_config",
     "yaml_load",
 ]
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3}
+# Stock highway-env ids that train.py takes (`--env intersection-v0`): the single-agent envs
+# with a Kinematics observation that envs.stock wraps (README "Using risk shadowing with
+# highway-env"); they have no scenarios and no `randomize` (their traffic is drawn from the
+# reset seed), and `--shadowing` wraps them with envs.stock.wrap.
+STOCK_ENV_IDS = (
+    "intersection-v0",
+    "intersection-v1",
+    "intersection-v2",
+    "roundabout-v0",
+    "highway-v0",
+    "highway-fast-v0",
+    "merge-v0",
+)
 # Constructor arguments that the run sets itself (not hyperparameters).
 _RUN_SET = {"self", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model"}
 # Constructor arguments that take classes or objects (not plain YAML values).
@@ -202,7 +219,10 @@ class TrainArgs:
 
     Attributes:
         algo: Algorithm: ``ppo``, ``sac`` or ``td3``.
-        env: Short env name (``intersection``, ``following``, ``dense``) or a gymnasium id.
+        env: Short env name (``intersection``, ``following``, ``dense``), an rs-gym id, or
+            a stock highway-env id (``intersection-v0``, ...: :data:`STOCK_ENV_IDS`, with
+            the env's own default config; no ``--scenario`` or ``--randomize``;
+            ``--shadowing`` wraps it with :func:`envs.stock.wrap`).
         scenarios: Scenario names (on ``dense``: ego routes, straight/left/right); several
             (or ``all``) make a mixture drawn per episode; empty: the env's default scenario.
         randomize: Perturb the scenario's starts and speeds every episode.
@@ -281,18 +301,86 @@ class TrainArgs:
         return cls(**{k: v for k, v in values.items() if k in names})
 
 
+def is_stock_env(env_id: str) -> bool:
+    """Whether ``env_id`` is a stock highway-env id that train.py takes (:data:`STOCK_ENV_IDS`).
+
+    Example:
+        >>> is_stock_env("intersection-v0"), is_stock_env("rs_gym/intersection-v0")
+        (True, False)
+    """
+    return env_id in STOCK_ENV_IDS
+
+
 def resolve_env_id(env: str) -> str:
-    """Return the gymnasium id of a short env name or id.
+    """Return the gymnasium id of a short env name or id (rs-gym or stock highway-env).
 
     Raises:
-        ValueError: If the env is not an rs-gym env (the message lists the valid ones).
+        ValueError: If the env is neither an rs-gym env nor one of :data:`STOCK_ENV_IDS`
+            (the message lists the valid ones).
     """
     env_id = SHORT_NAMES.get(env, env)
-    if env_id not in ENV_IDS:
+    if env_id not in ENV_IDS and not is_stock_env(env_id):
         raise ValueError(
-            f"unknown env {env!r}; valid: {', '.join(SHORT_NAMES)} or {', '.join(ENV_IDS)}"
+            f"unknown env {env!r}; valid: {', '.join(SHORT_NAMES)}, {', '.join(ENV_IDS)}"
+            f" or a stock highway-env id: {', '.join(STOCK_ENV_IDS)}"
         )
     return env_id
+
+
+def stock_shadowing_config(overrides: Mapping[str, Any] | None = None) -> ShadowingConfig:
+    """Return the filter settings of a stock-env run: :data:`envs.stock.STOCK_CONFIG` + overrides.
+
+    A stock env is filtered as :func:`envs.stock.wrap` filters it by default: with the stock
+    behaviour model (:data:`envs.stock.STOCK_BEHAVIOUR`), which is not a plain value and is
+    therefore not overridable from the command line; the other fields are.
+
+    Args:
+        overrides: :class:`rs_gym.ShadowingConfig` fields (``--shadowing-config``); a
+            ``behaviour`` key of None (a saved run's complete config) is ignored.
+
+    Raises:
+        ValueError: On an unknown field, a bad value, or a ``behaviour`` other than None.
+    """
+    from envs.stock import STOCK_CONFIG
+
+    values = dict(overrides or {})
+    if values.pop("behaviour", None) is not None:
+        raise ValueError(
+            "--shadowing-config behaviour: a stock env's filter uses envs.stock.STOCK_BEHAVIOUR"
+            " (not settable from the command line)"
+        )
+    fields = [f.name for f in dataclasses.fields(ShadowingConfig) if f.name != "behaviour"]
+    for key in values:
+        if key not in fields:
+            raise ValueError(f"unknown ShadowingConfig field {key!r}; valid: {', '.join(fields)}")
+    return dataclasses.replace(STOCK_CONFIG, **values)
+
+
+def check_stock_options(args: TrainArgs) -> None:
+    """Reject the options a stock highway-env env does not have (``args.env`` resolved).
+
+    Raises:
+        ValueError: On ``--scenario``, ``--randomize`` or ``--blank out_of_reach`` with a
+            stock env, or bad ``--shadowing-config`` fields (:func:`stock_shadowing_config`).
+    """
+    if not is_stock_env(args.env):
+        return
+    if args.scenarios:
+        raise ValueError(
+            f"--scenario: the stock env {args.env} has no scenarios (its traffic comes from the"
+            " reset seed); leave --scenario out"
+        )
+    if args.randomize:
+        raise ValueError(
+            f"--randomize: the stock env {args.env} draws its traffic from the reset seed"
+            " already; leave --randomize out"
+        )
+    if args.blank != "filtered":
+        raise ValueError(
+            f"--blank {args.blank}: a stock env's wrapper (envs.stock.wrap) blanks every"
+            " filtered vehicle; only --blank filtered applies"
+        )
+    stock_shadowing_config(args.shadowing_config)
 
 
 def env_class(env_id: str) -> type[RouteEnv]:
@@ -304,6 +392,8 @@ def env_class(env_id: str) -> type[RouteEnv]:
 
 def resolve_scenarios(env_id: str, names: Sequence[str]) -> list[str]:
     """Check scenario names (``all`` = the paper's; none = the env's default scenario).
+
+    A stock highway-env env (:func:`is_stock_env`) has none: it returns ``[]``.
 
     A scenario name is the value of the env's :func:`scenario_key`: for the dense
     intersection (``rs_gym/intersection-dense-v0``) an ego route, ``straight``, ``left`` or
@@ -318,6 +408,12 @@ def resolve_scenarios(env_id: str, names: Sequence[str]) -> list[str]:
         ValueError: On an unknown name (the message lists the valid ones), or scenarios whose
             observation shapes differ (they cannot share one policy).
     """
+    if is_stock_env(env_id):
+        if names:
+            raise ValueError(
+                f"--scenario: the stock env {env_id} has no scenarios; leave --scenario out"
+            )
+        return []
     cls = env_class(env_id)
     valid = dict(cls.SCENARIOS)
     if not names:
@@ -627,9 +723,10 @@ def load_hyperparams(
     default = sections["default"]
     policy = default.get("policy", "MlpPolicy") if isinstance(default, Mapping) else None
     for name, section in sections.items():
-        if name != "default" and name not in ENV_IDS:
+        if name != "default" and name not in ENV_IDS and not is_stock_env(name):
             raise ValueError(
-                f"{path}: unknown section {name!r}; valid: default, {', '.join(ENV_IDS)}"
+                f"{path}: unknown section {name!r}; valid: default, {', '.join(ENV_IDS)},"
+                f" {', '.join(STOCK_ENV_IDS)}"
             )
         if not isinstance(section, Mapping):
             raise ValueError(f"{path}: section {name!r} must be a mapping, got {section!r}")

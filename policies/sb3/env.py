@@ -20,7 +20,8 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv
 
 import rs_gym  # noqa: F401  (registers the environments)
-from policies.sb3.config import scenario_key
+from envs.stock import applied_acceleration, wrap
+from policies.sb3.config import is_stock_env, scenario_key, stock_shadowing_config
 from rs_gym.config import ShadowingConfig
 from rs_gym.registration import make
 from rs_gym.wrappers import BlankMode, RiskShadowingObservation
@@ -29,14 +30,18 @@ __all__ = [
     "MONITOR_KEYWORDS",
     "OBSERVATION_CONFIG",
     "ScenarioMixture",
+    "StockInfo",
     "SuccessInfo",
     "env_factory",
     "make_run_env",
     "make_run_vec_env",
+    "observation_config_of",
 ]
 
 # Env config that a policy's observations depend on: training and evaluation must agree.
 OBSERVATION_CONFIG: dict[str, Any] = {"observation_flatten": True}
+# A stock highway-env env keeps its own config (highway-env's baseline configuration).
+STOCK_OBSERVATION_CONFIG: dict[str, Any] = {}
 # info keys written to the Monitor CSVs at the end of every episode.
 MONITOR_KEYWORDS = ("crashed", "goal_reached")
 # Second word of the mixture's seed sequence: a stream apart from the env's np_random.
@@ -132,6 +137,77 @@ class SuccessInfo(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return obs, reward, terminated, truncated, {**info, "is_success": success}
 
 
+def observation_config_of(env_id: str) -> dict[str, Any]:
+    """Return the env config of a new run's envs: :data:`OBSERVATION_CONFIG` for rs-gym envs.
+
+    A stock highway-env env (:func:`policies.sb3.config.is_stock_env`) keeps its default
+    config, highway-env's own (:data:`STOCK_OBSERVATION_CONFIG`, empty): its ``Kinematics``
+    observation is a ``(vehicles_count, features)`` Box that SB3's MLP policies flatten.
+    """
+    return dict(STOCK_OBSERVATION_CONFIG if is_stock_env(env_id) else OBSERVATION_CONFIG)
+
+
+class StockInfo(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Add the ``info`` keys of the rs-gym envs to a stock highway-env env's ``info``.
+
+    A run's Monitor CSVs and periodic evaluations read ``time``, ``speed``, ``acceleration``,
+    ``jerk``, ``crashed`` and ``goal_reached`` (as :mod:`envs.base` reports them); highway-env
+    reports ``speed`` and ``crashed`` only. Added, for the observer (first controlled) vehicle:
+
+    - ``time``: the env's clock [s] (``env.unwrapped.time``, one policy period a step);
+    - ``acceleration``: its applied longitudinal acceleration
+      (:func:`envs.stock.applied_acceleration`: highway-env's last simulation frame) [m/s^2];
+    - ``jerk``: the change of that acceleration over the step divided by the policy period
+      (``1 / policy_frequency``; 0 at reset) [m/s^3], coarse at highway-env's 1 Hz policies;
+    - ``goal_reached``: the env's own arrival test, ``env.unwrapped.has_arrived(vehicle)``
+      (``intersection-v*``: 25 m into its exit lane, the ``arrived_reward`` term), False for
+      envs without one (``highway-v0``, ``merge-v0``, ``roundabout-v0``).
+
+    Example:
+        >>> import highway_env  # noqa: F401
+        >>> from rs_gym.registration import make
+        >>> env = StockInfo(make("intersection-v0"))
+        >>> _, info = env.reset(seed=0)
+        >>> info["time"], info["jerk"], info["goal_reached"]
+        (0.0, 0.0, False)
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+        self._acceleration = 0.0
+
+    def _extend(self, info: dict[str, Any], reset: bool) -> dict[str, Any]:
+        base: Any = self.env.unwrapped
+        vehicle = base.vehicle
+        acceleration = applied_acceleration(vehicle)
+        period = 1.0 / float(base.config["policy_frequency"])
+        jerk = 0.0 if reset else (acceleration - self._acceleration) / period
+        self._acceleration = acceleration
+        arrived = getattr(base, "has_arrived", None)
+        return {
+            **info,
+            "time": float(base.time),
+            "speed": float(vehicle.speed),
+            "acceleration": acceleration,
+            "jerk": jerk,
+            "crashed": bool(vehicle.crashed),
+            "goal_reached": bool(arrived(vehicle)) if callable(arrived) else False,
+        }
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Reset the env; ``info`` gets the rs-gym keys (``jerk`` 0)."""
+        obs, info = self.env.reset(seed=seed, options=options)
+        return obs, self._extend(info, reset=True)
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        """Step the env; ``info`` gets the rs-gym keys."""
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated, truncated, self._extend(info, reset=False)
+
+
 def make_run_env(
     env_id: str,
     scenarios: Sequence[str],
@@ -162,12 +238,31 @@ def make_run_env(
         blank: With ``shadowing``, the wrapper's ``blank`` mode: ``"filtered"`` (every
             filtered agent's row) or ``"out_of_reach"`` (reach-only: shadowed agents stay).
 
+    A stock highway-env id (:data:`policies.sb3.config.STOCK_ENV_IDS`) is built with
+    ``env_config`` alone (default: its own config), gets the rs-gym ``info`` keys
+    (:class:`StockInfo`) and, with ``shadowing``, :func:`envs.stock.wrap` with
+    :func:`policies.sb3.config.stock_shadowing_config`; it takes no scenarios, no
+    ``randomize`` and only ``blank="filtered"``.
+
     Returns:
         The environment, its ``info`` with ``is_success`` (:class:`SuccessInfo`).
+
+    Raises:
+        ValueError: On scenarios, ``randomize`` or ``blank="out_of_reach"`` with a stock env.
     """
     if ignore_signals:
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, signal.SIG_IGN)
+    if is_stock_env(env_id):
+        return _make_stock_env(
+            env_id,
+            scenarios,
+            randomize=randomize,
+            shadowing=shadowing,
+            shadowing_config=shadowing_config,
+            env_config=env_config,
+            blank=blank,
+        )
     config = {
         **(OBSERVATION_CONFIG if env_config is None else env_config),
         scenario_key(env_id): scenarios[0],
@@ -179,6 +274,30 @@ def make_run_env(
     if shadowing:
         filter_config = ShadowingConfig(**(shadowing_config or {}))
         env = RiskShadowingObservation(env, filter_config, blank=blank)
+    return env
+
+
+def _make_stock_env(
+    env_id: str,
+    scenarios: Sequence[str],
+    *,
+    randomize: bool,
+    shadowing: bool,
+    shadowing_config: Mapping[str, Any] | None,
+    env_config: Mapping[str, Any] | None,
+    blank: BlankMode,
+) -> gym.Env:
+    """Build a stock highway-env env as a run trains on it (see :func:`make_run_env`)."""
+    if scenarios or randomize or blank != "filtered":
+        given = "scenarios" if scenarios else "randomize" if randomize else f"blank={blank!r}"
+        raise ValueError(
+            f"the stock env {env_id} takes no {given}: its traffic comes from the reset seed and"
+            " envs.stock.wrap blanks every filtered vehicle"
+        )
+    config = dict(STOCK_OBSERVATION_CONFIG if env_config is None else env_config)
+    env: gym.Env = SuccessInfo(StockInfo(make(env_id, config=config)))
+    if shadowing:
+        env = wrap(env, stock_shadowing_config(shadowing_config))
     return env
 
 

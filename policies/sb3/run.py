@@ -16,7 +16,8 @@ from typing import Any, cast
 
 import gymnasium as gym
 
-from policies.sb3.config import ALGOS
+from envs.stock import wrap
+from policies.sb3.config import ALGOS, is_stock_env, stock_shadowing_config
 from policies.sb3.env import OBSERVATION_CONFIG
 from policies.sb3.training import latest_model, read_args, saved_timesteps
 from rs_gym.config import ShadowingConfig
@@ -43,13 +44,17 @@ def wrap_for_run(env: gym.Env, run_dir: str) -> gym.Env:
     A run trained with ``--shadowing`` gets :class:`rs_gym.wrappers.RiskShadowingObservation`
     with the run's saved :class:`rs_gym.ShadowingConfig` and ``blank`` mode (``filtered``
     where ``args.yml`` has none: runs from before the option); the scenario mixture is not
-    applied (the evaluation chooses the scenario).
+    applied (the evaluation chooses the scenario). A stock highway-env run
+    (:func:`policies.sb3.config.is_stock_env`) gets :func:`envs.stock.wrap` with the run's
+    filter fields (:func:`policies.sb3.config.stock_shadowing_config`).
 
     Raises:
         FileNotFoundError: If ``run_dir`` is not a run folder.
         ValueError: If the run's ``blank`` mode is unknown.
     """
     args = read_args(run_dir)
+    if args.get("shadowing") and is_stock_env(str(args.get("env"))):
+        return wrap(env, stock_shadowing_config(args.get("shadowing_config", {})))
     if args.get("shadowing"):
         blank = args.get("blank", "filtered")
         if blank not in BLANK_MODES:

@@ -76,6 +76,7 @@ import yaml
 from policies.sb3.config import (
     TrainArgs,
     env_class,
+    is_stock_env,
     load_hyperparams,
     read_yaml,
     resolve_env_id,
@@ -305,6 +306,11 @@ def load_sweep(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
         try:
             args = _train_args(variant)
             env_id = resolve_env_id(args.env)
+            if is_stock_env(env_id):
+                raise ValueError(
+                    f"env {env_id}: a sweep evaluates on the rs-gym envs' scenarios; train a"
+                    " stock highway-env env with train.py (without --sweep)"
+                )
             resolve_scenarios(env_id, args.scenarios)
             load_hyperparams(args.algo, env_id, args.hyperparams_file, args.hp)
         except (ValueError, TypeError) as exc:

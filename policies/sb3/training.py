@@ -69,12 +69,15 @@ from policies.sb3.config import (
     TrainArgs,
     algorithm_kwargs,
     check_device,
+    check_stock_options,
+    is_stock_env,
     load_hyperparams,
     read_yaml,
     resolve_env_id,
     resolve_scenarios,
+    stock_shadowing_config,
 )
-from policies.sb3.env import OBSERVATION_CONFIG, make_run_vec_env
+from policies.sb3.env import OBSERVATION_CONFIG, make_run_vec_env, observation_config_of
 from policies.sb3.stopping import StopRequest, TrainingInterrupted
 from rs_gym.config import ShadowingConfig
 from rs_gym.wrappers import BlankMode
@@ -131,9 +134,16 @@ def run_kind(args: TrainArgs | Mapping[str, Any]) -> str:
 
 
 def run_name(args: TrainArgs, now: datetime | None = None) -> str:
-    """Return ``<env>__<algo>__<plain|shadowing|reach>__<seed>__<UTC time>``."""
+    """Return ``<env>__<algo>__<plain|shadowing|reach>__<seed>__<UTC time>``.
+
+    ``<env>`` is the id without its namespace (``rs_gym/intersection-v0``:
+    ``intersection-v0``); a stock highway-env id gets a ``stock-`` prefix
+    (``stock-intersection-v0``), so the two intersections' runs do not share names.
+    """
     now = now or datetime.now(timezone.utc)
     env = args.env.split("/")[-1]
+    if is_stock_env(args.env):
+        env = f"stock-{env}"
     kind = run_kind(args)
     return f"{env}__{args.algo}__{kind}__{args.seed}__{now:%Y%m%d-%H%M%S}"
 
@@ -356,7 +366,10 @@ def train(args: TrainArgs, stop: StopRequest | None = None) -> Path:
     """Train a new run and return its folder.
 
     Everything is validated (env, scenarios, hyperparameters, device, the model itself)
-    before the run folder is created.
+    before the run folder is created. A stock highway-env id (``intersection-v0``, ...)
+    trains on the env's own config; its ``args.yml`` holds the filter's fields without
+    ``behaviour`` (always :data:`envs.stock.STOCK_BEHAVIOUR`, see
+    :func:`policies.sb3.config.stock_shadowing_config`).
 
     Args:
         args: The run's arguments (``env`` and ``scenarios`` are resolved here).
@@ -367,18 +380,25 @@ def train(args: TrainArgs, stop: StopRequest | None = None) -> Path:
 
     Raises:
         ValueError: On an unknown env, scenario, algorithm, device or a bad hyperparameter
-            (the message names it), or a ``runs_dir`` where no folder can be created.
+            (the message names it), an option a stock env does not have
+            (:func:`policies.sb3.config.check_stock_options`), or a ``runs_dir`` where no
+            folder can be created.
         FileNotFoundError: If the hyperparameters file does not exist.
         TrainingInterrupted: If ``stop`` was set (a checkpoint holds the model).
     """
     stop = stop or StopRequest()
     torch.set_num_threads(args.torch_threads)
     args.env = resolve_env_id(args.env)
+    check_stock_options(args)
     args.scenarios = resolve_scenarios(args.env, args.scenarios)
-    args.shadowing_config = vars(ShadowingConfig(**args.shadowing_config))
+    if is_stock_env(args.env):  # envs.stock.STOCK_CONFIG: its behaviour model is no plain value
+        config = vars(stock_shadowing_config(args.shadowing_config))
+        args.shadowing_config = {k: v for k, v in config.items() if k != "behaviour"}
+    else:
+        args.shadowing_config = vars(ShadowingConfig(**args.shadowing_config))
     check_device(args.device)
     hyperparams = load_hyperparams(args.algo, args.env, args.hyperparams_file, args.hp)
-    env_config = dict(OBSERVATION_CONFIG)
+    env_config = observation_config_of(args.env)
     # in-process envs without Monitor files: nothing is written before the model validates
     check_env = _vec_env(args, env_config, n_envs=args.n_envs, seed=args.seed, subprocesses=False)
     model = _build_model(args, hyperparams, check_env)

@@ -28,3 +28,17 @@ rs_gym/intersection-v0:
 rs_gym/following-v0:
   n_steps: 1024
   gamma: 0.995
+
+# Stock highway-env intersection (`train.py --env intersection-v0`, the env's own default
+# config: 1 Hz decisions, 13 s episodes). highway-env ships no PPO settings for it (its
+# intersection baseline is DQN with social attention, rl-agents); these are those of its one
+# SB3 PPO script, scripts/sb3_highway_ppo.py (highway-fast-v0: 6 envs x n_steps 128 = 768
+# transitions a rollout, batch 64, 10 epochs, lr 5e-4, gamma 0.8, pi/vf [256, 256]), with
+# n_steps 768 so that one env collects the same rollout. docs/rl/stock.md.
+intersection-v0:
+  n_steps: 768
+  batch_size: 64
+  n_epochs: 10
+  learning_rate: 5.0e-4
+  gamma: 0.8
+  policy_kwargs: {net_arch: {pi: [256, 256], vf: [256, 256]}}
