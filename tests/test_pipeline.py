@@ -84,11 +84,9 @@ def test_plan_check_adds_agents_the_plan_would_meet() -> None:
     assert checked.plan.agent_ids == ("car",)
 
 
-def test_stop_check_sees_an_agent_whose_blocker_leaves_before_the_horizon() -> None:
-    # The ego must stop behind a van standing just beyond a road; on that road a car is held
-    # up by a slow truck crossing ahead of it, which leaves the car's way in about 4 s. The
-    # paper's filter ends the car's area at the truck; the stop check sees that the stopped
-    # ego will still stand in the car's way when the truck has gone.
+def _van_car_truck() -> tuple[Agent, list[Agent]]:
+    """The ego must stop behind a van standing just beyond a road; on that road a car is held
+    up by a slow truck (2 m/s) crossing ahead of it, which leaves the car's way in about 4 s."""
     lane = straight_path((30.0, -40.0), (30.0, 100.0))
     ego = Agent("ego", lane, s=30.0, speed=5.0)
     van = Agent("van", lane, s=46.0, speed=0.0)
@@ -96,7 +94,13 @@ def test_stop_check_sees_an_agent_whose_blocker_leaves_before_the_horizon() -> N
     truck = Agent(
         "truck", straight_path((0.0, 20.0), (0.0, -200.0)), s=20.0, speed=2.0, length=12.0
     )
-    others = [van, car, truck]
+    return ego, [van, car, truck]
+
+
+def test_stop_check_sees_an_agent_whose_blocker_leaves_before_the_horizon() -> None:
+    # The paper's filter ends the car's area at the truck; the stop check sees that the
+    # stopped ego will still stand in the car's way when the truck has gone.
+    ego, others = _van_car_truck()
     config = PipelineConfig()
     unchecked = dataclasses.replace(config, stop_check=False)
     paper = ShadowedPlanner(unchecked).decide(ego, others, v_max=10.0)
@@ -133,19 +137,13 @@ def test_a_blocker_s_speed_up_does_not_lift_its_shadow_unless_asked() -> None:
     # The scene of the stop-check test: the slow truck (2 m/s) may speed up under the filter's
     # hypothesis; by default that counts for the truck's own reach only, so it still holds up
     # the car; with filter_speed_up_blocks it no longer surely does, and the car is kept.
-    lane = straight_path((30.0, -40.0), (30.0, 100.0))
-    ego = Agent("ego", lane, s=30.0, speed=5.0)
-    van = Agent("van", lane, s=46.0, speed=0.0)
-    car = Agent("car", straight_path((-60.0, 0.0), (120.0, 0.0)), s=30.0, speed=10.0)
-    truck = Agent(
-        "truck", straight_path((0.0, 20.0), (0.0, -200.0)), s=20.0, speed=2.0, length=12.0
-    )
+    ego, others = _van_car_truck()
     config = dataclasses.replace(PipelineConfig(), stop_check=False)
-    shadowed = ShadowedPlanner(config).decide(ego, [van, car, truck], v_max=10.0)
+    shadowed = ShadowedPlanner(config).decide(ego, others, v_max=10.0)
     assert shadowed.filtered == ("car", "truck")
     assert shadowed.reasons["car"] == "shadowed" and shadowed.result.blocked_by["car"] == "truck"
     lifted = dataclasses.replace(config, filter_speed_up_blocks=True)
-    kept = ShadowedPlanner(lifted).decide(ego, [van, car, truck], v_max=10.0)
+    kept = ShadowedPlanner(lifted).decide(ego, others, v_max=10.0)
     assert kept.filtered == ("truck",) and kept.checks == ()
 
 
