@@ -206,6 +206,7 @@ class _Scene:
     encounters: list[Encounter]
     row_index: dict[str, int]  # row id -> row
     count: NDArray[np.intp]  # (agents,) blocking rows per agent
+    blocks: list[bool]  # (rows,) whether each row counts as a blocker (rows.blocking)
     owner_first: NDArray[np.intp]  # (agents,) index of every agent's first path hypothesis
 
 
@@ -243,7 +244,7 @@ def _row_ends(
     index = scene.row_index
     agent = scene.agent_of_row
     hits: dict[int, dict[int, dict[int, float]]] = {}
-    blocks = scene.rows.blocking.tolist()
+    blocks = scene.blocks
     for e in encounters:
         ra, rb = index[e.a], index[e.b]
         follower = e.follower if rear_end == "follower" else None
@@ -353,6 +354,7 @@ def risk_shadowing_hypotheses(
         row_agents, config, arclength=rows.arclength(config.times), groups=agent_of_row
     )
     starts = np.searchsorted(owner, np.arange(len(first) + 1))
+    blocking = rows.blocking
     scene = _Scene(
         paths,
         owner,
@@ -360,7 +362,8 @@ def risk_shadowing_hypotheses(
         agent_of_row,
         found,
         row_index={key: r for r, key in enumerate(rows.ids)},
-        count=np.bincount(agent_of_row[rows.blocking], minlength=len(first)),
+        count=np.bincount(agent_of_row[blocking], minlength=len(first)),
+        blocks=blocking.tolist(),
         owner_first=starts[:-1],
     )
     lo = np.array([a.s for a in paths], dtype=float)

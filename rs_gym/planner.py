@@ -803,7 +803,9 @@ def _gaps(
     pieces = None
     if cfg.stretch_along_path:
         pieces = _path_pieces(others, arc, direction, stretch[0], bare[0], cfg)
-    radius = 0.5 * np.hypot(length, width) if pieces is None else pieces.radius[None]
+    radius = 0.5 * np.hypot(length, width)  # the one straight rectangle's circle
+    if pieces is not None:
+        radius = np.where(pieces.bent[None], pieces.radius[None], radius)
     gap = centre - (0.5 * math.hypot(ego.length, ego.width) + radius)
     cutoff = cfg.d_min + _RATE_EXPONENT / cfg.collision_beta if cfg.collision_beta > 0 else np.inf
     c, n, k = np.nonzero(gap < cutoff)
@@ -877,8 +879,8 @@ class _Pieces:
         bent: ``(N, K)``: whether the path turns within the stretched footprint (some piece
             heads otherwise than the centre); only these need the pieces, elsewhere the one
             straight rectangle is the same footprint.
-        radius: ``(N, K)`` [m]: a circle about the predicted centre that holds the footprint
-            (every piece where it is bent, the one rectangle elsewhere).
+        radius: ``(N, K)`` [m]: a circle about the predicted centre that holds every piece
+            (used where the footprint is bent).
         width: ``(N,)`` [m]: the agents' widths.
     """
 
@@ -923,8 +925,7 @@ def _path_pieces(
     bent = (count > 1) & np.any(ahead < 1.0 - 1e-12, axis=-1)
     # every piece centre lies within (u - part/2) of the centre, along the path or closer
     widths = np.array([a.width for a in others])
-    union = 0.5 * (stretch - part) + 0.5 * np.hypot(bare + part, widths[:, None])
-    radius = np.where(bent, union, 0.5 * np.hypot(bare + stretch, widths[:, None]))
+    radius = 0.5 * (stretch - part) + 0.5 * np.hypot(bare + part, widths[:, None])
     return _Pieces(xy, direction, bare + part, bent, radius, widths)
 
 

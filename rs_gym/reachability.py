@@ -200,8 +200,9 @@ def hypothesis_intervals(
     index = {key: r for r, key in enumerate(rows.ids)}
     owner = rows.owner.tolist()
     free_end = rows.arclength(np.array([horizon]))[:, 0]
-    blocks = rows.blocking.tolist()
-    count = np.bincount(rows.owner[rows.blocking], minlength=len(agents))
+    blocking = rows.blocking
+    blocks = blocking.tolist()
+    count = np.bincount(rows.owner[blocking], minlength=len(agents))
     hits: list[dict[int, dict[int, CollisionPoint]]] = [{} for _ in owner]
     for encounter in encounters:
         ra, rb = index[encounter.a], index[encounter.b]
