@@ -8,7 +8,10 @@ acceleration interval and samples it at its ends, as constant-acceleration *hypo
 may brake and may speed up; an agent that accelerates or brakes now may keep doing so
 (``keep_acceleration``: its observed :attr:`rs_gym.Agent.acceleration`, the one hypothesis
 taken from what the agent shows rather than from a fixed interval). Speeds stay in
-``[0, cap]``.
+``[0, cap]``. Two hypotheses count for the agent's own reach only, never against its shadow
+over others: the speed-up with ``speed_up_blocks=False``, and ``free_pull_away``, the
+pull-away of a standing agent that ``queued_only`` keeps standing (the default filter's, in
+:class:`rs_gym.pipeline.PipelineConfig`).
 
 How the method uses them (polynomial in the number of agents: no joint hypotheses are
 enumerated; with K hypotheses per agent the closest encounters are K^2 times as many):
@@ -167,6 +170,14 @@ class BehaviourModel:
         keep_speed: The speed at which a kept positive acceleration ends [m/s] (an agent
             already faster keeps its speed).
         keep_min: Smaller accelerations count as steady driving [m/s^2].
+        free_pull_away: A standing agent that may not pull away under ``pull_away`` (with
+            ``queued_only``: one with a free way ahead, e.g. a car waiting at its hold line for
+            a gap) may pull away at this acceleration [m/s^2] up to ``pull_away_speed``, for
+            its own reach only: it never counts as a blocker under this hypothesis (its
+            shadow over others is judged on its other hypotheses). 0 (default): it stands.
+            Meant for the filter alone (:attr:`rs_gym.pipeline.PipelineConfig.filter_pull_away`):
+            the filter must not drop a waiting car that may start into the ego, the planner
+            must not wait for every car that might.
         speed_up_blocks: Whether the filter also judges an agent as a *blocker* under its
             ``speed_up`` hypothesis (True, default: a blocker shadows only if it surely
             blocks, its speed-up included). False: the speed-up counts for the agent's own
@@ -192,6 +203,7 @@ class BehaviourModel:
     keep_acceleration: bool = False
     keep_speed: float = 12.0
     keep_min: float = 0.2
+    free_pull_away: float = 0.0
     speed_up_blocks: bool = True
 
     def __post_init__(self) -> None:
@@ -205,6 +217,7 @@ class BehaviourModel:
             "queue_gap",
             "keep_speed",
             "keep_min",
+            "free_pull_away",
         ):
             value = check_non_negative(f"BehaviourModel.{name}", getattr(self, name))
             object.__setattr__(self, name, value)
@@ -213,10 +226,12 @@ class BehaviourModel:
                 raise ValueError(
                     f"BehaviourModel.{name} must be True or False, got {getattr(self, name)!r}"
                 )
-        if self.pull_away > 0 and self.pull_away_speed <= self.stopped:
+        if (self.pull_away > 0 or self.free_pull_away > 0) and (
+            self.pull_away_speed <= self.stopped
+        ):
             raise ValueError(
                 f"BehaviourModel.pull_away_speed ({self.pull_away_speed}) must exceed stopped"
-                f" ({self.stopped}) when pull_away is set"
+                f" ({self.stopped}) when pull_away or free_pull_away is set"
             )
         if self.speed_up > 0 and self.speed_gain == 0:
             raise ValueError("BehaviourModel.speed_gain must be > 0 when speed_up is set")
@@ -229,6 +244,7 @@ class BehaviourModel:
             and self.brake == 0
             and self.speed_up == 0
             and not self.keep_acceleration
+            and self.free_pull_away == 0
         )
 
     def hypotheses(self, agent: Agent, *, queued: bool = True) -> tuple[Hypothesis, ...]:
@@ -246,8 +262,11 @@ class BehaviourModel:
             elif a < 0.0 and agent.speed > 0.0:
                 found.append(Hypothesis(a, 0.0))
         if agent.speed < self.stopped:
+            top = max(self.pull_away_speed, agent.speed)
             if self.pull_away > 0 and (queued or not self.queued_only):
-                found.append(Hypothesis(self.pull_away, max(self.pull_away_speed, agent.speed)))
+                found.append(Hypothesis(self.pull_away, top))
+            elif self.free_pull_away > 0:
+                found.append(Hypothesis(self.free_pull_away, top, False))
             return tuple(found)
         if self.brake > 0:
             found.append(Hypothesis(-self.brake, 0.0))

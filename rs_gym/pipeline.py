@@ -14,7 +14,8 @@ is a field of :class:`PipelineConfig`; two presets name the systems that are com
   speed_margin``, ``return_deceleration``, ``followers_yield``), a behaviour model in which
   queued agents may pull away and every agent may keep its observed acceleration
   (``behaviour``, :mod:`rs_gym.behaviour`), a filter that also lets moving agents speed up
-  (``filter_speed_up``), and the plan and stop checks (``plan_check``, ``stop_check``).
+  and standing ones pull away (``filter_speed_up``, ``filter_pull_away``), and the plan and
+  stop checks (``plan_check``, ``stop_check``).
 
 Either preset with ``shadowing=False`` is its baseline: the same planner with the same
 settings, fed every agent (``PipelineConfig.filter`` is None).
@@ -80,6 +81,23 @@ blocker's own speed-up is left out of its shadow on purpose: counted there too
 ``crossing``, ``following`` and ``turning``: the paper's point undone) and the shadowed
 fraction fell to 0.20. The filter takes longer (79 dense scenes: median 0.86 -> 2.12 ms with
 the symmetric variant, a small part of a decision).
+
+**Filter pull-away** (``filter_pull_away``, beyond the paper, on in the default system): the
+filter alone also lets every standing agent that the shared model keeps standing (one with a
+free way ahead, e.g. a car waiting at its hold line for a gap) pull away at 2 m/s^2 up to
+``behaviour.pull_away_speed`` (3 m/s), for its own reach only
+(``BehaviourModel.free_pull_away``): as a blocker it is still judged standing, so a truck at a
+stop line keeps shadowing the car queued behind it. The planner keeps the shared model, in
+which such a car stays where it is, so the ego is not made to wait for every car that might
+start (letting every standing agent pull away at 2 m/s^2 up to 8 m/s in the planner too made
+both systems time out in the three dense left turns tried, an earlier round). The case that
+asked for it: dense right 1063, where the ego came to stand beside a car waiting at its hold
+line; standing, it was out of reach, then it pulled away and passed within 0.88 m (9
+false-filter entries). Measured on the default shadowing
+system: dense suite (201 episodes, seed 1000) false filters 9 entries in 1 episode -> 0, the
+same collisions (0), goals (199) and comfort, 0.08-0.27 more agents kept per decision; the
+strict and yielding suites (100 randomized episodes per scenario) give identical outcomes,
+comfort and false filters.
 
 Example:
     >>> from rs_gym.examples import truck_example
@@ -155,6 +173,13 @@ class PipelineConfig:
             shadow over others (``BehaviourModel.speed_up_blocks``): True, a slow truck that
             may speed up no longer surely holds up the car behind it; False (default), the
             speed-up counts for the agent's own reach only.
+        filter_pull_away: Beyond the paper: the filter alone also lets every standing agent
+            that the behaviour model keeps standing (with ``queued_only``: one with a free way
+            ahead, e.g. a car waiting at its hold line) pull away at this acceleration
+            [m/s^2] up to ``behaviour.pull_away_speed``, for its own reach only
+            (``BehaviourModel.free_pull_away``); 0: it stands (the paper's preset). Like the
+            filter speed-up it can only keep more agents. Default 2 m/s^2 (module docstring,
+            "Filter pull-away").
         plan_check: Re-run the filter at the plan's top speed (module docstring).
         max_plan_checks: At most this many plan-check filter runs per decision.
         speed_tolerance: A plan at most this much faster than the ego needs no check [m/s].
@@ -172,6 +197,7 @@ class PipelineConfig:
     filter_speed_up: float = 1.0
     filter_speed_gain: float = 2.0
     filter_speed_up_blocks: bool = False
+    filter_pull_away: float = 2.0
     plan_check: bool = True
     max_plan_checks: int = 3
     speed_tolerance: float = 0.05
@@ -203,7 +229,7 @@ class PipelineConfig:
         for name in ("speed_tolerance", "stop_speed"):
             value = check_positive(f"PipelineConfig.{name}", getattr(self, name))
             object.__setattr__(self, name, value)
-        for name in ("filter_speed_up", "filter_speed_gain"):
+        for name in ("filter_speed_up", "filter_speed_gain", "filter_pull_away"):
             value = check_non_negative(f"PipelineConfig.{name}", getattr(self, name))
             object.__setattr__(self, name, value)
         if self.filter_speed_up > 0.0 and self.filter_speed_gain == 0.0:
@@ -214,16 +240,22 @@ class PipelineConfig:
 
     @property
     def filter_behaviour(self) -> BehaviourModel | None:
-        """The filter's behaviour model: ``behaviour`` plus ``filter_speed_up`` (if set)."""
-        if self.filter_speed_up == 0.0:
+        """The filter's model: ``behaviour`` plus ``filter_speed_up`` and ``filter_pull_away``."""
+        if self.filter_speed_up == 0.0 and self.filter_pull_away == 0.0:
             return self.behaviour
         base = BehaviourModel() if self.behaviour is None else self.behaviour
-        return dataclasses.replace(
-            base,
-            speed_up=max(base.speed_up, self.filter_speed_up),
-            speed_gain=max(base.speed_gain, self.filter_speed_gain),
-            speed_up_blocks=self.filter_speed_up_blocks,
-        )
+        if self.filter_speed_up > 0.0:
+            base = dataclasses.replace(
+                base,
+                speed_up=max(base.speed_up, self.filter_speed_up),
+                speed_gain=max(base.speed_gain, self.filter_speed_gain),
+                speed_up_blocks=self.filter_speed_up_blocks,
+            )
+        if self.filter_pull_away > 0.0:
+            base = dataclasses.replace(
+                base, free_pull_away=max(base.free_pull_away, self.filter_pull_away)
+            )
+        return base
 
     @classmethod
     def paper(cls, shadowing: bool = True) -> PipelineConfig:
@@ -238,6 +270,7 @@ class PipelineConfig:
             filter=ShadowingConfig(rear_end="both") if shadowing else None,
             behaviour=None,
             filter_speed_up=0.0,
+            filter_pull_away=0.0,
             plan_check=False,
             stop_check=False,
         )

@@ -269,3 +269,46 @@ def test_a_reach_only_speed_up_keeps_the_blocker_s_shadow(hypotheses: bool) -> N
 def test_speed_up_blocks_must_be_a_bool() -> None:
     with pytest.raises(ValueError, match=r"BehaviourModel\.speed_up_blocks"):
         BehaviourModel(speed_up_blocks=0)  # type: ignore[arg-type]
+
+
+# -- a pull-away for reach only for every standing agent (BehaviourModel.free_pull_away) -----
+
+
+FREE = BehaviourModel(pull_away=2.0, pull_away_speed=3.0, queued_only=True, free_pull_away=2.0)
+
+
+def test_a_free_pull_away_is_a_reach_only_row_of_the_standing_agents_not_queued() -> None:
+    ego, others = _queue(truck_speed=0.0)  # the car is queued behind the standing truck
+    rows = FREE.rows([ego, *others], fixed=1)
+    assert rows.ids[1:] == ("car\x1f1", "car\x1f2", "truck\x1f3", "truck\x1f4")
+    np.testing.assert_array_equal(rows.acceleration, [0.0, 0.0, 2.0, 0.0, 2.0])
+    np.testing.assert_array_equal(rows.cap, [8.0, 0.0, 3.0, 0.0, 3.0])
+    # the queued car's pull-away blocks as before; the free one of the truck counts for reach
+    np.testing.assert_array_equal(rows.blocking, [True, True, True, True, False])
+    moving = Agent("m", others[0].path, s=0.0, speed=5.0)
+    assert FREE.hypotheses(moving) == (Hypothesis(0.0, 5.0),)
+    assert not BehaviourModel(free_pull_away=1.0).is_constant_speed
+
+
+@pytest.mark.parametrize("hypotheses", [False, True])
+def test_a_free_pull_away_keeps_a_waiting_agent_and_its_shadow(hypotheses: bool) -> None:
+    """The truck stands 6 m before the ego's way with a free road ahead: standing, it is out
+    of reach; pulling away it reaches the ego, so it is kept. As a blocker it is judged
+    standing, so the car queued behind it stays shadowed."""
+    ego, others = _queue(truck_speed=0.0)
+    found = {}
+    for free in (0.0, 2.0):
+        config = ShadowingConfig(behaviour=dataclasses.replace(FREE, free_pull_away=free))
+        if hypotheses:
+            found[free] = dict(risk_shadowing_hypotheses(ego, others, config).reason)
+        else:
+            found[free] = dict(risk_shadowing(ego, others, config).reason)
+    assert found[0.0] == {"car": "shadowed", "truck": "out_of_reach"}
+    assert found[2.0] == {"car": "shadowed", "truck": "relevant"}
+
+
+def test_bad_free_pull_away_raises_naming_the_field() -> None:
+    with pytest.raises(ValueError, match=r"BehaviourModel\.free_pull_away"):
+        BehaviourModel(free_pull_away=-1.0)
+    with pytest.raises(ValueError, match=r"BehaviourModel\.pull_away_speed"):
+        BehaviourModel(free_pull_away=1.0, pull_away_speed=0.2)

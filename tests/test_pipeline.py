@@ -128,7 +128,7 @@ def test_the_filter_s_speed_up_keeps_a_slow_agent_that_may_reach_the_ego() -> No
     assert config.behaviour.speed_up == 0.0  # the planner's model is unchanged
     decision = ShadowedPlanner(config).decide(ego, [car], v_max=10.0)
     assert decision.result.reason["car"] == "relevant" and decision.filtered == ()
-    off = dataclasses.replace(config, filter_speed_up=0.0)
+    off = dataclasses.replace(config, filter_speed_up=0.0, filter_pull_away=0.0)
     assert off.filter_behaviour is off.behaviour
     assert ShadowedPlanner(off).decide(ego, [car], v_max=10.0).filtered == ("car",)
 
@@ -155,6 +155,8 @@ def test_a_blocker_s_speed_up_does_not_lift_its_shadow_unless_asked() -> None:
         ({"filter_speed_gain": -2.0}, "PipelineConfig.filter_speed_gain"),
         ({"filter_speed_up": 1.0, "filter_speed_gain": 0.0}, "PipelineConfig.filter_speed_gain"),
         ({"filter_speed_up_blocks": 1}, "PipelineConfig.filter_speed_up_blocks"),
+        ({"filter_pull_away": -2.0}, "PipelineConfig.filter_pull_away"),
+        ({"filter_pull_away": float("inf")}, "PipelineConfig.filter_pull_away"),
     ],
 )
 def test_bad_filter_speed_up_raises_naming_the_field(kwargs: dict, match: str) -> None:
@@ -165,6 +167,15 @@ def test_bad_filter_speed_up_raises_naming_the_field(kwargs: dict, match: str) -
 def test_the_paper_preset_filters_at_constant_speed() -> None:
     paper = PipelineConfig.paper()
     assert paper.filter_speed_up == 0.0 and paper.filter_behaviour is None
+    assert paper.filter_pull_away == 0.0
+
+
+def test_the_filter_s_pull_away_is_the_filter_s_alone() -> None:
+    config = PipelineConfig(filter_pull_away=2.0)
+    assert config.filter_behaviour.free_pull_away == 2.0
+    assert config.behaviour.free_pull_away == 0.0  # the planner's model is unchanged
+    alone = PipelineConfig(filter_speed_up=0.0, filter_pull_away=1.5)
+    assert alone.filter_behaviour == dataclasses.replace(alone.behaviour, free_pull_away=1.5)
 
 
 def _queue(van_ahead: bool) -> tuple[Agent, list[Agent]]:
@@ -233,15 +244,17 @@ def test_the_behaviour_model_reaches_the_filter_and_the_planner() -> None:
     config = PipelineConfig(behaviour=model)
     ego, others = _queue(van_ahead=True)
     decision = ShadowedPlanner(config).decide(ego, others, v_max=8.0)
-    # the filter's: the pipeline's model plus its own speed-up (filter_speed_up)
+    # the filter's: the pipeline's model plus its own speed-up and pull-away
     assert decision.result.config.behaviour == config.filter_behaviour
     assert config.filter_behaviour == dataclasses.replace(
-        model, speed_up=1.0, speed_gain=2.0, speed_up_blocks=False
+        model, speed_up=1.0, speed_gain=2.0, speed_up_blocks=False, free_pull_away=2.0
     )
     assert "car" in decision.plan.agent_ids
     assert decision.acceleration < 0.0  # the car may pull away into the ego's way
     # The filter's own behaviour is replaced by the pipeline's (one model for both).
     other = PipelineConfig(
-        filter=ShadowingConfig(behaviour=BehaviourModel(brake=1.0)), filter_speed_up=0.0
+        filter=ShadowingConfig(behaviour=BehaviourModel(brake=1.0)),
+        filter_speed_up=0.0,
+        filter_pull_away=0.0,
     )
     assert ShadowedPlanner(other).decide(ego, others).result.config.behaviour == other.behaviour
