@@ -93,11 +93,12 @@ start (letting every standing agent pull away at 2 m/s^2 up to 8 m/s in the plan
 both systems time out in the three dense left turns tried, an earlier round). The case that
 asked for it: dense right 1063, where the ego came to stand beside a car waiting at its hold
 line; standing, it was out of reach, then it pulled away and passed within 0.88 m (9
-false-filter entries). Measured on the default shadowing
-system: dense suite (201 episodes, seed 1000) false filters 9 entries in 1 episode -> 0, the
-same collisions (0), goals (199) and comfort, 0.08-0.27 more agents kept per decision; the
-strict and yielding suites (100 randomized episodes per scenario) give identical outcomes,
-comfort and false filters.
+false-filter entries). Measured on the default shadowing system: dense suite (201 episodes,
+seed 1000) false filters 9 entries in 1 episode -> 0, the same collisions (0), goals (199)
+and comfort, 0.08-0.27 more agents kept per decision; the strict and yielding suites (100
+randomized episodes per scenario) identical outcomes, comfort and false filters; the crowded
+suites (100 each) the same collisions (0), goals and false filters (0), 0.2-0.5 more agents
+kept per decision.
 
 Example:
     >>> from rs_gym.examples import truck_example
