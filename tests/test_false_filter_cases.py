@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import pytest
 
-from policies.evaluation.audit import false_filters
+from policies.evaluation.audit import FalseFilter, false_filters
 from policies.evaluation.rollout import EpisodeSpec, run_episode
 
 FIXED = {
@@ -42,7 +42,7 @@ FAILURES = {
 }
 
 
-def _false_filters(env: str, scenario: str, seed: int) -> list:
+def _false_filters(env: str, scenario: str, seed: int) -> list[FalseFilter]:
     record = run_episode(EpisodeSpec(env, scenario, "risk-maps-shadowing", seed, randomize=True))
     return false_filters(record)
 
