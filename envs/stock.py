@@ -62,8 +62,27 @@ Hypotheses beyond one constant-speed path (what :func:`wrap` uses by default):
   (``lane.is_reachable_from(position)``, the check of its own lane-change policy); the main
   path comes first. On ``highway-v0`` that is up to three paths per vehicle, on ``merge-v0``
   and ``roundabout-v0`` (two lanes) up to two; ``intersection-v0``/``v1`` have one lane per
-  road. The ego keeps its own path (its future is the policy's). The paths share the
-  vehicle's id, so ids and the row mapping are unchanged.
+  road. The paths share the vehicle's id, so ids and the row mapping are unchanged.
+- **The ego's lane changes**: where the env's action type lets the ego change lanes
+  (:func:`ego_changes_lanes`), :func:`wrap` gives the ego the same paths into its adjacent
+  lanes (``StockScene.hypotheses(ego_lane_changes=True)``): the ego's area is the union of
+  its areas on them (:func:`rs_gym.multipath.risk_shadowing_hypotheses`), so a policy that
+  may change lanes is not shown an empty neighbour lane where a vehicle drives. The paper's
+  ego has one path, its plan; ``wrap(env, ego_lane_changes=False)`` keeps it so.
+- **The ego's speed** (``wrap(env)``'s default, ``ego_behaviour="auto"``): the ego gets
+  :data:`STOCK_BEHAVIOUR`'s speed hypotheses too, since the policy that reads the filtered
+  observation (an RL agent, a random one) may speed up or pull away; ``ego_behaviour=None``
+  is the paper's ego at constant speed, for a planner whose plan that is.
+- **Footprint margin** (:data:`STOCK_MARGIN`, ``STOCK_CONFIG.margin``): every reachability
+  area is grown by 0.5 m for the overlap check with the ego's (and the ego's by as much),
+  not for the collision points, so an agent's shadow over others is not widened. It covers
+  how far the adapter's rectangle (on the path, with the path's heading) lies off
+  highway-env's real footprint: the Hausdorff distance between the two, measured with the
+  IDM ego over 20 episodes per env, is at most 0.5 m in 97-100 % of the vehicle-frames on
+  ``intersection-v0``, ``merge-v0`` and ``highway-v0`` (p99 0.24-0.72 m) and in about 90 %
+  on ``roundabout-v0`` (p99 0.84 m, the ego's 1.13 m: the tracking lag in its tight
+  curves). One value for every stock env; the audit (``docs/audit/stock.py``, variants
+  ``ego_all`` and ``default``) gives what it removes and costs.
 - **The shift** (:func:`shifted_path`): a path into another lane starts at the vehicle's
   centre and closes the lateral offset ``e`` to that lane's centre line as
   ``e * (1 - w(x))``, ``w(x) = 1 - (1 + x) exp(-x)`` (a critically damped shift: no lateral
@@ -74,8 +93,8 @@ Hypotheses beyond one constant-speed path (what :func:`wrap` uses by default):
   0.4 / 0.8 / 1.2 s, within 0.25 m after 1.5 s, about 34 m; on ``roundabout-v0`` at
   15 m/s a little slower, within 0.25 m after 2.5 s); the model gives 38 % / 75 % / 91 %.
   After :data:`LANE_CHANGE_END` time constants (98 %) the path follows the lane. A vehicle
-  more than :data:`OFF_LANE` off its main path (in the middle of a lane change) gets the same
-  shift onto its main path, from where it really is.
+  more than :data:`OFF_LANE` off its main path (in the middle of a lane change, the ego
+  included) gets the same shift onto its main path, from where it really is.
 - **Behaviour** (:data:`STOCK_BEHAVIOUR`, in :data:`STOCK_CONFIG`, the default config of
   :func:`wrap`): every other vehicle may also brake (6 m/s^2, ``IDMVehicle.ACC_MAX``, the
   hardest an IDM vehicle brakes), speed up (3 m/s^2, ``IDMVehicle.COMFORT_ACC_MAX``, IDM's
@@ -95,10 +114,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
+from highway_env.envs.common.action import MultiAgentAction
 from highway_env.envs.common.observation import KinematicObservation
 from highway_env.road.lane import AbstractLane, StraightLane
 from highway_env.vehicle.behavior import IDMVehicle
@@ -118,10 +138,12 @@ __all__ = [
     "MIN_PATH_AHEAD",
     "STOCK_BEHAVIOUR",
     "STOCK_CONFIG",
+    "STOCK_MARGIN",
     "StockScene",
     "StockShadowingObservation",
     "applied_acceleration",
     "check_observation",
+    "ego_changes_lanes",
     "wrap",
 ]
 
@@ -144,7 +166,10 @@ STOCK_BEHAVIOUR = BehaviourModel(
     pull_away=float(IDMVehicle.COMFORT_ACC_MAX),
     pull_away_speed=float(ControlledVehicle.DELTA_SPEED),
 )
-STOCK_CONFIG = ShadowingConfig(behaviour=STOCK_BEHAVIOUR)  # the default of wrap()
+# [m] ShadowingConfig.margin of STOCK_CONFIG: how far the adapter's rectangle of a vehicle may
+# lie off highway-env's real footprint (module docstring, "Footprint margin").
+STOCK_MARGIN = 0.5
+STOCK_CONFIG = ShadowingConfig(behaviour=STOCK_BEHAVIOUR, margin=STOCK_MARGIN)  # wrap()'s default
 _JOIN_GAP = 1.0  # [m] a next lane must start within this of the previous lane's end ...
 _JOIN_TURN = math.pi / 4  # [rad] ... and head within this of its end heading
 
@@ -275,6 +300,20 @@ def check_observation(env: gym.Env) -> KinematicObservation:
             ' config["observation"]["order"] = "sorted" (the default)'
         )
     return obs_type
+
+
+def ego_changes_lanes(env: gym.Env) -> bool:
+    """Return whether the env's action type lets its ego change lanes (or steer).
+
+    highway-env's ``DiscreteMetaAction`` and ``ContinuousAction`` have a ``lateral`` flag
+    (``highway-v0``, ``merge-v0``, ``roundabout-v0``: lane changes; ``intersection-v1``:
+    steering; ``intersection-v0``: speed only); with ``MultiAgentAction`` the first controlled
+    vehicle's type counts. Any other action type: False.
+    """
+    action_type = getattr(env.unwrapped, "action_type", None)
+    if isinstance(action_type, MultiAgentAction):
+        action_type = action_type.agents_action_types[0]
+    return bool(getattr(action_type, "lateral", False))
 
 
 class StockScene:
@@ -464,45 +503,55 @@ class StockScene:
         ]
         return ego, others
 
-    def hypotheses(self) -> tuple[Agent, list[tuple[Agent, ...]]]:
+    def hypotheses(
+        self, *, ego_lane_changes: bool = False
+    ) -> tuple[Agent | tuple[Agent, ...], list[tuple[Agent, ...]]]:
         """Return ``(ego, others)`` with every vehicle's lane-change hypotheses (module docstring).
 
         Each other vehicle gets a tuple of :class:`rs_gym.Agent` s with its id: its main path
         first (the lane it is heading for, shifting there from where it is when it is more
         than :data:`OFF_LANE` off that lane's centre), then one path per adjacent lane it may
         change to. Road objects and vehicles that may not change lanes get one path. The ego
-        keeps its own path (:meth:`agents`).
+        gets its main path the same way (shifting from where it is in the middle of a lane
+        change).
+
+        Args:
+            ego_lane_changes: Also give the ego a path into each adjacent lane it may change to
+                (then ``ego`` is a tuple of Agents, its main path first), for a policy that
+                may change lanes (:func:`ego_changes_lanes`). False: the ego keeps its one
+                path, an :class:`rs_gym.Agent`.
         """
         road = self._sync()
-        network = road.network
         ego_vehicle = self.ego_vehicle
-        ego = self._agent(ego_vehicle, EGO_ID, True)
-        others: list[tuple[Agent, ...]] = []
-        for vehicle in road.vehicles:
-            if vehicle is ego_vehicle:
-                continue
-            main = self._agent(vehicle, self._ids[id(vehicle)][1], True)
-            xy = np.asarray(vehicle.position, dtype=float)
-            speed = main.speed
-            options = [main]
-            if abs(float(np.dot(xy - main.position, _normal(main.heading)))) > OFF_LANE:
-                options[0] = self._on(main, shifted_path(main.path, xy, speed))
-            target = tuple(getattr(vehicle, "target_lane_index", None) or vehicle.lane_index)
-            if getattr(vehicle, "enable_lane_change", True):
-                for side in network.side_lanes(target):
-                    if not network.get_lane(side).is_reachable_from(xy):
-                        continue
-                    base = self._path_of_lanes(
-                        self._lanes(side, None, getattr(vehicle, "route", None))
-                    )
-                    options.append(self._on(main, shifted_path(base, xy, speed)))
-            others.append(tuple(options))
+        egos = self._options(ego_vehicle, EGO_ID, lane_changes=ego_lane_changes)
+        others: list[tuple[Agent, ...]] = [
+            self._options(vehicle, self._ids[id(vehicle)][1])
+            for vehicle in road.vehicles
+            if vehicle is not ego_vehicle
+        ]
         others += [
             (self._agent(o, self._ids[id(o)][1], False),)
             for o in road.objects
             if getattr(o, "collidable", True)
         ]
-        return ego, others
+        return (egos if ego_lane_changes else egos[0]), others
+
+    def _options(self, vehicle: Any, label: str, *, lane_changes: bool = True) -> tuple[Agent, ...]:
+        """Return a vehicle's path hypotheses: its main path, then its lane changes."""
+        main = self._agent(vehicle, label, True)
+        xy = np.asarray(vehicle.position, dtype=float)
+        options = [main]
+        if abs(float(np.dot(xy - main.position, _normal(main.heading)))) > OFF_LANE:
+            options[0] = self._on(main, shifted_path(main.path, xy, main.speed))
+        if lane_changes and getattr(vehicle, "enable_lane_change", True):
+            network = self._base.road.network
+            target = tuple(getattr(vehicle, "target_lane_index", None) or vehicle.lane_index)
+            for side in network.side_lanes(target):
+                if not network.get_lane(side).is_reachable_from(xy):
+                    continue
+                base = self._path_of_lanes(self._lanes(side, None, getattr(vehicle, "route", None)))
+                options.append(self._on(main, shifted_path(base, xy, main.speed)))
+        return tuple(options)
 
     def _path_of_lanes(self, key: tuple[Any, ...]) -> Path:
         if key not in self._paths:
@@ -584,7 +633,8 @@ def wrap(
     config: ShadowingConfig | None = None,
     *,
     lane_changes: bool = True,
-    ego_behaviour: BehaviourModel | None = None,
+    ego_behaviour: BehaviourModel | Literal["auto"] | None = "auto",
+    ego_lane_changes: bool | Literal["auto"] = "auto",
     **make_kwargs: Any,
 ) -> StockShadowingObservation:
     """Put risk shadowing on a stock highway-env env (:class:`StockShadowingObservation`).
@@ -604,10 +654,17 @@ def wrap(
             (:meth:`StockScene.hypotheses`, filtered with
             :func:`rs_gym.multipath.risk_shadowing_hypotheses`); False: one path per vehicle
             (:meth:`StockScene.agents`, :func:`rs_gym.risk_shadowing`).
-        ego_behaviour: With ``lane_changes``: speed hypotheses of the ego as well (e.g.
-            :data:`STOCK_BEHAVIOUR`), for a policy the filter cannot know (an RL agent that
-            may speed up or pull away towards a vehicle filtered under its constant speed;
-            see ``docs/audit/stock_results.md``). None: the ego keeps its speed.
+        ego_behaviour: With ``lane_changes``: speed hypotheses of the ego as well, for a
+            policy the filter cannot know (an RL agent, or a random one, that may speed up or
+            pull away towards a vehicle filtered under its constant speed; see
+            ``docs/audit/stock_results.md``). ``"auto"`` (default): :data:`STOCK_BEHAVIOUR`
+            with ``lane_changes``, None without. None: the ego keeps its speed (a planner
+            whose plan that is).
+        ego_lane_changes: With ``lane_changes``: give the ego a path into each adjacent lane
+            too (:meth:`StockScene.hypotheses`), so a vehicle it may change lanes towards is
+            kept. ``"auto"`` (default): on where the env's action type lets the ego change
+            lanes (:func:`ego_changes_lanes`: ``highway-v0``, ``merge-v0``,
+            ``roundabout-v0``), off otherwise and without ``lane_changes``.
         **make_kwargs: Passed to ``gym.make`` when ``env`` is an id (e.g. ``config=``,
             ``render_mode=``); not allowed with an instance.
 
@@ -636,7 +693,11 @@ def wrap(
             " an env id to make, or configure the instance yourself"
         )
     return StockShadowingObservation(
-        env, config, lane_changes=lane_changes, ego_behaviour=ego_behaviour
+        env,
+        config,
+        lane_changes=lane_changes,
+        ego_behaviour=ego_behaviour,
+        ego_lane_changes=ego_lane_changes,
     )
 
 
@@ -654,12 +715,16 @@ class StockShadowingObservation(RiskShadowingObservation):
         env: A highway-env env with a sorted ``Kinematics`` observation.
         config: Settings of the filter; defaults to :data:`STOCK_CONFIG`.
         lane_changes: Whether vehicles get lane-change hypotheses (see :func:`wrap`).
-        ego_behaviour: Speed hypotheses of the ego (see :func:`wrap`); needs ``lane_changes``.
+        ego_behaviour: Speed hypotheses of the ego (see :func:`wrap`); a model needs
+            ``lane_changes``.
+        ego_lane_changes: Lane-change hypotheses of the ego (see :func:`wrap`); True needs
+            ``lane_changes``.
 
     Attributes:
         scene: The adapter (``scene.objects()[id]`` is the highway-env vehicle of an id).
         lane_changes: Whether lane-change hypotheses are used.
         ego_behaviour: The ego's speed hypotheses (None: constant speed).
+        ego_lane_changes: Whether the ego gets lane-change hypotheses (``"auto"`` resolved).
         last_hypotheses: The latest :class:`rs_gym.multipath.HypothesesResult` (with
             ``lane_changes``).
 
@@ -673,17 +738,36 @@ class StockShadowingObservation(RiskShadowingObservation):
         config: ShadowingConfig | None = None,
         *,
         lane_changes: bool = True,
-        ego_behaviour: BehaviourModel | None = None,
+        ego_behaviour: BehaviourModel | Literal["auto"] | None = "auto",
+        ego_lane_changes: bool | Literal["auto"] = "auto",
     ) -> None:
         check_observation(env)
+        if isinstance(ego_behaviour, str) and ego_behaviour == "auto":
+            ego_behaviour = STOCK_BEHAVIOUR if lane_changes else None
+        if ego_behaviour is not None and not isinstance(ego_behaviour, BehaviourModel):
+            raise ValueError(
+                f"ego_behaviour must be a BehaviourModel, None or 'auto', got {ego_behaviour!r}"
+            )
         if ego_behaviour is not None and not lane_changes:
             raise ValueError(
                 "ego_behaviour needs lane_changes=True (the hypotheses filter,"
                 " rs_gym.multipath.risk_shadowing_hypotheses)"
             )
+        if isinstance(ego_lane_changes, str) and ego_lane_changes == "auto":
+            ego_lane_changes = lane_changes and ego_changes_lanes(env)
+        if not isinstance(ego_lane_changes, bool):
+            raise ValueError(
+                f"ego_lane_changes must be True, False or 'auto', got {ego_lane_changes!r}"
+            )
+        if ego_lane_changes and not lane_changes:
+            raise ValueError(
+                "ego_lane_changes=True needs lane_changes=True (the hypotheses filter,"
+                " rs_gym.multipath.risk_shadowing_hypotheses)"
+            )
         self.scene = StockScene(env)
         self.lane_changes = lane_changes
         self.ego_behaviour = ego_behaviour
+        self.ego_lane_changes = ego_lane_changes
         self.last_hypotheses: HypothesesResult | None = None
         super().__init__(
             env,
@@ -704,7 +788,7 @@ class StockShadowingObservation(RiskShadowingObservation):
         if not self.lane_changes:
             return super()._filter(obs, info)
         self._row_ids = list(self.scene.row_ids())
-        ego, others = self.scene.hypotheses()
+        ego, others = self.scene.hypotheses(ego_lane_changes=self.ego_lane_changes)
         self.last_hypotheses = risk_shadowing_hypotheses(
             ego, others, self.config, ego_behaviour=self.ego_behaviour
         )

@@ -169,7 +169,8 @@ class HypothesesResult:
         reason: Per other agent: ``"relevant"``, ``"shadowed"`` (filtered, but relevant if it
             were alone with the ego) or ``"out_of_reach"`` (filtered even alone with the
             ego), as :attr:`rs_gym.ShadowingResult.reason`.
-        paths: Per agent (ego first), its path hypotheses as given (the ego: one).
+        paths: Per agent (ego first), its path hypotheses as given (the ego: one, unless it
+            was given several).
         reachability: Per agent, the 1-D interval ``(lo, hi)`` along each of its path
             hypotheses [m]: the furthest over its behaviour hypotheses.
         blocked_by: Per agent, per path hypothesis, whose sure collision point ends that
@@ -210,17 +211,64 @@ class _Scene:
     owner_first: NDArray[np.intp]  # (agents,) index of every agent's first path hypothesis
 
 
+def _ego_hypotheses(ego: Agent | Sequence[Agent]) -> tuple[Agent, ...]:
+    """Return the ego's path hypotheses (one Agent, or a non-empty sequence with one id)."""
+    if isinstance(ego, Agent):
+        return (ego,)
+    if isinstance(ego, (str, bytes)) or not isinstance(ego, Sequence) or not ego:
+        raise ValueError(
+            "ego must be an Agent or a non-empty sequence of Agents (its path hypotheses),"
+            f" got {type(ego).__name__}" + (" (empty)" if isinstance(ego, Sequence) else "")
+        )
+    options = tuple(ego)
+    for option in options:
+        if not isinstance(option, Agent):
+            raise ValueError(
+                f"ego: every path hypothesis must be an Agent, found {type(option).__name__}"
+            )
+    if len({option.id for option in options}) != 1:
+        found = sorted({option.id for option in options})
+        raise ValueError(f"ego: the hypotheses of the ego must share its id, got {found}")
+    return options
+
+
+def _near_ego(
+    paths: Sequence[Agent],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    n_ego: int,
+    config: ShadowingConfig,
+) -> NDArray[np.bool_]:
+    """Return per path after the ego's first ``n_ego`` whether its area comes near any of them.
+
+    The ego's area is the union of its areas on each path, and the distance to a union is
+    the least distance to its parts: one :func:`rs_gym.shadowing._areas_near` per ego path.
+    """
+    near = _areas_near(paths[n_ego - 1 :], lo[n_ego - 1 :], hi[n_ego - 1 :], config)
+    rest = list(paths[n_ego:])
+    for j in range(n_ego - 1):
+        if near.all():
+            break
+        ask = np.nonzero(~near)[0]
+        scene = [paths[j], *(rest[k] for k in ask.tolist())]
+        pick = np.concatenate([[j], ask + n_ego])
+        near[ask] = _areas_near(scene, lo[pick], hi[pick], config)
+    return near
+
+
 def _rows_of(
     paths: list[Agent],
     first: Sequence[Agent],
     config: ShadowingConfig,
     ego_behaviour: BehaviourModel | None = None,
+    *,
+    fixed: int = 1,
 ) -> HypothesisRows:
     """Return the behaviour rows of every path hypothesis, ego first (one row: constant speed).
 
     Without a model every path gets its constant-speed row; ``ego_behaviour`` gives the ego
-    (``paths[0]``) that model's hypotheses instead of constant speed alone. Queued agents are
-    judged on the main hypotheses (``first``) only.
+    (its ``fixed`` path hypotheses, ``paths[:fixed]``) that model's hypotheses instead of
+    constant speed alone. Queued agents are judged on the main hypotheses (``first``) only.
     """
     model = BehaviourModel() if config.behaviour is None else config.behaviour
     queued: set[str] = set()
@@ -228,7 +276,7 @@ def _rows_of(
         queued = queued_agents(
             first, stopped=model.stopped, queue_gap=model.queue_gap, d_thr=config.d_thr, skip=1
         )
-    return model.rows(paths, fixed=1, queued=queued, fixed_behaviour=ego_behaviour)
+    return model.rows(paths, fixed=fixed, queued=queued, fixed_behaviour=ego_behaviour)
 
 
 def _row_ends(
@@ -286,7 +334,7 @@ def _path_ends(
 
 
 def risk_shadowing_hypotheses(
-    ego: Agent,
+    ego: Agent | Sequence[Agent],
     others: Sequence[Agent | Sequence[Agent]],
     config: ShadowingConfig | None = None,
     *,
@@ -298,10 +346,15 @@ def risk_shadowing_hypotheses(
     (path, behaviour) rows, pairs of one agent skipped); see the module docstring for the
     rule and why it never filters an agent that some joint hypothesis lets reach the ego.
     ``config.behaviour`` (if set) gives every path hypothesis its behaviour hypotheses; the
-    ego keeps its one path, at constant speed unless ``ego_behaviour`` is given.
+    ego keeps its path (or each of its path hypotheses), at constant speed unless
+    ``ego_behaviour`` is given.
 
     Args:
-        ego: The ego agent (its own path is its plan: one path).
+        ego: The ego agent (its own path is its plan), or, beyond the paper, a non-empty
+            sequence of Agents with the ego's id, one per path the ego may take (e.g. a policy
+            that may change lanes): the ego's area is then the union of its areas on every
+            path, so an agent is kept if it comes within ``d_thr`` of any of them, and the ego
+            blocks another agent only under every one of its (path, behaviour) hypotheses.
         others: Per other agent, an :class:`Agent` or a non-empty sequence of Agents with the
             same id, one per path hypothesis (the first is its main one).
         config: Filter settings; defaults to ``ShadowingConfig()``. ``expiring_shadows`` is
@@ -340,11 +393,16 @@ def risk_shadowing_hypotheses(
             f"others must be a sequence of Agents or of hypothesis lists, got"
             f" {type(others).__name__}"
         )
+    egos = _ego_hypotheses(ego)
+    ego = egos[0]
+    n_ego = len(egos)
     options = [_hypotheses(k, entry) for k, entry in enumerate(others)]
     first = (ego, *check_agents(ego, [o[0] for o in options]))
-    paths = [ego, *(h for o in options for h in o)]
-    owner = np.array([0, *(k for k, o in enumerate(options, start=1) for _ in o)], dtype=np.intp)
-    rows = _rows_of(paths, first, config, ego_behaviour)
+    paths = [*egos, *(h for o in options for h in o)]
+    owner = np.array(
+        [0] * n_ego + [k for k, o in enumerate(options, start=1) for _ in o], dtype=np.intp
+    )
+    rows = _rows_of(paths, first, config, ego_behaviour, fixed=n_ego)
     agent_of_row = owner[rows.owner]
     row_agents = [
         dataclasses.replace(paths[p], id=key)
@@ -369,7 +427,7 @@ def risk_shadowing_hypotheses(
     lo = np.array([a.s for a in paths], dtype=float)
     free_end = rows.arclength(np.array([config.horizon]))[:, 0]
     hi, blocker = _path_ends(scene, free_end, _row_ends(scene, found, config.rear_end))
-    near = _areas_near(paths, lo, hi, config)
+    near = _near_ego(paths, lo, hi, n_ego, config)
     ids = [a.id for a in first]
     witness: dict[str, int] = {}
     with_ego: dict[int, list[Encounter]] = {}
@@ -378,7 +436,7 @@ def risk_shadowing_hypotheses(
         if a == 0 or b == 0:
             with_ego.setdefault(int(b if a == 0 else a), []).append(e)
     for k in range(1, len(first)):
-        reached = np.nonzero(near[starts[k] - 1 : starts[k + 1] - 1])[0]
+        reached = np.nonzero(near[starts[k] - n_ego : starts[k + 1] - n_ego])[0]
         if reached.size:
             witness[ids[k]] = int(reached[0])
     reason: dict[str, str] = {}
@@ -397,12 +455,12 @@ def risk_shadowing_hypotheses(
             end = free_end[r] if got is None else got[0]
             p = int(rows.owner[r])
             pair_hi[p] = max(pair_hi[p], end)
-        if pair_hi[0] != hi[0] or np.any(pair_hi[part] != hi[part]):
-            pair = [ego, *paths[part]]
-            pair_lo = np.concatenate([lo[:1], lo[part]])
-            if np.any(
-                _areas_near(pair, pair_lo, np.concatenate([pair_hi[:1], pair_hi[part]]), config)
-            ):
+        mine = slice(0, n_ego)
+        if np.any(pair_hi[mine] != hi[mine]) or np.any(pair_hi[part] != hi[part]):
+            pair = [*egos, *paths[part]]
+            pair_lo = np.concatenate([lo[mine], lo[part]])
+            pair_end = np.concatenate([pair_hi[mine], pair_hi[part]])
+            if np.any(_near_ego(pair, pair_lo, pair_end, n_ego, config)):
                 reason[ids[k]] = "shadowed"
     grouped = {key: tuple(paths[starts[k] : starts[k + 1]]) for k, key in enumerate(ids)}
     ends = list(zip(lo.tolist(), hi.tolist(), strict=True))

@@ -6,7 +6,7 @@ import pytest
 
 from rs_gym import Agent, risk_shadowing
 from rs_gym.examples import straight_path, truck_example
-from rs_gym.multipath import risk_shadowing_multipath
+from rs_gym.multipath import risk_shadowing_hypotheses, risk_shadowing_multipath
 
 
 def _swerving_car(car: Agent) -> Agent:
@@ -67,3 +67,41 @@ def test_bad_hypotheses() -> None:
         risk_shadowing_multipath(ego, [[car, _swerving_car(car)], truck], max_combinations=1)
     with pytest.raises(ValueError, match="duplicate agent id"):
         risk_shadowing_multipath(ego, [car, car])
+
+
+# -- the ego's own path hypotheses (risk_shadowing_hypotheses only) -------------------------
+
+
+def _ego_turning_west(ego: Agent) -> Agent:
+    # From where the ego is, a path that bends west toward the car's lane, south of it.
+    x, y = ego.position
+    return Agent("ego", straight_path((x, y), (-60.0, -1.0)), s=0.0, speed=ego.speed)
+
+
+def test_one_ego_hypothesis_equals_the_ego() -> None:
+    ego, others = truck_example()
+    one = risk_shadowing_hypotheses(ego, others)
+    listed = risk_shadowing_hypotheses([ego], others)
+    assert listed == one
+    assert listed.paths["ego"] == (ego,)
+
+
+def test_an_ego_that_may_turn_keeps_what_it_may_turn_into() -> None:
+    ego, (car, truck) = truck_example()
+    assert risk_shadowing_hypotheses(ego, [car, truck]).reason["car"] == "shadowed"
+    both = risk_shadowing_hypotheses([ego, _ego_turning_west(ego)], [car, truck])
+    assert both.relevant == ("car", "truck")
+    assert len(both.paths["ego"]) == 2 and len(both.reachability["ego"]) == 2
+    # the ego's own path alone (the same ego, listed first) still filters the car
+    alone = risk_shadowing_hypotheses([ego, ego], [car, truck])
+    assert alone.filtered == ("car",) and alone.reason["car"] == "shadowed"
+
+
+def test_bad_ego_hypotheses() -> None:
+    ego, (car, truck) = truck_example()
+    with pytest.raises(ValueError, match="non-empty sequence of Agents"):
+        risk_shadowing_hypotheses([], [car, truck])
+    with pytest.raises(ValueError, match="the hypotheses of the ego must share its id"):
+        risk_shadowing_hypotheses([ego, car], [truck])
+    with pytest.raises(ValueError, match="must be an Agent, found float"):
+        risk_shadowing_hypotheses([ego, 1.0], [car])  # type: ignore[list-item]

@@ -20,6 +20,7 @@ from envs.stock import (
     StockScene,
     StockShadowingObservation,
     check_observation,
+    ego_changes_lanes,
     lane_change_weight,
     wrap,
 )
@@ -314,6 +315,69 @@ def test_ego_keeps_one_path_and_objects_one() -> None:
     assert [h[0].id for h in others] == [a.id for a in env.scene.agents()[1]]
 
 
+def test_ego_lane_change_hypotheses() -> None:
+    env = make("highway-v0")
+    env.reset(seed=0)
+    egos, others = env.scene.hypotheses(ego_lane_changes=True)
+    ego, _ = env.scene.hypotheses()
+    assert isinstance(egos, tuple) and isinstance(ego, Agent)
+    assert egos[0] == ego and {e.id for e in egos} == {EGO_ID}
+    vehicle = env.scene.ego_vehicle
+    network = env.unwrapped.road.network
+    sides = [s for s in network.side_lanes(vehicle.target_lane_index)]
+    assert len(egos) == 1 + len(sides) > 1
+    for agent, side in zip(egos[1:], sides, strict=True):
+        lane = network.get_lane(side)
+        assert abs(lane.local_coordinates(agent.path.position(agent.s + 60.0))[1]) < 1e-6
+    # the ego's lanes only widen the ego's area: the filter keeps at least as much
+    plain = risk_shadowing_hypotheses(ego, others, STOCK_CONFIG)
+    wide = risk_shadowing_hypotheses(egos, others, STOCK_CONFIG)
+    assert set(wide.filtered) <= set(plain.filtered)
+    assert len(wide.paths[EGO_ID]) == len(egos)
+
+
+def test_ego_changing_lanes_shifts_from_where_it_is() -> None:
+    env = make("highway-v0")
+    env.reset(seed=0)
+    vehicle = env.scene.ego_vehicle
+    _from, _to, lane = vehicle.lane_index
+    vehicle.target_lane_index = (_from, _to, lane - 1 if lane > 0 else lane + 1)
+    ego, _ = env.scene.hypotheses()
+    assert isinstance(ego, Agent)
+    np.testing.assert_allclose(ego.position, vehicle.position, atol=1e-6)
+    target = env.unwrapped.road.network.get_lane(vehicle.target_lane_index)
+    assert abs(target.local_coordinates(ego.path.position(ego.s + 60.0))[1]) < 1e-6
+
+
+@pytest.mark.parametrize(
+    ("env_id", "expected"),
+    [
+        ("intersection-v0", False),
+        ("intersection-v1", True),
+        ("roundabout-v0", True),
+        ("highway-v0", True),
+        ("merge-v0", True),
+    ],
+)
+def test_ego_lane_changes_follow_the_action_type(env_id: str, expected: bool) -> None:
+    env = make(env_id)
+    assert ego_changes_lanes(env) is expected
+    assert env.ego_lane_changes is expected
+    obs, info = env.reset(seed=1)
+    check_step(env, obs, info)
+    ego_paths = env.last_hypotheses.paths[EGO_ID]
+    assert len(ego_paths) >= 1 and (expected or len(ego_paths) == 1)
+    assert make(env_id, lane_changes=False).ego_lane_changes is False
+
+
+def test_ego_lane_changes_need_the_hypotheses_filter() -> None:
+    with pytest.raises(ValueError, match="ego_lane_changes=True needs lane_changes=True"):
+        wrap("highway-v0", lane_changes=False, ego_lane_changes=True)
+    with pytest.raises(ValueError, match="ego_lane_changes must be True, False or 'auto'"):
+        wrap("highway-v0", ego_lane_changes="yes")  # type: ignore[arg-type]
+    assert wrap("highway-v0", ego_lane_changes=False).ego_lane_changes is False
+
+
 def test_single_paths_equal_risk_shadowing() -> None:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*out of date.*")
@@ -382,11 +446,15 @@ def test_ego_speed_hypotheses_keep_what_a_pulling_away_ego_meets() -> None:
 def test_wrapper_with_ego_speed_hypotheses() -> None:
     env = wrap("intersection-v0", ego_behaviour=STOCK_BEHAVIOUR)
     _, info = env.reset(seed=3)
-    plain = wrap("intersection-v0")
+    plain = wrap("intersection-v0", ego_behaviour=None)
     _, plain_info = plain.reset(seed=3)
     assert set(info["filtered"]) <= set(plain_info["filtered"])  # never filters more
+    assert wrap("intersection-v0").ego_behaviour is STOCK_BEHAVIOUR  # "auto"
+    assert wrap("intersection-v0", lane_changes=False).ego_behaviour is None
     with pytest.raises(ValueError, match="lane_changes"):
         wrap("intersection-v0", lane_changes=False, ego_behaviour=STOCK_BEHAVIOUR)
+    with pytest.raises(ValueError, match="ego_behaviour must be a BehaviourModel, None or 'auto'"):
+        wrap("intersection-v0", ego_behaviour="stock")  # type: ignore[arg-type]
 
 
 # -- Agent.acceleration: highway-env's applied longitudinal acceleration --------------------

@@ -8,13 +8,24 @@ of them are judged on the very same episodes:
 - ``paper``: the adapter as it was, one path per vehicle (:meth:`StockScene.agents`) and
   :func:`rs_gym.risk_shadowing` with ``ShadowingConfig()`` (constant speed);
 - ``behaviour``: the same paths, with the stock behaviour model
-  (:data:`envs.stock.STOCK_CONFIG`: brake / speed up / pull away hypotheses);
+  (:data:`envs.stock.STOCK_BEHAVIOUR`: brake / speed up / pull away hypotheses);
 - ``lanes``: lane-change hypotheses (:meth:`StockScene.hypotheses`), constant speed,
   :func:`rs_gym.multipath.risk_shadowing_hypotheses`;
 - ``both``: lane-change hypotheses and the behaviour model: what ``envs.stock.wrap(env)``
-  does by default;
+  did by default before the ego's hypotheses and the footprint margin;
 - ``ego``: ``both``, and the ego gets the same speed hypotheses (``wrap(env,
-  ego_behaviour=STOCK_BEHAVIOUR)``): for a driver the filter does not know.
+  ego_behaviour=STOCK_BEHAVIOUR)``): for a driver the filter does not know;
+- ``ego_lanes``: ``both``, and the ego gets lane-change hypotheses too
+  (``StockScene.hypotheses(ego_lane_changes=True)``);
+- ``ego_all``: ``ego`` and ``ego_lanes`` together: the ego's speed and lane-change
+  hypotheses;
+- ``default``: what ``envs.stock.wrap(env)`` does by default: ``ego_all`` (the ego's lane
+  changes where :func:`envs.stock.ego_changes_lanes`, which on these five envs adds paths
+  only where there are adjacent lanes) with the footprint margin
+  (:data:`envs.stock.STOCK_MARGIN`, ``STOCK_CONFIG``).
+
+``behaviour`` to ``ego_all`` run with ``STOCK_CONFIG`` less its margin (``margin=0``, as
+before the margin came), so they isolate what each kind of hypothesis does.
 
 Ego drivers (``--ego``):
 
@@ -51,6 +62,7 @@ merged with earlier runs) and the markdown table is rebuilt from all its rows (`
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import time
@@ -64,7 +76,7 @@ import numpy as np
 import shapely
 from highway_env.vehicle.behavior import IDMVehicle
 
-from envs.stock import EGO_ID, STOCK_BEHAVIOUR, STOCK_CONFIG, StockScene
+from envs.stock import EGO_ID, STOCK_BEHAVIOUR, STOCK_CONFIG, StockScene, ego_changes_lanes
 from policies.evaluation.audit import FalseFilter, false_filters
 from policies.evaluation.records import EpisodeRecord, StepRecord
 from rs_gym import Agent, Path, ShadowingConfig, ShadowingResult, risk_shadowing
@@ -72,19 +84,31 @@ from rs_gym.footprint import footprint_polygons
 from rs_gym.multipath import HypothesesResult, risk_shadowing_hypotheses
 
 STOCK_ENVS = ("intersection-v0", "intersection-v1", "roundabout-v0", "highway-v0", "merge-v0")
-VARIANTS = ("paper", "behaviour", "lanes", "both", "ego")
+VARIANTS = ("paper", "behaviour", "lanes", "both", "ego", "ego_lanes", "ego_all", "default")
 EGOS = ("random", "idm")
 HERE = pathlib.Path(__file__).parent
 PAPER = ShadowingConfig()
 
 Filter = Callable[[StockScene], ShadowingResult | HypothesesResult]
+NO_MARGIN = dataclasses.replace(STOCK_CONFIG, margin=0.0)
 FILTERS: dict[str, Filter] = {
     "paper": lambda scene: risk_shadowing(*scene.agents(), PAPER),
-    "behaviour": lambda scene: risk_shadowing(*scene.agents(), STOCK_CONFIG),
+    "behaviour": lambda scene: risk_shadowing(*scene.agents(), NO_MARGIN),
     "lanes": lambda scene: risk_shadowing_hypotheses(*scene.hypotheses(), PAPER),
-    "both": lambda scene: risk_shadowing_hypotheses(*scene.hypotheses(), STOCK_CONFIG),
+    "both": lambda scene: risk_shadowing_hypotheses(*scene.hypotheses(), NO_MARGIN),
     "ego": lambda scene: risk_shadowing_hypotheses(
-        *scene.hypotheses(), STOCK_CONFIG, ego_behaviour=STOCK_BEHAVIOUR
+        *scene.hypotheses(), NO_MARGIN, ego_behaviour=STOCK_BEHAVIOUR
+    ),
+    "ego_lanes": lambda scene: risk_shadowing_hypotheses(
+        *scene.hypotheses(ego_lane_changes=True), NO_MARGIN
+    ),
+    "ego_all": lambda scene: risk_shadowing_hypotheses(
+        *scene.hypotheses(ego_lane_changes=True), NO_MARGIN, ego_behaviour=STOCK_BEHAVIOUR
+    ),
+    "default": lambda scene: risk_shadowing_hypotheses(
+        *scene.hypotheses(ego_lane_changes=ego_changes_lanes(scene.env)),
+        STOCK_CONFIG,
+        ego_behaviour=STOCK_BEHAVIOUR,
     ),
 }
 
@@ -303,9 +327,12 @@ def render(rows: list[dict[str, Any]], notes: str = "") -> str:
         f" {PAPER.horizon:g} s, d_thr {PAPER.d_thr:g} m. Variants: `paper` = one path per vehicle,"
         " constant speed (`ShadowingConfig()`); `behaviour` = the same paths with"
         " `STOCK_BEHAVIOUR`; `lanes` = lane-change hypotheses, constant speed; `both` ="
-        " lane-change hypotheses and `STOCK_BEHAVIOUR` (the default of `envs.stock.wrap`);"
-        " `ego` = `both` with the ego's own speed hypotheses (`ego_behaviour=STOCK_BEHAVIOUR`)."
-        " filtered / shadowed: share of the (vehicle, decision) pairs. False filters:"
+        " lane-change hypotheses and `STOCK_BEHAVIOUR`; `ego` = `both` with the ego's own"
+        " speed hypotheses; `ego_lanes` = `both` with the ego's lane-change hypotheses;"
+        " `ego_all` = both of the ego's; these without the footprint margin;"
+        f" `default` = `ego_all` with the margin ({STOCK_CONFIG.margin:g} m), what"
+        " `envs.stock.wrap(env)` does by default. filtered / shadowed: share of the"
+        " (vehicle, decision) pairs. False filters:"
         " (decision, vehicle) entries, and episodes with at least one. CPU s: process time"
         " of the whole (env, ego) run (all its variants).",
         "",
