@@ -338,6 +338,11 @@ MORE_BAD_INPUTS: dict[str, BadInput] = {
         {},
         "margin",
     ),
+    "ego_hypotheses_on_an_rs_gym_env": (
+        ["--shadowing", "--no-ego-hypotheses"],
+        {},
+        "--no-ego-hypotheses: only a stock highway-env env's filter",
+    ),
 }
 
 
@@ -597,7 +602,7 @@ def _train_stock(tmp_path: Path, capsys: pytest.CaptureFixture, *extra: str) -> 
 def test_train_on_a_stock_env(
     tmp_path: Path, capsys: pytest.CaptureFixture, shadowing: bool
 ) -> None:
-    from envs.stock import STOCK_CONFIG, StockShadowingObservation
+    from envs.stock import STOCK_BEHAVIOUR, STOCK_CONFIG, StockShadowingObservation
     from policies.sb3.env import StockInfo
     from policies.sb3.run import load_policy, observation_config, wrap_for_run
 
@@ -620,8 +625,10 @@ def test_train_on_a_stock_env(
     assert is_wrapped(env, StockInfo)
     env = wrap_for_run(env, str(run))
     assert isinstance(env, StockShadowingObservation) == shadowing
+    assert args["ego_hypotheses"] is True
     if shadowing:
         assert env.config == STOCK_CONFIG
+        assert env.ego_behaviour is STOCK_BEHAVIOUR  # wrap()'s defaults
     model = load_policy(str(run), env)
     obs, info = env.reset(seed=5)
     action, _ = model.predict(obs, deterministic=True)
@@ -632,6 +639,33 @@ def test_train_on_a_stock_env(
     capsys.readouterr()
     assert saved_timesteps(run / "model.zip") >= 96
     assert read_args(run)["env_config"] == {}
+
+
+def test_stock_run_without_ego_hypotheses_and_runs_from_before_the_option(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    from envs.stock import StockShadowingObservation
+    from policies.sb3.run import wrap_for_run
+
+    run = _train_stock(tmp_path, capsys, "--shadowing", "--no-ego-hypotheses")
+    assert read_args(run)["ego_hypotheses"] is False
+
+    def rebuilt() -> StockShadowingObservation:
+        env = wrap_for_run(make_run_env(STOCK, [], randomize=False, shadowing=False), str(run))
+        assert isinstance(env, StockShadowingObservation)
+        return env
+
+    env = rebuilt()
+    assert env.ego_behaviour is None and env.ego_lane_changes is False
+    # a run saved before the option (no key): rebuilt, and resumed, without them
+    saved = read_args(run)
+    del saved["ego_hypotheses"]
+    (run / "args.yml").write_text(yaml.safe_dump(saved))
+    env = rebuilt()
+    assert env.ego_behaviour is None and env.ego_lane_changes is False
+    assert _train_module().main(["--resume", str(run), "--timesteps", "96"]) == 0
+    capsys.readouterr()
+    assert read_args(run)["ego_hypotheses"] is False
 
 
 def test_stock_info_and_env_options() -> None:

@@ -231,6 +231,10 @@ class TrainArgs:
             drops) or ``out_of_reach`` (a reach-only filter: shadowed agents stay visible).
         shadowing_config: Overrides of :class:`rs_gym.ShadowingConfig` fields (with
             ``shadowing``); the run folder stores the complete config.
+        ego_hypotheses: With ``shadowing`` on a stock env: the ego's own speed and
+            lane-change hypotheses (:func:`envs.stock.wrap`'s defaults, for a policy the
+            filter cannot predict); off: the ego at constant speed on its path, as runs saved
+            before this option (their ``args.yml`` has no such key).
         timesteps: Total environment steps of the run (on resume: the new total).
         seed: Seed of the model, the training envs (``seed + rank``) and nothing else.
         n_envs: Parallel training envs (``SubprocVecEnv`` when > 1).
@@ -254,6 +258,7 @@ class TrainArgs:
     shadowing: bool = False
     blank: str = field(default="filtered", metadata={"choices": BLANK_MODES})
     shadowing_config: dict[str, Any] = field(default_factory=dict)
+    ego_hypotheses: bool = True
     timesteps: int = 100_000
     seed: int = 0
     n_envs: int = 1
@@ -356,14 +361,33 @@ def stock_shadowing_config(overrides: Mapping[str, Any] | None = None) -> Shadow
     return dataclasses.replace(STOCK_CONFIG, **values)
 
 
+def stock_ego_options(ego_hypotheses: bool) -> dict[str, Any]:
+    """Return the :func:`envs.stock.wrap` keywords of a stock run's ``ego_hypotheses``.
+
+    On: none (``wrap``'s defaults, the ego's speed and lane-change hypotheses); off: the ego
+    at constant speed on its one path.
+
+    Example:
+        >>> stock_ego_options(False)
+        {'ego_behaviour': None, 'ego_lane_changes': False}
+    """
+    return {} if ego_hypotheses else {"ego_behaviour": None, "ego_lane_changes": False}
+
+
 def check_stock_options(args: TrainArgs) -> None:
     """Reject the options a stock highway-env env does not have (``args.env`` resolved).
 
     Raises:
         ValueError: On ``--scenario``, ``--randomize`` or ``--blank out_of_reach`` with a
-            stock env, or bad ``--shadowing-config`` fields (:func:`stock_shadowing_config`).
+            stock env, bad ``--shadowing-config`` fields (:func:`stock_shadowing_config`), or
+            ``--no-ego-hypotheses`` with an rs-gym env (it has no such option).
     """
     if not is_stock_env(args.env):
+        if not args.ego_hypotheses:
+            raise ValueError(
+                f"--no-ego-hypotheses: only a stock highway-env env's filter has the ego's"
+                f" hypotheses; {args.env} filters with rs_gym.risk_shadowing (leave it out)"
+            )
         return
     if args.scenarios:
         raise ValueError(

@@ -21,7 +21,12 @@ from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv
 
 import rs_gym  # noqa: F401  (registers the environments)
 from envs.stock import applied_acceleration, wrap
-from policies.sb3.config import is_stock_env, scenario_key, stock_shadowing_config
+from policies.sb3.config import (
+    is_stock_env,
+    scenario_key,
+    stock_ego_options,
+    stock_shadowing_config,
+)
 from rs_gym.config import ShadowingConfig
 from rs_gym.registration import make
 from rs_gym.wrappers import BlankMode, RiskShadowingObservation
@@ -219,6 +224,7 @@ def make_run_env(
     seed: int = 0,
     ignore_signals: bool = False,
     blank: BlankMode = "filtered",
+    ego_hypotheses: bool = True,
 ) -> gym.Env:
     """Build one environment as a run trains on it.
 
@@ -237,6 +243,8 @@ def make_run_env(
             decides when to stop; the workers end with it).
         blank: With ``shadowing``, the wrapper's ``blank`` mode: ``"filtered"`` (every
             filtered agent's row) or ``"out_of_reach"`` (reach-only: shadowed agents stay).
+        ego_hypotheses: With ``shadowing`` on a stock env, the ego's own hypotheses
+            (:func:`policies.sb3.config.stock_ego_options`); unused by rs-gym envs.
 
     A stock highway-env id (:data:`policies.sb3.config.STOCK_ENV_IDS`) is built with
     ``env_config`` alone (default: its own config), gets the rs-gym ``info`` keys
@@ -262,6 +270,7 @@ def make_run_env(
             shadowing_config=shadowing_config,
             env_config=env_config,
             blank=blank,
+            ego_hypotheses=ego_hypotheses,
         )
     config = {
         **(OBSERVATION_CONFIG if env_config is None else env_config),
@@ -286,6 +295,7 @@ def _make_stock_env(
     shadowing_config: Mapping[str, Any] | None,
     env_config: Mapping[str, Any] | None,
     blank: BlankMode,
+    ego_hypotheses: bool,
 ) -> gym.Env:
     """Build a stock highway-env env as a run trains on it (see :func:`make_run_env`)."""
     if scenarios or randomize or blank != "filtered":
@@ -297,7 +307,8 @@ def _make_stock_env(
     config = dict(STOCK_OBSERVATION_CONFIG if env_config is None else env_config)
     env: gym.Env = SuccessInfo(StockInfo(make(env_id, config=config)))
     if shadowing:
-        env = wrap(env, stock_shadowing_config(shadowing_config))
+        filter_config = stock_shadowing_config(shadowing_config)
+        env = wrap(env, filter_config, **stock_ego_options(ego_hypotheses))
     return env
 
 
@@ -312,6 +323,7 @@ def env_factory(
     seed: int = 0,
     ignore_signals: bool = False,
     blank: BlankMode = "filtered",
+    ego_hypotheses: bool = True,
 ) -> Callable[[], gym.Env]:
     """Return a picklable function that builds :func:`make_run_env` with these arguments."""
     return partial(
@@ -325,6 +337,7 @@ def env_factory(
         seed=seed,
         ignore_signals=ignore_signals,
         blank=blank,
+        ego_hypotheses=ego_hypotheses,
     )
 
 
@@ -342,6 +355,7 @@ def make_run_vec_env(
     start_index: int = 0,
     subprocesses: bool | None = None,
     blank: BlankMode = "filtered",
+    ego_hypotheses: bool = True,
 ) -> VecEnv:
     """Vectorise ``n_envs`` run envs with SB3's ``make_vec_env``, each under a Monitor.
 
@@ -365,6 +379,8 @@ def make_run_vec_env(
         subprocesses: A ``SubprocVecEnv`` (True) or a ``DummyVecEnv`` (False); None:
             ``SubprocVecEnv`` when ``n_envs > 1``.
         blank: With ``shadowing``, which rows the wrapper blanks (see :func:`make_run_env`).
+        ego_hypotheses: With ``shadowing`` on a stock env, the ego's own hypotheses (see
+            :func:`make_run_env`).
 
     Returns:
         The vectorised env.
@@ -382,6 +398,7 @@ def make_run_vec_env(
         seed=0 if seed is None else seed,
         ignore_signals=subprocesses,
         blank=blank,
+        ego_hypotheses=ego_hypotheses,
     )
     return make_vec_env(
         make_env,

@@ -17,7 +17,7 @@ from typing import Any, cast
 import gymnasium as gym
 
 from envs.stock import wrap
-from policies.sb3.config import ALGOS, is_stock_env, stock_shadowing_config
+from policies.sb3.config import ALGOS, is_stock_env, stock_ego_options, stock_shadowing_config
 from policies.sb3.env import OBSERVATION_CONFIG
 from policies.sb3.training import latest_model, read_args, saved_timesteps
 from rs_gym.config import ShadowingConfig
@@ -46,7 +46,8 @@ def wrap_for_run(env: gym.Env, run_dir: str) -> gym.Env:
     where ``args.yml`` has none: runs from before the option); the scenario mixture is not
     applied (the evaluation chooses the scenario). A stock highway-env run
     (:func:`policies.sb3.config.is_stock_env`) gets :func:`envs.stock.wrap` with the run's
-    filter fields (:func:`policies.sb3.config.stock_shadowing_config`).
+    filter fields (:func:`policies.sb3.config.stock_shadowing_config`) and ego hypotheses
+    (``ego_hypotheses``; off where ``args.yml`` has none: runs from before the option).
 
     Raises:
         FileNotFoundError: If ``run_dir`` is not a run folder.
@@ -54,7 +55,9 @@ def wrap_for_run(env: gym.Env, run_dir: str) -> gym.Env:
     """
     args = read_args(run_dir)
     if args.get("shadowing") and is_stock_env(str(args.get("env"))):
-        return wrap(env, stock_shadowing_config(args.get("shadowing_config", {})))
+        config = stock_shadowing_config(args.get("shadowing_config", {}))
+        # runs saved before the option trained with the ego at constant speed on its path
+        return wrap(env, config, **stock_ego_options(bool(args.get("ego_hypotheses", False))))
     if args.get("shadowing"):
         blank = args.get("blank", "filtered")
         if blank not in BLANK_MODES:

@@ -117,6 +117,7 @@ def _vec_env(
         start_index=start_index,
         subprocesses=subprocesses,
         blank=cast("BlankMode", args.blank),  # TrainArgs checked it against BLANK_MODES
+        ego_hypotheses=args.ego_hypotheses,
     )
 
 
@@ -462,7 +463,8 @@ def resume(
     saved = read_args(run_dir)
     env_config = dict(saved.get("env_config", OBSERVATION_CONFIG))
     try:
-        args = TrainArgs.from_dict(saved)
+        # runs saved before the option trained with the ego at constant speed on its path
+        args = TrainArgs.from_dict({"ego_hypotheses": False, **saved})
         if timesteps is not None:
             args.timesteps = timesteps
         if n_envs is not None:
