@@ -28,7 +28,6 @@ with the same config (the behaviour model's sure-blocker rule,
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -209,6 +208,18 @@ class _Scene:
     count: NDArray[np.intp]  # (agents,) blocking rows per agent
     blocks: list[bool]  # (rows,) whether each row counts as a blocker (rows.blocking)
     owner_first: NDArray[np.intp]  # (agents,) index of every agent's first path hypothesis
+
+
+def _renamed(agent: Agent, key: str) -> Agent:
+    """Return a copy of a validated ``agent`` with the id ``key``.
+
+    ``dataclasses.replace`` without re-running the validation: the other fields are already
+    checked, and a highway scene renames several hundred rows per call.
+    """
+    new = object.__new__(Agent)
+    new.__dict__.update(agent.__dict__)
+    new.__dict__["id"] = key
+    return new
 
 
 def _ego_hypotheses(ego: Agent | Sequence[Agent]) -> tuple[Agent, ...]:
@@ -405,8 +416,7 @@ def risk_shadowing_hypotheses(
     rows = _rows_of(paths, first, config, ego_behaviour, fixed=n_ego)
     agent_of_row = owner[rows.owner]
     row_agents = [
-        dataclasses.replace(paths[p], id=key)
-        for p, key in zip(rows.owner.tolist(), rows.ids, strict=True)
+        _renamed(paths[p], key) for p, key in zip(rows.owner.tolist(), rows.ids, strict=True)
     ]
     found = collision_encounters(
         row_agents, config, arclength=rows.arclength(config.times), groups=agent_of_row
