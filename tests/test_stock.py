@@ -123,15 +123,16 @@ def test_reset_and_step_map_rows_to_vehicles(env_id: str) -> None:
 @pytest.mark.parametrize(("env_id", "steps"), STOCK_ENVS, ids=IDS)
 def test_random_rollout_without_exceptions(env_id: str, steps: int) -> None:
     env = make(env_id)
-    env.action_space.seed(1)
     obs, info = env.reset(seed=1)
+    env.action_space.seed(1)  # after the reset: highway-env builds a new space at every reset
     filtered = 0
-    for _ in range(steps):
+    for step in range(steps):
         obs, _, terminated, truncated, info = env.step(env.action_space.sample())
         check_step(env, obs, info)
-        filtered += len(info["filtered"])
+        filtered += len(env.filtered_ids)  # the scene's, observed or not (highway-v0: 50)
         if terminated or truncated:
             obs, info = env.reset()
+            env.action_space.seed(2 + step)
     assert filtered > 0  # the filter does something on every stock env
     assert sum(CHECKED[-steps:]) >= steps // 2  # the rows were rebuilt at most steps
 
