@@ -197,10 +197,40 @@ def _idm_ego(env: gym.Env) -> None:
     base.controlled_vehicles[0] = new
 
 
+# highway-env's intersection envs set these IDMVehicle class attributes at every reset
+# (IntersectionEnv._make_vehicles: DISTANCE_WANTED 7, COMFORT_ACC_MAX 6, COMFORT_ACC_MIN -3) and
+# never set them back, so every env made later in the same process drives its IDM vehicles
+# with them. Each run starts from (and leaves) the values the class was imported with.
+IDM_CLASS_DEFAULTS = {
+    name: getattr(IDMVehicle, name)
+    for name in ("DISTANCE_WANTED", "COMFORT_ACC_MAX", "COMFORT_ACC_MIN")
+}
+
+
+def restore_idm_defaults() -> None:
+    """Set :data:`IDM_CLASS_DEFAULTS` back on ``IDMVehicle`` (what an intersection env changed)."""
+    for name, value in IDM_CLASS_DEFAULTS.items():
+        setattr(IDMVehicle, name, value)
+
+
 def run(
     env_id: str, ego_kind: str, episodes: int, seed: int, variants: list[str]
 ) -> dict[str, Any]:
-    """Run ``episodes`` episodes of ``env_id`` with one ego driver; judge every variant."""
+    """Run ``episodes`` episodes of ``env_id`` with one ego driver; judge every variant.
+
+    The run is the same whatever ran before it in the process (:func:`restore_idm_defaults`
+    before and after).
+    """
+    restore_idm_defaults()
+    try:
+        return _run(env_id, ego_kind, episodes, seed, variants)
+    finally:
+        restore_idm_defaults()
+
+
+def _run(
+    env_id: str, ego_kind: str, episodes: int, seed: int, variants: list[str]
+) -> dict[str, Any]:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*out of date.*")
         env = gym.make(env_id)

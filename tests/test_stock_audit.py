@@ -1,0 +1,44 @@
+"""The false-filter audit of stock highway-env envs (docs/audit/stock.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from highway_env.vehicle.behavior import IDMVehicle
+
+SCRIPT = Path(__file__).resolve().parents[1] / "docs" / "audit" / "stock.py"
+TIMING = ("filter_ms", "step_ms", "cpu_s")
+
+
+def _audit() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("stock_audit", SCRIPT)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["stock_audit"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _outcome(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [{k: v for k, v in row.items() if k not in TIMING} for row in rows]
+
+
+def test_a_run_does_not_depend_on_the_envs_run_before_it() -> None:
+    audit = _audit()
+    before = dict(audit.IDM_CLASS_DEFAULTS)
+    fresh = audit.run("roundabout-v0", "idm", 1, 0, ["paper", "default"])["rows"]
+    audit.run("intersection-v0", "idm", 1, 0, ["paper"])  # it sets IDMVehicle's constants
+    assert {name: getattr(IDMVehicle, name) for name in before} == before
+    again = audit.run("roundabout-v0", "idm", 1, 0, ["paper", "default"])["rows"]
+    assert _outcome(again) == _outcome(fresh)
+    assert [row["variant"] for row in fresh] == ["paper", "default"]
+
+
+def test_every_variant_is_a_filter_of_the_scene() -> None:
+    audit = _audit()
+    assert set(audit.FILTERS) == set(audit.VARIANTS)
+    assert audit.NO_MARGIN.margin == 0.0 and audit.STOCK_CONFIG.margin > 0.0
