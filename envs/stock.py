@@ -133,6 +133,7 @@ from rs_gym.wrappers import RiskShadowingObservation
 
 __all__ = [
     "EGO_ID",
+    "IDM_COMFORT_ACC_MAX",
     "LANE_CHANGE_TAU",
     "LANE_SAMPLING",
     "MIN_PATH_AHEAD",
@@ -159,11 +160,15 @@ LANE_CHANGE_MIN_SPEED = 5.0  # [m/s] a slower vehicle's shift is as long as at t
 LANE_CHANGE_POINTS = 13  # points sampled along a shift (every half time constant)
 OFF_LANE = 0.3  # [m] a vehicle further than this off its path's centre line shifts back
 # The behaviour model of every stock env (module docstring): highway-env's own IDM limits.
+# IDMVehicle.COMFORT_ACC_MAX as highway-env defines it: not read from the class, because
+# highway-env's intersection envs set it to 6 on the class at every reset (and never back),
+# so the value read would depend on what ran before this module was imported.
+IDM_COMFORT_ACC_MAX = 3.0
 STOCK_BEHAVIOUR = BehaviourModel(
     brake=float(IDMVehicle.ACC_MAX),  # 6 m/s^2: the hardest an IDM vehicle brakes
-    speed_up=float(IDMVehicle.COMFORT_ACC_MAX),  # 3 m/s^2: IDM's maximum acceleration
+    speed_up=IDM_COMFORT_ACC_MAX,  # 3 m/s^2: IDM's maximum acceleration
     speed_gain=float(ControlledVehicle.DELTA_SPEED),  # 5 m/s: one speed step of highway-env
-    pull_away=float(IDMVehicle.COMFORT_ACC_MAX),
+    pull_away=IDM_COMFORT_ACC_MAX,
     pull_away_speed=float(ControlledVehicle.DELTA_SPEED),
 )
 # [m] ShadowingConfig.margin of STOCK_CONFIG: how far the adapter's rectangle of a vehicle may

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import subprocess
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -36,6 +37,21 @@ def test_a_run_does_not_depend_on_the_envs_run_before_it() -> None:
     again = audit.run("roundabout-v0", "idm", 1, 0, ["paper", "default"])["rows"]
     assert _outcome(again) == _outcome(fresh)
     assert [row["variant"] for row in fresh] == ["paper", "default"]
+
+
+def test_the_idm_defaults_are_highway_envs_own() -> None:
+    """The literals match a fresh highway-env (another process: this one's class may be changed)."""
+    from envs.stock import IDM_COMFORT_ACC_MAX, STOCK_BEHAVIOUR
+
+    code = (
+        "from highway_env.vehicle.behavior import IDMVehicle as V;"
+        "print(V.DISTANCE_WANTED, V.COMFORT_ACC_MAX, V.COMFORT_ACC_MIN)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    fresh = [float(x) for x in out.stdout.split()]
+    defaults = _audit().IDM_CLASS_DEFAULTS
+    assert [defaults[k] for k in ("DISTANCE_WANTED", "COMFORT_ACC_MAX", "COMFORT_ACC_MIN")] == fresh
+    assert STOCK_BEHAVIOUR.speed_up == STOCK_BEHAVIOUR.pull_away == IDM_COMFORT_ACC_MAX == fresh[1]
 
 
 def test_every_variant_is_a_filter_of_the_scene() -> None:

@@ -75,8 +75,16 @@ import highway_env  # noqa: F401  (registers the stock ids)
 import numpy as np
 import shapely
 from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.controller import ControlledVehicle
 
-from envs.stock import EGO_ID, STOCK_BEHAVIOUR, STOCK_CONFIG, StockScene, ego_changes_lanes
+from envs.stock import (
+    EGO_ID,
+    IDM_COMFORT_ACC_MAX,
+    STOCK_BEHAVIOUR,
+    STOCK_CONFIG,
+    StockScene,
+    ego_changes_lanes,
+)
 from policies.evaluation.audit import FalseFilter, false_filters
 from policies.evaluation.records import EpisodeRecord, StepRecord
 from rs_gym import Agent, Path, ShadowingConfig, ShadowingResult, risk_shadowing
@@ -200,10 +208,13 @@ def _idm_ego(env: gym.Env) -> None:
 # highway-env's intersection envs set these IDMVehicle class attributes at every reset
 # (IntersectionEnv._make_vehicles: DISTANCE_WANTED 7, COMFORT_ACC_MAX 6, COMFORT_ACC_MIN -3) and
 # never set them back, so every env made later in the same process drives its IDM vehicles
-# with them. Each run starts from (and leaves) the values the class was imported with.
+# with them. Each run starts from (and leaves) the values highway-env's class defines
+# (highway_env/vehicle/behavior.py; literals, since the class may already be changed when
+# this module is imported).
 IDM_CLASS_DEFAULTS = {
-    name: getattr(IDMVehicle, name)
-    for name in ("DISTANCE_WANTED", "COMFORT_ACC_MAX", "COMFORT_ACC_MIN")
+    "DISTANCE_WANTED": 5.0 + ControlledVehicle.LENGTH,
+    "COMFORT_ACC_MAX": IDM_COMFORT_ACC_MAX,
+    "COMFORT_ACC_MIN": -5.0,
 }
 
 
