@@ -56,7 +56,7 @@ Results go to a JSON file (``--json``, one row per (env, ego, variant, seed, epi
 merged with earlier runs) and the markdown table is rebuilt from all its rows (``--out``).
 
     python docs/audit/stock.py --envs intersection-v0 --ego random idm --episodes 200
-    python docs/audit/stock.py --envs highway-v0 --episodes 10 --variants paper both
+    python docs/audit/stock.py --envs highway-v0 --episodes 10 --variants paper both default
 """
 
 from __future__ import annotations
@@ -414,8 +414,8 @@ def main() -> None:
         "--variants",
         nargs="+",
         choices=VARIANTS,
-        default=["paper", "both"],
-        help="filter variants (hypotheses on: lanes, behaviour, both)",
+        default=["paper", "both", "default"],
+        help="filter variants (module docstring; default: what envs.stock.wrap(env) does)",
     )
     parser.add_argument("--json", type=pathlib.Path, default=HERE / "stock_results.json")
     parser.add_argument("--out", type=pathlib.Path, default=HERE / "stock_results.md")

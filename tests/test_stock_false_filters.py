@@ -1,0 +1,72 @@
+"""Stock-env episodes with false filters of the default stock filter, kept as tests.
+
+Each case is one episode of the false-filter audit (``docs/audit/stock.py``,
+``docs/audit/stock_results.md``) with the filter ``envs.stock.wrap(env)`` uses by default
+(variant ``default``). The strict xfails are the cases the method still fails (their notes
+say why); if a change makes one pass, the xfail turns into a failure and the audit's tables
+need re-measuring. The passing cases were false filters before the ego's own hypotheses and
+the footprint margin, and must stay clean.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "docs" / "audit" / "stock.py"
+
+
+def _audit() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("stock_audit_cases", SCRIPT)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["stock_audit_cases"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _false_filters(env_id: str, ego: str, seed: int, variant: str = "default") -> int:
+    row = _audit().run(env_id, ego, 1, seed, [variant])["rows"][0]
+    return int(row["false_entries"])
+
+
+@pytest.mark.parametrize(
+    ("env_id", "ego", "seed", "before"),
+    [
+        # the random ego changed lanes into v1, which the filter had kept out of its lane
+        ("highway-v0", "random", 5, "both"),
+        # filtered at the frame the real cars were 0.93 m apart: the adapter's rectangles
+        # are off highway-env's by a few decimetres in the turn (the footprint margin)
+        ("intersection-v0", "idm", 7, "both"),
+    ],
+)
+def test_fixed_by_the_egos_hypotheses_and_the_margin(
+    env_id: str, ego: str, seed: int, before: str
+) -> None:
+    assert _false_filters(env_id, ego, seed, before) > 0  # the case is still a case
+    assert _false_filters(env_id, ego, seed) == 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="v1 is shadowed: the ego's area ends at its sure collision point with another car"
+    " (with the ego's area left uncut the episode is clean), yet the ego drives on past it and"
+    " comes within 0.37 m of v1: areas end at the first collision point (the paper's"
+    " construction) even where the conflict resolves",
+)
+def test_intersection_v0_idm_71_the_ego_drives_on_after_yielding() -> None:
+    assert _false_filters("intersection-v0", "idm", 71) == 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="v4 on the merging lane is shadowed by the obstacle at the lane's end (its area"
+    " ends there), yet comes within 0.52 m of the random ego 4 s later (not traced: it"
+    " merged, or the ego moved over)",
+)
+def test_merge_v0_random_81_the_merging_car_is_shadowed_by_the_obstacle() -> None:
+    assert _false_filters("merge-v0", "random", 81) == 0
