@@ -1,7 +1,7 @@
 r"""Audit the stock filter with the kept acceleration: docs/audit/stock.py plus a ``keep`` variant.
 
-``keep`` is the default stock filter (``both``: lane-change hypotheses and
-:data:`envs.stock.STOCK_BEHAVIOUR`) with ``keep_acceleration=True``, so that the
+``keep`` is the audit's ``both`` (lane-change hypotheses and
+:data:`envs.stock.STOCK_BEHAVIOUR`, no footprint margin) with ``keep_acceleration=True``, so that the
 ``Agent.acceleration`` the stock adapter now fills (highway-env's applied acceleration) adds a
 hypothesis. Not shipped as a default; this measures what it would change. The audit's own
 code runs unchanged; results go where ``--json`` / ``--out`` say (keep them out of
@@ -23,7 +23,9 @@ from rs_gym.multipath import risk_shadowing_hypotheses
 
 AUDIT = Path(__file__).resolve().parents[1] / "audit" / "stock.py"
 KEEP = dataclasses.replace(
-    STOCK_CONFIG, behaviour=dataclasses.replace(STOCK_BEHAVIOUR, keep_acceleration=True)
+    STOCK_CONFIG,
+    margin=0.0,  # as the audit's "both"
+    behaviour=dataclasses.replace(STOCK_BEHAVIOUR, keep_acceleration=True),
 )
 
 if __name__ == "__main__":
