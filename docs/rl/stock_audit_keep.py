@@ -1,11 +1,11 @@
 r"""Audit the stock filter with the kept acceleration: docs/audit/stock.py plus a ``keep`` variant.
 
 ``keep`` is the audit's ``both`` (lane-change hypotheses and
-:data:`envs.stock.STOCK_BEHAVIOUR`, no footprint margin) with ``keep_acceleration=True``, so that the
-``Agent.acceleration`` the stock adapter now fills (highway-env's applied acceleration) adds a
-hypothesis. Not shipped as a default; this measures what it would change. The audit's own
-code runs unchanged; results go where ``--json`` / ``--out`` say (keep them out of
-``docs/audit/``, whose table is that script's).
+:data:`envs.stock.STOCK_BEHAVIOUR`, no footprint margin) with ``keep_acceleration=True``, so
+that the ``Agent.acceleration`` the stock adapter now fills (highway-env's applied
+acceleration) adds a hypothesis. Not shipped as a default; this measures what it would
+change. The audit's own code runs unchanged; results go where ``--json`` / ``--out`` say
+(keep them out of ``docs/audit/``, whose table is that script's).
 
 Example:
     python docs/rl/stock_audit_keep.py --envs intersection-v0 --ego random idm --episodes 20 \\
