@@ -65,7 +65,7 @@ def test_intersection_v0_idm_71_the_ego_drives_on_after_yielding() -> None:
 @pytest.mark.xfail(
     strict=True,
     reason="v4 on the merging lane is shadowed by the obstacle at the lane's end (its area"
-    " ends there), yet comes within 0.52 m of the random ego 4 s later (not traced: it"
+    " ends there), yet comes within 0.99 m of the random ego 4 s later (not traced: it"
     " merged, or the ego moved over)",
 )
 def test_merge_v0_random_81_the_merging_car_is_shadowed_by_the_obstacle() -> None:
