@@ -77,12 +77,13 @@ Hypotheses beyond one constant-speed path (what :func:`wrap` uses by default):
   area is grown by 0.5 m for the overlap check with the ego's (and the ego's by as much),
   not for the collision points, so an agent's shadow over others is not widened. It covers
   how far the adapter's rectangle (on the path, with the path's heading) lies off
-  highway-env's real footprint: the Hausdorff distance between the two, measured with the
-  IDM ego over 20 episodes per env, is at most 0.5 m in 97-100 % of the vehicle-frames on
-  ``intersection-v0``, ``merge-v0`` and ``highway-v0`` (p99 0.24-0.72 m) and in about 90 %
-  on ``roundabout-v0`` (p99 0.84 m, the ego's 1.13 m: the tracking lag in its tight
-  curves). One value for every stock env; the audit (``docs/audit/stock.py``, variants
-  ``ego_all`` and ``default``) gives what it removes and costs.
+  highway-env's real footprint: the Hausdorff distance between the two, measured at every
+  decision of 20 episodes per env with the IDM ego, is at most 0.5 m in 96-100 % of the
+  vehicle-decisions on ``intersection-v0``/``v1``, ``merge-v0`` and ``highway-v0`` (p99 of
+  the other vehicles 0.24-0.59 m, of the ego 0.20-0.75 m) and in 88 % on ``roundabout-v0``
+  (p99 0.84 m, the ego's 1.13 m: the tracking lag in its tight curves). One value for every
+  stock env; the audit (``docs/audit/stock.py``, variants ``ego_all`` and ``default``, and
+  ``docs/audit/stock_results.md``) gives what it removes and costs.
 - **The shift** (:func:`shifted_path`): a path into another lane starts at the vehicle's
   centre and closes the lateral offset ``e`` to that lane's centre line as
   ``e * (1 - w(x))``, ``w(x) = 1 - (1 + x) exp(-x)`` (a critically damped shift: no lateral

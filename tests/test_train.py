@@ -527,6 +527,7 @@ def test_options_are_generated_from_train_args() -> None:
         "--shadowing",
         "--blank",
         "--shadowing-config",
+        "--no-ego-hypotheses",
         "--timesteps",
         "--seed",
         "--n-envs",
