@@ -108,7 +108,9 @@ With hypotheses, the filter is :func:`rs_gym.multipath.risk_shadowing_hypotheses
 is kept if any of its (path, behaviour) hypotheses reaches the ego's area, and a blocker
 shadows only if every one of its hypotheses blocks. Its cost grows with the number of
 hypotheses (``highway-v0``, 50 vehicles, about 2.5 paths and 3 behaviours each: about
-0.2-0.3 s per filter call on a shared CPU against about 25 ms with one constant-speed path).
+0.1 s per filter call with the default ego hypotheses, 0.08-0.09 s without them, against
+about 7 ms with one constant-speed path, on a loaded 2-core machine:
+``docs/audit/stock_results.md``).
 """
 
 from __future__ import annotations
