@@ -58,7 +58,7 @@ def test_fixed_by_the_egos_hypotheses_and_the_margin(
     " comes within 0.37 m of v1: areas end at the first collision point (the paper's"
     " construction) even where the conflict resolves",
 )
-def test_intersection_v0_idm_71_the_ego_drives_on_after_yielding() -> None:
+def test_intersection_v0_idm_71_the_ego_drives_on_past_its_conflict() -> None:
     assert _false_filters("intersection-v0", "idm", 71) == 0
 
 
