@@ -64,9 +64,11 @@ def test_intersection_v0_idm_71_the_ego_drives_on_past_its_conflict() -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="v4 on the merging lane is shadowed by the obstacle at the lane's end (its area"
-    " ends there), yet comes within 0.99 m of the random ego 4 s later (not traced: it"
-    " merged, or the ego moved over)",
+    reason="at 4 s v4 is on the merge's sine lane ('k', 'b', 0), which has no neighbour lane,"
+    " so its one path runs on into ('b', 'c', 2) and ends at the obstacle o1; at 6-7 s it"
+    " changes into ('b', 'c', 1), as the random ego does, and comes within 0.99 m: lane"
+    " changes are hypothesised into the target lane's neighbours only, not from a later"
+    " lane of the path (before the lane drop)",
 )
 def test_merge_v0_random_81_the_merging_car_is_shadowed_by_the_obstacle() -> None:
     assert _false_filters("merge-v0", "random", 81) == 0
