@@ -75,19 +75,34 @@ class MultiPathResult:
     witness: dict[str, int]
 
 
-def _hypotheses(k: int, entry: Agent | Sequence[Agent]) -> tuple[Agent, ...]:
-    options = (entry,) if isinstance(entry, Agent) else tuple(entry)
+def _hypotheses(
+    where: str, entry: Agent | Sequence[Agent], *, owner: str = "one agent"
+) -> tuple[Agent, ...]:
+    """Return one entry's path hypotheses: an Agent, or a non-empty sequence with one id.
+
+    ``where`` names the entry in the messages (``"others[2]"``, ``"ego"``), ``owner`` whose
+    hypotheses they are.
+    """
+    if isinstance(entry, Agent):
+        return (entry,)
+    if isinstance(entry, (str, bytes)) or not isinstance(entry, Sequence):
+        raise ValueError(
+            f"{where} must be an Agent or a sequence of Agents, found {type(entry).__name__}"
+        )
+    options = tuple(entry)
     if not options:
-        raise ValueError(f"others[{k}] has no path hypothesis: give an Agent or a non-empty list")
+        raise ValueError(
+            f"{where} has no path hypothesis: give an Agent or a non-empty sequence of Agents"
+        )
     for option in options:
         if not isinstance(option, Agent):
             raise ValueError(
-                f"others[{k}] must be an Agent or a sequence of Agents, found"
-                f" {type(option).__name__}"
+                f"{where} must be an Agent or a sequence of Agents: every path hypothesis"
+                f" must be an Agent, found {type(option).__name__}"
             )
     if len({option.id for option in options}) != 1:
         ids = sorted({option.id for option in options})
-        raise ValueError(f"others[{k}]: the hypotheses of one agent must share its id, got {ids}")
+        raise ValueError(f"{where}: the hypotheses of {owner} must share its id, got {ids}")
     return options
 
 
@@ -128,7 +143,7 @@ def risk_shadowing_multipath(
             f"others must be a sequence of Agents or of hypothesis lists, got"
             f" {type(others).__name__}"
         )
-    options = [_hypotheses(k, entry) for k, entry in enumerate(others)]
+    options = [_hypotheses(f"others[{k}]", entry) for k, entry in enumerate(others)]
     count = 1
     for agent_options in options:
         count *= len(agent_options)
@@ -220,27 +235,6 @@ def _renamed(agent: Agent, key: str) -> Agent:
     new.__dict__.update(agent.__dict__)
     new.__dict__["id"] = key
     return new
-
-
-def _ego_hypotheses(ego: Agent | Sequence[Agent]) -> tuple[Agent, ...]:
-    """Return the ego's path hypotheses (one Agent, or a non-empty sequence with one id)."""
-    if isinstance(ego, Agent):
-        return (ego,)
-    if isinstance(ego, (str, bytes)) or not isinstance(ego, Sequence) or not ego:
-        raise ValueError(
-            "ego must be an Agent or a non-empty sequence of Agents (its path hypotheses),"
-            f" got {type(ego).__name__}" + (" (empty)" if isinstance(ego, Sequence) else "")
-        )
-    options = tuple(ego)
-    for option in options:
-        if not isinstance(option, Agent):
-            raise ValueError(
-                f"ego: every path hypothesis must be an Agent, found {type(option).__name__}"
-            )
-    if len({option.id for option in options}) != 1:
-        found = sorted({option.id for option in options})
-        raise ValueError(f"ego: the hypotheses of the ego must share its id, got {found}")
-    return options
 
 
 def _near_ego(
@@ -404,10 +398,10 @@ def risk_shadowing_hypotheses(
             f"others must be a sequence of Agents or of hypothesis lists, got"
             f" {type(others).__name__}"
         )
-    egos = _ego_hypotheses(ego)
+    egos = _hypotheses("ego", ego, owner="the ego")
     ego = egos[0]
     n_ego = len(egos)
-    options = [_hypotheses(k, entry) for k, entry in enumerate(others)]
+    options = [_hypotheses(f"others[{k}]", entry) for k, entry in enumerate(others)]
     first = (ego, *check_agents(ego, [o[0] for o in options]))
     paths = [*egos, *(h for o in options for h in o)]
     owner = np.array(
