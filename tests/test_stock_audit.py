@@ -2,26 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
-from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 from highway_env.vehicle.behavior import IDMVehicle
+from stock_audit_script import load
 
-SCRIPT = Path(__file__).resolve().parents[1] / "docs" / "audit" / "stock.py"
 TIMING = ("filter_ms", "step_ms", "cpu_s")
-
-
-def _audit() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("stock_audit", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["stock_audit"] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def _outcome(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -29,7 +17,7 @@ def _outcome(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def test_a_run_does_not_depend_on_the_envs_run_before_it() -> None:
-    audit = _audit()
+    audit = load()
     before = dict(audit.IDM_CLASS_DEFAULTS)
     fresh = audit.run("roundabout-v0", "idm", 1, 0, ["paper", "default"])["rows"]
     audit.run("intersection-v0", "idm", 1, 0, ["paper"])  # it sets IDMVehicle's constants
@@ -49,12 +37,12 @@ def test_the_idm_defaults_are_highway_envs_own() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     fresh = [float(x) for x in out.stdout.split()]
-    defaults = _audit().IDM_CLASS_DEFAULTS
+    defaults = load().IDM_CLASS_DEFAULTS
     assert [defaults[k] for k in ("DISTANCE_WANTED", "COMFORT_ACC_MAX", "COMFORT_ACC_MIN")] == fresh
     assert STOCK_BEHAVIOUR.speed_up == STOCK_BEHAVIOUR.pull_away == IDM_COMFORT_ACC_MAX == fresh[1]
 
 
 def test_every_variant_is_a_filter_of_the_scene() -> None:
-    audit = _audit()
+    audit = load()
     assert set(audit.FILTERS) == set(audit.VARIANTS)
     assert audit.NO_MARGIN.margin == 0.0 and audit.STOCK_CONFIG.margin > 0.0

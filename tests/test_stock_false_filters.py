@@ -10,27 +10,12 @@ the footprint margin, and must stay clean.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-from types import ModuleType
-
 import pytest
-
-SCRIPT = Path(__file__).resolve().parents[1] / "docs" / "audit" / "stock.py"
-
-
-def _audit() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("stock_audit_cases", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["stock_audit_cases"] = module
-    spec.loader.exec_module(module)
-    return module
+from stock_audit_script import load
 
 
 def _false_filters(env_id: str, ego: str, seed: int, variant: str = "default") -> int:
-    row = _audit().run(env_id, ego, 1, seed, [variant])["rows"][0]
+    row = load().run(env_id, ego, 1, seed, [variant])["rows"][0]
     return int(row["false_entries"])
 
 
