@@ -60,9 +60,16 @@ Hypotheses beyond one constant-speed path (what :func:`wrap` uses by default):
   that flag) gets, besides its main path, one path into each adjacent lane of its target
   lane (``road.network.side_lanes``) that highway-env would let it change to
   (``lane.is_reachable_from(position)``, the check of its own lane-change policy); the main
-  path comes first. On ``highway-v0`` that is up to three paths per vehicle, on ``merge-v0``
-  and ``roundabout-v0`` (two lanes) up to two; ``intersection-v0``/``v1`` have one lane per
-  road. The paths share the vehicle's id, so ids and the row mapping are unchanged.
+  path comes first. Further lanes of the main path may have neighbours the target lane has
+  not (``merge-v0``'s merging lane runs on into ``('b', 'c', 2)``, beside ``('b', 'c', 1)``,
+  and ends at an obstacle; a car entering ``roundabout-v0`` reaches its two-lane ring): for
+  each such neighbour not yet on one of the vehicle's paths, and not ``forbidden`` (the
+  flag highway-env's ``is_reachable_from`` refuses a lane change by), the vehicle gets a
+  path along its main path to the start of that later lane, shifting from there into the
+  neighbour (:meth:`StockScene._later_change`). On ``highway-v0`` that is up to three paths
+  per vehicle (its path has one lane), on ``merge-v0`` and ``roundabout-v0`` (two lanes) up
+  to two or three; ``intersection-v0``/``v1`` have one lane per road. The paths share the
+  vehicle's id, so ids and the row mapping are unchanged.
 - **The ego's lane changes**: where the env's action type lets the ego change lanes
   (:func:`ego_changes_lanes`), :func:`wrap` gives the ego the same paths into its adjacent
   lanes (``StockScene.hypotheses(ego_lane_changes=True)``): the ego's area is the union of
@@ -553,13 +560,41 @@ class StockScene:
             options[0] = self._on(main, shifted_path(main.path, xy, main.speed))
         if lane_changes and getattr(vehicle, "enable_lane_change", True):
             network = self._base.road.network
+            route = getattr(vehicle, "route", None)
             target = tuple(getattr(vehicle, "target_lane_index", None) or vehicle.lane_index)
+            lanes = self.lanes_of(vehicle)
+            covered = set(lanes)
             for side in network.side_lanes(target):
                 if not network.get_lane(side).is_reachable_from(xy):
                     continue
-                base = self._path_of_lanes(self._lanes(side, None, getattr(vehicle, "route", None)))
+                key = self._lanes(side, None, route)
+                covered.update(key)
+                base = self._path_of_lanes(key)
                 options.append(self._on(main, shifted_path(base, xy, main.speed)))
+            head = options[0]
+            for lane in lanes[lanes.index(target) + 1 :]:
+                for side in network.side_lanes(lane):
+                    if side in covered or network.get_lane(side).forbidden:
+                        continue
+                    key = self._lanes(side, None, route)
+                    covered.update(key)
+                    start = network.get_lane(lane).position(0.0, 0.0)
+                    options.append(self._later_change(head, start, self._path_of_lanes(key)))
         return tuple(options)
+
+    def _later_change(self, head: Agent, start: NDArray[np.float64], base: Path) -> Agent:
+        """Return ``head`` following its path to ``start``, then changing over onto ``base``.
+
+        A lane change from a later lane of the path (module docstring, "Lane changes"): the
+        vehicle drives along its main path to the start of that lane, then shifts onto the
+        side lane's path (:func:`shifted_path`) as if it changed lanes right there.
+        """
+        path = head.path
+        s_change = max(float(path.project(start)), head.s)
+        ahead = (path.stations > head.s) & (path.stations < s_change)
+        shift = shifted_path(base, path.position(s_change), head.speed)
+        points = [path.position(head.s)[None, :], path.points[ahead], shift.points]
+        return self._on(head, Path(np.concatenate(points)))
 
     def _path_of_lanes(self, key: tuple[Any, ...]) -> Path:
         if key not in self._paths:

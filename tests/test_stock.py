@@ -285,6 +285,41 @@ def test_highway_vehicle_gets_a_path_into_each_adjacent_lane() -> None:
         assert abs(half) == pytest.approx(abs(start_lat) * (1 - lane_change_weight(2.0)), abs=0.05)
 
 
+def test_merging_vehicle_may_change_lanes_from_a_later_lane_of_its_path() -> None:
+    # merge-v0's merging lane ('j','k') -> sine ('k','b') -> ('b','c',2) has no neighbour
+    # until ('b','c',2), where the vehicle must change into ('b','c',1) before the obstacle
+    env = make("merge-v0")
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    objects = env.scene.objects()
+    _, others = env.scene.hypotheses()
+    merging = next(h for h in others if objects[h[0].id].lane_index[:2] == ("j", "k"))
+    vehicle = objects[merging[0].id]
+    assert env.scene.lanes_of(vehicle)[-1] == ("b", "c", 2)
+    assert len(merging) == 2  # its lane, and the change from ('b','c',2) into ('b','c',1)
+    main, change = merging
+    np.testing.assert_allclose(change.position, main.position, atol=1e-6)
+    start = road.network.get_lane(("b", "c", 2)).position(0.0, 0.0)
+    s_start = float(change.path.project(start))
+    # the same path up to the start of ('b','c',2) ...
+    for s in np.linspace(0.0, s_start, 7):
+        np.testing.assert_allclose(
+            change.path.position(s), main.path.position(main.s + s), atol=1e-6
+        )
+    # ... then a shift onto ('b','c',1), which it follows on into ('c','d',1)
+    target = road.network.get_lane(("b", "c", 1))
+    assert abs(target.local_coordinates(change.path.position(s_start + 60.0))[1]) < 1e-6
+    after = road.network.get_lane(("c", "d", 1))
+    assert abs(after.local_coordinates(change.path.position(s_start + 100.0))[1]) < 1e-6
+    # a forbidden lane is never changed into: no vehicle gets a path into the merging lane
+    for hypotheses in others:
+        for h in hypotheses[1:]:
+            lane = road.network.get_lane(("b", "c", 2))
+            s_lane = float(h.path.project(lane.position(40.0, 0.0)))
+            _, lateral = lane.local_coordinates(h.path.position(s_lane))
+            assert abs(lateral) > 1.0 or hypotheses is merging
+
+
 def test_lane_change_weight_is_smooth() -> None:
     x = np.linspace(-1.0, 8.0, 91)
     w = lane_change_weight(x)

@@ -4,8 +4,8 @@ Each case is one episode of the false-filter audit (``docs/audit/stock.py``,
 ``docs/audit/stock_results.md``) with the filter ``envs.stock.wrap(env)`` uses by default
 (variant ``default``). The strict xfails are the cases the method still fails (their notes
 say why); if a change makes one pass, the xfail turns into a failure and the audit's tables
-need re-measuring. The passing cases were false filters before the ego's own hypotheses and
-the footprint margin, and must stay clean.
+need re-measuring. The passing cases were false filters before the ego's own hypotheses, the
+footprint margin or the lane changes from later lanes of a path, and must stay clean.
 """
 
 from __future__ import annotations
@@ -47,13 +47,10 @@ def test_intersection_v0_idm_71_the_ego_drives_on_past_its_conflict() -> None:
     assert _false_filters("intersection-v0", "idm", 71) == 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="at 4 s v4 is on the merge's sine lane ('k', 'b', 0), which has no neighbour lane,"
-    " so its one path runs on into ('b', 'c', 2) and ends at the obstacle o1; at 6-7 s it"
-    " changes into ('b', 'c', 1), as the random ego does, and comes within 0.99 m: lane"
-    " changes are hypothesised into the target lane's neighbours only, not from a later"
-    " lane of the path (before the lane drop)",
-)
-def test_merge_v0_random_81_the_merging_car_is_shadowed_by_the_obstacle() -> None:
+def test_merge_v0_random_81_the_merging_car_may_change_lanes_before_the_obstacle() -> None:
+    # A false filter until lane changes were hypothesised from later lanes of a path: at 4 s
+    # v4 is on the merge's sine lane ('k', 'b', 0), which has no neighbour lane, so its one
+    # path ran on into ('b', 'c', 2) and ended at the obstacle o1 (shadowed by it); at 6-7 s
+    # it changed into ('b', 'c', 1), as the random ego did, and came within 0.99 m. Now it
+    # also has a path changing from ('b', 'c', 2) into ('b', 'c', 1) and is kept.
     assert _false_filters("merge-v0", "random", 81) == 0
