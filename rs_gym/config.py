@@ -45,7 +45,10 @@ class ShadowingConfig:
         expiring_shadows: Beyond the paper: a blocker that leaves an agent's way within the
             horizon ends that agent's area only until then; the agent drives on at its speed
             for the rest of the horizon (:func:`rs_gym.reachability.expire_shadows`). False
-            (default): the paper's areas, ending at the first collision point.
+            (default): the paper's areas, ending at the first collision point. With a
+            ``behaviour`` model only :func:`rs_gym.multipath.risk_shadowing_hypotheses`
+            supports it (per behaviour row: a blocker crossing the way at any speed it may
+            take still leaves it); :func:`rs_gym.risk_shadowing` refuses that combination.
 
     Raises:
         ValueError: If a value is NaN/inf, not positive (``margin``: negative), or ``horizon``
@@ -82,11 +85,6 @@ class ShadowingConfig:
             raise ValueError(
                 "ShadowingConfig.behaviour must be a BehaviourModel or None, got"
                 f" {type(self.behaviour).__name__}"
-            )
-        if self.behaviour is not None and self.expiring_shadows:
-            raise ValueError(
-                "ShadowingConfig.behaviour and expiring_shadows cannot be combined: a blocker"
-                " that may leave the way is what the behaviour model's hypotheses express"
             )
         steps = round(self.horizon / self.dt) + 1  # before time_grid allocates them
         size = _SCENE_ARRAYS * 8 * steps

@@ -33,6 +33,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from rs_gym.agent import Agent, check_agents
@@ -43,6 +44,8 @@ from rs_gym.behaviour import (
 )
 from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import Encounter, collision_encounters
+from rs_gym.footprint import footprint_polygons, swept_areas
+from rs_gym.prediction import predict_poses
 from rs_gym.shadowing import ShadowingResult, _areas_near, _default_config, risk_shadowing
 
 __all__ = [
@@ -286,45 +289,132 @@ def _rows_of(
 
 def _row_ends(
     scene: _Scene, encounters: Sequence[Encounter], rear_end: str
-) -> dict[int, tuple[float, int]]:
+) -> tuple[dict[int, tuple[float, int]], dict[int, dict[int, tuple[float, float]]]]:
     """Return ``{row: (end, blocker agent)}`` for every row that a blocker SURELY stops.
 
     A blocker surely stops a row when every blocking row of the blocker (all its paths and
     behaviours, ``HypothesisRows.blocking``) gives it a collision point (the rear-end rule
     per pair of rows); the furthest of those points counts, and the nearest such blocker
-    ends the row's area. Rows not in the dict run to their free end.
+    ends the row's area. Rows not in the dict run to their free end. Second: per stopped
+    row, ``{blocker row: (collision point along the row, its time)}`` of that blocker.
     """
     index = scene.row_index
     agent = scene.agent_of_row
-    hits: dict[int, dict[int, dict[int, float]]] = {}
+    hits: dict[int, dict[int, dict[int, tuple[float, float]]]] = {}
     blocks = scene.blocks
     for e in encounters:
         ra, rb = index[e.a], index[e.b]
         follower = e.follower if rear_end == "follower" else None
         if follower != e.b and blocks[rb]:
-            hits.setdefault(ra, {}).setdefault(int(agent[rb]), {})[rb] = e.l_a
+            hits.setdefault(ra, {}).setdefault(int(agent[rb]), {})[rb] = (e.l_a, e.tce)
         if follower != e.a and blocks[ra]:
-            hits.setdefault(rb, {}).setdefault(int(agent[ra]), {})[ra] = e.l_b
+            hits.setdefault(rb, {}).setdefault(int(agent[ra]), {})[ra] = (e.l_b, e.tce)
     ends: dict[int, tuple[float, int]] = {}
+    when: dict[int, dict[int, tuple[float, float]]] = {}
     for r, found in hits.items():
         best: tuple[float, int] | None = None
         for j, got in found.items():
             if len(got) == scene.count[j]:
-                end = max(got.values())
+                end = max(point[0] for point in got.values())
                 if best is None or end < best[0]:
                     best = (end, j)
         if best is not None:
             ends[r] = best
-    return ends
+            when[r] = found[best[1]]
+    return ends, when
+
+
+def _expire(
+    row_agents: Sequence[Agent],
+    arclength: NDArray[np.float64],
+    travel: NDArray[np.float64],
+    free_end: NDArray[np.float64],
+    stops: tuple[dict[int, tuple[float, int]], dict[int, dict[int, tuple[float, float]]]],
+    config: ShadowingConfig,
+) -> tuple[dict[int, tuple[float, int]], dict[int, float]]:
+    """Lift the sure stops that some hypothesis of the blocker frees (``expiring_shadows``).
+
+    :func:`rs_gym.reachability.expire_shadows` per pair of rows. A row's way beyond the
+    collision point ``l`` that a blocking row gives it is the area its footprint sweeps from
+    ``l`` to its free end; the blocking row, predicted on its own hypothesis from the time of
+    that point on, *clears* at the first time ``t_clear`` after which its footprint stays
+    ``d_thr`` or more away from that way (never, if it is within ``d_thr`` at the horizon:
+    it stands, brakes to a stop or is still crossing there). Under a clearing hypothesis the
+    row waits until ``t_clear`` and then drives on as its own hypothesis would, to
+    ``l + travelled(horizon - t_clear)`` (at most its free end); later collision points do
+    not cut that (they were predicted without the wait), which errs on the side of keeping
+    agents. The row's end is the furthest over the blocker's hypotheses (as the sure-stop
+    rule takes the furthest point): so one hypothesis of the blocker that leaves the way in
+    time lifts the stop, and a leader that stays ahead of its follower keeps it.
+
+    Args:
+        row_agents: The behaviour rows as agents (their ids are the row ids).
+        arclength: ``(rows, T)`` every row's arc length at ``config.times``.
+        travel: ``(rows, T)`` every row's distance from its start after
+            ``config.horizon - config.times`` [m].
+        free_end: ``(rows,)`` every row's arc length at the horizon, unblocked.
+        stops: What :func:`_row_ends` returned.
+        config: Filter settings (times, ``d_thr``).
+
+    Returns:
+        ``(ends, lifted)``: the stops that last, and ``{row: new end}`` for the lifted ones.
+    """
+    ends, when = stops
+    times = config.times
+    kept: dict[int, tuple[float, int]] = {}
+    lifted: dict[int, float] = {}
+    for r, (end, j) in ends.items():
+        furthest = end
+        for rb, (point, tce) in when[r].items():
+            if free_end[r] <= point:
+                continue
+            later = np.nonzero(times >= tce - 1e-9)[0]
+            blocker = row_agents[rb]
+            _, xy, direction = predict_poses([blocker], times[later], arclength[rb : rb + 1, later])
+            way = swept_areas([row_agents[r]], [point], [free_end[r]])[0]
+            last = footprint_polygons(xy[0, -1:], direction[0, -1:], blocker.length, blocker.width)
+            if shapely.distance(way, last[0]) < config.d_thr:
+                continue  # still in the way at the horizon: under this hypothesis it lasts
+            polygons = footprint_polygons(xy[0], direction[0], blocker.length, blocker.width)
+            inside = np.nonzero(shapely.distance(way, polygons) < config.d_thr)[0]
+            clear = int(later[inside[-1] + 1]) if inside.size else int(later[0])
+            furthest = max(furthest, min(point + float(travel[r, clear]), float(free_end[r])))
+        if furthest > end:
+            lifted[r] = furthest
+        else:
+            kept[r] = (end, j)
+    return kept, lifted
+
+
+def _row_stops(
+    scene: _Scene,
+    encounters: Sequence[Encounter],
+    free_end: NDArray[np.float64],
+    config: ShadowingConfig,
+    expiry: tuple[Sequence[Agent], NDArray[np.float64], NDArray[np.float64]] | None,
+) -> tuple[dict[int, tuple[float, int]], NDArray[np.float64]]:
+    """Return the lasting sure stops (:func:`_row_ends`) and every row's interval end.
+
+    ``expiry`` (the row agents, their arc lengths and :func:`_expire`'s ``travel``) lifts
+    the stops whose blocker leaves the way; None keeps every stop (the paper's areas).
+    """
+    stops = _row_ends(scene, encounters, config.rear_end)
+    hi_row = free_end.copy()
+    if expiry is None:
+        ends = stops[0]
+    else:
+        ends, lifted = _expire(*expiry, free_end, stops, config)
+        for r, end in lifted.items():
+            hi_row[r] = end
+    for r, (end, _) in ends.items():
+        hi_row[r] = end
+    return ends, hi_row
 
 
 def _path_ends(
-    scene: _Scene, free_end: NDArray[np.float64], ends: dict[int, tuple[float, int]]
+    scene: _Scene, hi_row: NDArray[np.float64], ends: dict[int, tuple[float, int]]
 ) -> tuple[NDArray[np.float64], list[str | None]]:
     """Return every path hypothesis' interval end (its furthest row) and that row's blocker."""
-    hi_row = free_end.copy()
-    for r, (end, _) in ends.items():
-        hi_row[r] = end
     owner = scene.rows.owner
     hi = np.full(len(scene.paths), -np.inf)
     np.maximum.at(hi, owner, hi_row)
@@ -389,10 +479,6 @@ def risk_shadowing_hypotheses(
     config = _default_config() if config is None else config
     if not isinstance(config, ShadowingConfig):
         raise ValueError(f"config must be a ShadowingConfig or None, got {type(config).__name__}")
-    if config.expiring_shadows:
-        raise ValueError(
-            "risk_shadowing_hypotheses does not support ShadowingConfig.expiring_shadows"
-        )
     if isinstance(others, (str, bytes, Agent)) or not isinstance(others, Sequence):
         raise ValueError(
             f"others must be a sequence of Agents or of hypothesis lists, got"
@@ -412,9 +498,8 @@ def risk_shadowing_hypotheses(
     row_agents = [
         _renamed(paths[p], key) for p, key in zip(rows.owner.tolist(), rows.ids, strict=True)
     ]
-    found = collision_encounters(
-        row_agents, config, arclength=rows.arclength(config.times), groups=agent_of_row
-    )
+    arclength = rows.arclength(config.times)
+    found = collision_encounters(row_agents, config, arclength=arclength, groups=agent_of_row)
     starts = np.searchsorted(owner, np.arange(len(first) + 1))
     blocking = rows.blocking
     scene = _Scene(
@@ -430,7 +515,11 @@ def risk_shadowing_hypotheses(
     )
     lo = np.array([a.s for a in paths], dtype=float)
     free_end = rows.arclength(np.array([config.horizon]))[:, 0]
-    hi, blocker = _path_ends(scene, free_end, _row_ends(scene, found, config.rear_end))
+    expiry = None
+    if config.expiring_shadows:
+        expiry = (row_agents, arclength, rows.travelled(config.horizon - config.times))
+    stops, hi_row = _row_stops(scene, found, free_end, config, expiry)
+    hi, blocker = _path_ends(scene, hi_row, stops)
     near = _near_ego(paths, lo, hi, n_ego, config)
     ids = [a.id for a in first]
     witness: dict[str, int] = {}
@@ -450,15 +539,11 @@ def risk_shadowing_hypotheses(
             continue
         part = slice(starts[k], starts[k + 1])
         reason[ids[k]] = "out_of_reach"
-        mutual = _row_ends(scene, with_ego.get(k, []), config.rear_end)
         # alone with the ego: only their mutual sure points end their rows
+        _, mutual_hi = _row_stops(scene, with_ego.get(k, []), free_end, config, expiry)
         pair_rows = np.nonzero((agent_of_row == 0) | (agent_of_row == k))[0]
         pair_hi = np.full(len(paths), -np.inf)
-        for r in pair_rows.tolist():
-            got = mutual.get(r)
-            end = free_end[r] if got is None else got[0]
-            p = int(rows.owner[r])
-            pair_hi[p] = max(pair_hi[p], end)
+        np.maximum.at(pair_hi, rows.owner[pair_rows], mutual_hi[pair_rows])
         mine = slice(0, n_ego)
         if np.any(pair_hi[mine] != hi[mine]) or np.any(pair_hi[part] != hi[part]):
             pair = [*egos, *paths[part]]

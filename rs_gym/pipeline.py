@@ -238,6 +238,14 @@ class PipelineConfig:
                 "PipelineConfig.filter_speed_gain must be > 0 when filter_speed_up is set"
                 f" ({self.filter_speed_up}); or set filter_speed_up=0 to switch it off"
             )
+        if self.filter is not None and self.filter.expiring_shadows:
+            if self.filter.behaviour is not None or self.filter_behaviour is not None:
+                raise ValueError(
+                    "PipelineConfig.filter.expiring_shadows cannot be combined with a filter"
+                    " behaviour model (filter.behaviour, behaviour, filter_speed_up,"
+                    " filter_pull_away): the pipeline filters with rs_gym.risk_shadowing, which"
+                    " lifts shadows at constant speed only; set those to None / 0"
+                )
 
     @property
     def filter_behaviour(self) -> BehaviourModel | None:

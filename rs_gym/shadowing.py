@@ -273,6 +273,12 @@ def risk_shadowing(
             f"config must be a ShadowingConfig or None, got {type(config).__name__}"
             + (": build it with ShadowingConfig(**config)" if isinstance(config, dict) else "")
         )
+    if config.behaviour is not None and config.expiring_shadows:
+        raise ValueError(
+            "risk_shadowing does not combine ShadowingConfig.behaviour with expiring_shadows:"
+            " use rs_gym.multipath.risk_shadowing_hypotheses (one path per agent is allowed),"
+            " which lifts a sure stop per behaviour row"
+        )
     others = check_agents(ego, others)
     agents = (ego, *others)
     rows = None

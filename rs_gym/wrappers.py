@@ -149,10 +149,25 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         if not (np.all(space.low <= 0.0) and np.all(space.high >= 0.0)):
             raise ValueError("the observation space must contain all-zero rows (blanked agents)")
         self.config = ShadowingConfig() if config is None else config
+        self._check_config(self.config)
         self.blank: BlankMode = blank
         self.last_result: ShadowingResult | None = None
         self.last_blanked: tuple[str, ...] = ()
         self._row_ids: list[str | None] = []
+
+    def _check_config(self, config: ShadowingConfig) -> None:
+        """Refuse, at construction, a config that this wrapper's filter cannot run.
+
+        :func:`rs_gym.risk_shadowing` does not combine ``behaviour`` with
+        ``expiring_shadows``; a subclass with another filter overrides this.
+        """
+        if isinstance(config, ShadowingConfig) and config.behaviour is not None:
+            if config.expiring_shadows:
+                raise ValueError(
+                    "RiskShadowingObservation(config=...): ShadowingConfig.behaviour and"
+                    " expiring_shadows cannot be combined with rs_gym.risk_shadowing; drop one"
+                    " (envs.stock.wrap, whose filter is risk_shadowing_hypotheses, takes both)"
+                )
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from rs_gym import Agent, ShadowingConfig, risk_shadowing, risk_shadowing_multipath
 from rs_gym.behaviour import BehaviourModel, Hypothesis, hypothesis_arclength
-from rs_gym.examples import grid_paths, random_scene, straight_path
+from rs_gym.examples import grid_paths, random_scene, straight_path, truck_example
 from rs_gym.multipath import risk_shadowing_hypotheses
 
 PATHS = grid_paths(blocks=1, spacing=60.0)
@@ -185,8 +185,12 @@ def test_behaviour_settings_that_contradict_each_other() -> None:
         BehaviourModel(pull_away=2.0, pull_away_speed=0.3)
     with pytest.raises(ValueError, match="speed_gain"):
         BehaviourModel(speed_up=1.0, speed_gain=0.0)
-    with pytest.raises(ValueError, match="cannot be combined"):
-        ShadowingConfig(behaviour=PULL, expiring_shadows=True)
+    # only the hypotheses filter combines them (tests/test_multipath.py): risk_shadowing
+    # refuses the pair at the call, its wrapper at construction
+    combined = ShadowingConfig(behaviour=PULL, expiring_shadows=True)
+    ego, others = truck_example()
+    with pytest.raises(ValueError, match="does not combine"):
+        risk_shadowing(ego, others, combined)
     with pytest.raises(ValueError, match=r"ShadowingConfig\.behaviour"):
         ShadowingConfig(behaviour={"pull_away": 2.0})  # type: ignore[arg-type]
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from typing import Any
 
@@ -466,8 +467,18 @@ def test_hypotheses_reject_bad_input() -> None:
         risk_shadowing_hypotheses(ego, [[car, truck]])
     with pytest.raises(ValueError, match="duplicate agent id"):
         risk_shadowing_hypotheses(ego, [car, car])
-    with pytest.raises(ValueError, match="expiring_shadows"):
-        risk_shadowing_hypotheses(ego, [car], ShadowingConfig(expiring_shadows=True))
+
+
+def test_expiring_shadows_need_the_hypotheses_filter() -> None:
+    expiring = dataclasses.replace(STOCK_CONFIG, expiring_shadows=True)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date.*")
+        env = wrap(RecordRaw(gym.make("intersection-v0")), expiring)
+    obs, info = env.reset(seed=0)
+    check_step(env, obs, info)
+    assert env.last_hypotheses is not None and env.last_hypotheses.config.expiring_shadows
+    with pytest.raises(ValueError, match="expiring_shadows cannot be combined"):
+        wrap("intersection-v0", expiring, lane_changes=False, ego_behaviour=None)
 
 
 def test_ego_speed_hypotheses_keep_what_a_pulling_away_ego_meets() -> None:

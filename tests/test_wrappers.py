@@ -92,6 +92,17 @@ def test_rejects_an_env_without_agents() -> None:
         RiskShadowingObservation(gym.make("CartPole-v1"))
 
 
+def test_refuses_behaviour_with_expiring_shadows_at_construction() -> None:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date.*")
+        env = gym.make("rs_gym/intersection-v0", config={"scenario": "truck_obstruction"})
+    config = rs_gym.ShadowingConfig(
+        behaviour=rs_gym.behaviour.BehaviourModel(brake=4.0), expiring_shadows=True
+    )
+    with pytest.raises(ValueError, match=r"cannot be combined with rs_gym\.risk_shadowing"):
+        RiskShadowingObservation(env, config)
+
+
 def _factory() -> gym.Env:
     import rs_gym  # noqa: F401  (registers the envs in the worker)
 

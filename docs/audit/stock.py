@@ -22,7 +22,10 @@ of them are judged on the very same episodes:
 - ``default``: what ``envs.stock.wrap(env)`` does by default: ``ego_all`` (the ego's lane
   changes where :func:`envs.stock.ego_changes_lanes`, which on these five envs adds paths
   only where there are adjacent lanes) with the footprint margin
-  (:data:`envs.stock.STOCK_MARGIN`, ``STOCK_CONFIG``).
+  (:data:`envs.stock.STOCK_MARGIN`, ``STOCK_CONFIG``);
+- ``expiring``: ``default`` with ``expiring_shadows`` (a sure stop is lifted where some
+  hypothesis of the blocker leaves the way within the horizon:
+  :func:`rs_gym.multipath.risk_shadowing_hypotheses`).
 
 ``behaviour`` to ``ego_all`` run with ``STOCK_CONFIG`` less its margin (``margin=0``, as
 before the margin came), so they isolate what each kind of hypothesis does.
@@ -92,13 +95,24 @@ from rs_gym.footprint import footprint_polygons
 from rs_gym.multipath import HypothesesResult, risk_shadowing_hypotheses
 
 STOCK_ENVS = ("intersection-v0", "intersection-v1", "roundabout-v0", "highway-v0", "merge-v0")
-VARIANTS = ("paper", "behaviour", "lanes", "both", "ego", "ego_lanes", "ego_all", "default")
+VARIANTS = (
+    "paper",
+    "behaviour",
+    "lanes",
+    "both",
+    "ego",
+    "ego_lanes",
+    "ego_all",
+    "default",
+    "expiring",
+)
 EGOS = ("random", "idm")
 HERE = pathlib.Path(__file__).parent
 PAPER = ShadowingConfig()
 
 Filter = Callable[[StockScene], ShadowingResult | HypothesesResult]
 NO_MARGIN = dataclasses.replace(STOCK_CONFIG, margin=0.0)
+EXPIRING = dataclasses.replace(STOCK_CONFIG, expiring_shadows=True)
 FILTERS: dict[str, Filter] = {
     "paper": lambda scene: risk_shadowing(*scene.agents(), PAPER),
     "behaviour": lambda scene: risk_shadowing(*scene.agents(), NO_MARGIN),
@@ -116,6 +130,11 @@ FILTERS: dict[str, Filter] = {
     "default": lambda scene: risk_shadowing_hypotheses(
         *scene.hypotheses(ego_lane_changes=ego_changes_lanes(scene.env)),
         STOCK_CONFIG,
+        ego_behaviour=STOCK_BEHAVIOUR,
+    ),
+    "expiring": lambda scene: risk_shadowing_hypotheses(
+        *scene.hypotheses(ego_lane_changes=ego_changes_lanes(scene.env)),
+        EXPIRING,
         ego_behaviour=STOCK_BEHAVIOUR,
     ),
 }
@@ -372,7 +391,8 @@ def render(rows: list[dict[str, Any]], notes: str = "") -> str:
         " speed hypotheses; `ego_lanes` = `both` with the ego's lane-change hypotheses;"
         " `ego_all` = both of the ego's; these without the footprint margin;"
         f" `default` = `ego_all` with the margin ({STOCK_CONFIG.margin:g} m), what"
-        " `envs.stock.wrap(env)` does by default. filtered / shadowed: share of the"
+        " `envs.stock.wrap(env)` does by default; `expiring` = `default` with"
+        " `expiring_shadows`. filtered / shadowed: share of the"
         " (vehicle, decision) pairs. False filters:"
         " (decision, vehicle) entries, and episodes with at least one. CPU s: process time"
         " of the whole (env, ego) run (all its variants).",
