@@ -24,6 +24,13 @@ agent that the enumeration filters, when the ego's largest area and the agent's 
 different combinations). With one path per agent it equals :func:`rs_gym.risk_shadowing`
 with the same config (the behaviour model's sure-blocker rule,
 :func:`rs_gym.reachability.hypothesis_intervals`).
+
+With ``ShadowingConfig.expiring_shadows`` (beyond the paper), :func:`risk_shadowing_hypotheses`
+lifts a sure stop where some hypothesis of the blocker leaves the stopped row's way within the
+horizon (:func:`rs_gym.reachability.expire_shadows` per pair of rows): the row waits until the
+blocker has cleared, then drives on; a blocker that may brake to a stop in the way keeps the
+stop only if every one of its hypotheses does (a crossing car that may also drive on frees the
+way). At constant speed it equals :func:`rs_gym.risk_shadowing` with ``expiring_shadows``.
 """
 
 from __future__ import annotations
@@ -191,7 +198,7 @@ class HypothesesResult:
         reachability: Per agent, the 1-D interval ``(lo, hi)`` along each of its path
             hypotheses [m]: the furthest over its behaviour hypotheses.
         blocked_by: Per agent, per path hypothesis, whose sure collision point ends that
-            interval (None: the horizon).
+            interval (None: the horizon, or, with ``expiring_shadows``, a lifted stop).
         witness: Per relevant agent, the index of its first path hypothesis whose area comes
             within ``d_thr`` of the ego's.
         config: The settings used.
@@ -452,8 +459,9 @@ def risk_shadowing_hypotheses(
             blocks another agent only under every one of its (path, behaviour) hypotheses.
         others: Per other agent, an :class:`Agent` or a non-empty sequence of Agents with the
             same id, one per path hypothesis (the first is its main one).
-        config: Filter settings; defaults to ``ShadowingConfig()``. ``expiring_shadows`` is
-            not supported here.
+        config: Filter settings; defaults to ``ShadowingConfig()``. ``expiring_shadows``
+            lifts the sure stops some hypothesis of the blocker frees (module docstring),
+            with or without a behaviour model.
         ego_behaviour: Beyond the paper: speed hypotheses of the ego too (e.g. when the ego
             is driven by a policy that the filter does not know, such as an RL agent that
             reads the filtered observation): the ego's area runs to its furthest hypothesis,
@@ -465,7 +473,7 @@ def risk_shadowing_hypotheses(
 
     Raises:
         ValueError: On invalid agents, hypotheses of one agent with different ids, or a
-            config with ``expiring_shadows``.
+            config that is not a :class:`ShadowingConfig`.
 
     Example:
         >>> from rs_gym.examples import straight_path, truck_example
