@@ -91,6 +91,17 @@ Hypotheses beyond one constant-speed path (what :func:`wrap` uses by default):
   (p99 0.84 m, the ego's 1.13 m: the tracking lag in its tight curves). One value for every
   stock env; the audit (``docs/audit/stock.py``, variants ``ego_all`` and ``default``, and
   ``docs/audit/stock_results.md``) gives what it removes and costs.
+- **Expiring shadows** (``STOCK_CONFIG.expiring_shadows``): the paper ends an area at the
+  agent's first sure collision point, but highway-env's vehicles resolve most conflicts (one
+  yields, the other crosses) and the waiting one then drives on past that point. So a sure
+  stop is lifted where some hypothesis of the blocker leaves the way within the horizon:
+  the stopped agent waits until then and drives on
+  (:func:`rs_gym.multipath.risk_shadowing_hypotheses`); a blocker that stands, or stays in
+  the way under every one of its hypotheses (a leader ahead in the same lane), keeps its
+  shadow. It only lengthens areas, so it never filters what the lasting stops keep; on the
+  audit's 200 IDM-ego episodes of ``intersection-v0``/``v1`` it removes every false filter
+  the lasting stops left (8 and 11, all ``shadowed``) and most of the shadowing (3.1-3.2 % ->
+  0.4 % of the vehicle decisions; ``docs/audit/stock_results.md``).
 - **The shift** (:func:`shifted_path`): a path into another lane starts at the vehicle's
   centre and closes the lateral offset ``e`` to that lane's centre line as
   ``e * (1 - w(x))``, ``w(x) = 1 - (1 + x) exp(-x)`` (a critically damped shift: no lateral
@@ -147,6 +158,7 @@ __all__ = [
     "LANE_CHANGE_TAU",
     "LANE_SAMPLING",
     "MIN_PATH_AHEAD",
+    "SINGLE_PATH_CONFIG",
     "STOCK_BEHAVIOUR",
     "STOCK_CONFIG",
     "STOCK_MARGIN",
@@ -184,7 +196,14 @@ STOCK_BEHAVIOUR = BehaviourModel(
 # [m] ShadowingConfig.margin of STOCK_CONFIG: how far the adapter's rectangle of a vehicle may
 # lie off highway-env's real footprint (module docstring, "Footprint margin").
 STOCK_MARGIN = 0.5
-STOCK_CONFIG = ShadowingConfig(behaviour=STOCK_BEHAVIOUR, margin=STOCK_MARGIN)  # wrap()'s default
+# wrap()'s default (module docstring): the stock behaviour model, the footprint margin and
+# expiring shadows
+STOCK_CONFIG = ShadowingConfig(
+    behaviour=STOCK_BEHAVIOUR, margin=STOCK_MARGIN, expiring_shadows=True
+)
+# wrap(env, lane_changes=False)'s default: rs_gym.risk_shadowing does not lift sure stops
+# under a behaviour model, so its stops last (the paper's areas)
+SINGLE_PATH_CONFIG = ShadowingConfig(behaviour=STOCK_BEHAVIOUR, margin=STOCK_MARGIN)
 _JOIN_GAP = 1.0  # [m] a next lane must start within this of the previous lane's end ...
 _JOIN_TURN = math.pi / 4  # [rad] ... and head within this of its end heading
 
@@ -691,7 +710,10 @@ def wrap(
     Args:
         env: A stock env id (made with ``gym.make(env, **make_kwargs)``) or an env instance.
         config: Settings of the filter; defaults to :data:`STOCK_CONFIG` (the stock behaviour
-            model, :data:`STOCK_BEHAVIOUR`). ``ShadowingConfig()`` is the paper's
+            model :data:`STOCK_BEHAVIOUR`, the footprint margin, expiring shadows), and
+            with ``lane_changes=False`` to :data:`SINGLE_PATH_CONFIG` (the same, with lasting
+            stops: :func:`rs_gym.risk_shadowing` does not lift stops under a behaviour
+            model, and refuses that combination). ``ShadowingConfig()`` is the paper's
             constant-speed prediction.
         lane_changes: Give every vehicle that may change lanes a path into each adjacent lane
             (:meth:`StockScene.hypotheses`, filtered with
@@ -756,7 +778,7 @@ class StockShadowingObservation(RiskShadowingObservation):
 
     Args:
         env: A highway-env env with a sorted ``Kinematics`` observation.
-        config: Settings of the filter; defaults to :data:`STOCK_CONFIG`.
+        config: Settings of the filter; defaults as :func:`wrap`'s.
         lane_changes: Whether vehicles get lane-change hypotheses (see :func:`wrap`).
         ego_behaviour: Speed hypotheses of the ego (see :func:`wrap`); a model needs
             ``lane_changes``.
@@ -812,9 +834,11 @@ class StockShadowingObservation(RiskShadowingObservation):
         self.ego_behaviour = ego_behaviour
         self.ego_lane_changes = ego_lane_changes
         self.last_hypotheses: HypothesesResult | None = None
+        if config is None:  # rs_gym.risk_shadowing lifts no stop under a behaviour model
+            config = STOCK_CONFIG if lane_changes else SINGLE_PATH_CONFIG
         super().__init__(
             env,
-            STOCK_CONFIG if config is None else config,
+            config,
             agents=self.scene.agents,
             row_ids=self.scene.row_ids,
         )

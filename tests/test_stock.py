@@ -16,6 +16,7 @@ import rs_gym
 from envs.stock import (
     EGO_ID,
     LANE_CHANGE_TAU,
+    SINGLE_PATH_CONFIG,
     STOCK_BEHAVIOUR,
     STOCK_CONFIG,
     StockScene,
@@ -250,11 +251,13 @@ def test_reset_and_step_without_hypotheses(env_id: str) -> None:
     env = make(env_id, lane_changes=False)
     obs, info = env.reset(seed=0)
     check_step(env, obs, info)
-    assert env.last_hypotheses is None and env.config == STOCK_CONFIG
+    # rs_gym.risk_shadowing lifts no stop under a behaviour model: the stops last
+    assert env.last_hypotheses is None and env.config == SINGLE_PATH_CONFIG
+    assert SINGLE_PATH_CONFIG == dataclasses.replace(STOCK_CONFIG, expiring_shadows=False)
     obs, _, _, _, info = env.step(env.action_space.sample())
     check_step(env, obs, info)
     ego, others = env.scene.agents()
-    assert env.filtered_ids == rs_gym.risk_shadowing(ego, others, STOCK_CONFIG).filtered
+    assert env.filtered_ids == rs_gym.risk_shadowing(ego, others, SINGLE_PATH_CONFIG).filtered
 
 
 def test_highway_vehicle_gets_a_path_into_each_adjacent_lane() -> None:
@@ -424,11 +427,20 @@ def test_single_paths_equal_risk_shadowing() -> None:
     env.action_space.seed(5)
     for _ in range(3):
         ego, others = scene.agents()
-        for config in (ShadowingConfig(), STOCK_CONFIG):
+        for config in (
+            ShadowingConfig(),
+            ShadowingConfig(expiring_shadows=True),
+            SINGLE_PATH_CONFIG,
+        ):
             single = rs_gym.risk_shadowing(ego, others, config)
             multi = risk_shadowing_hypotheses(ego, others, config)
             assert multi.filtered == single.filtered
             assert multi.reason == dict(single.reason)
+        # the default lifts stops: it only lengthens the areas of the lasting ones
+        lifted = risk_shadowing_hypotheses(ego, others, STOCK_CONFIG)
+        assert set(lifted.filtered) <= set(
+            risk_shadowing_hypotheses(ego, others, SINGLE_PATH_CONFIG).filtered
+        )
         env.step(env.action_space.sample())
 
 
@@ -470,15 +482,15 @@ def test_hypotheses_reject_bad_input() -> None:
 
 
 def test_expiring_shadows_need_the_hypotheses_filter() -> None:
-    expiring = dataclasses.replace(STOCK_CONFIG, expiring_shadows=True)
+    assert STOCK_CONFIG.expiring_shadows  # the default
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*out of date.*")
-        env = wrap(RecordRaw(gym.make("intersection-v0")), expiring)
+        env = wrap(RecordRaw(gym.make("intersection-v0")))
     obs, info = env.reset(seed=0)
     check_step(env, obs, info)
     assert env.last_hypotheses is not None and env.last_hypotheses.config.expiring_shadows
     with pytest.raises(ValueError, match="expiring_shadows cannot be combined"):
-        wrap("intersection-v0", expiring, lane_changes=False, ego_behaviour=None)
+        wrap("intersection-v0", STOCK_CONFIG, lane_changes=False, ego_behaviour=None)
 
 
 def test_ego_speed_hypotheses_keep_what_a_pulling_away_ego_meets() -> None:

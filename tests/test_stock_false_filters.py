@@ -5,7 +5,8 @@ Each case is one episode of the false-filter audit (``docs/audit/stock.py``,
 (variant ``default``). The strict xfails are the cases the method still fails (their notes
 say why); if a change makes one pass, the xfail turns into a failure and the audit's tables
 need re-measuring. The passing cases were false filters before the ego's own hypotheses, the
-footprint margin or the lane changes from later lanes of a path, and must stay clean.
+footprint margin, the lane changes from later lanes of a path or expiring shadows, and must
+stay clean.
 """
 
 from __future__ import annotations
@@ -36,14 +37,12 @@ def test_fixed_by_the_egos_hypotheses_and_the_margin(
     assert _false_filters(env_id, ego, seed) == 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="v1 is shadowed: the ego's area ends at its sure collision point with another car"
-    " (with the ego's area left uncut the episode is clean), yet the ego drives on past it and"
-    " comes within 0.37 m of v1: areas end at the first collision point (the paper's"
-    " construction) even where the conflict resolves",
-)
 def test_intersection_v0_idm_71_the_ego_drives_on_past_its_conflict() -> None:
+    # A false filter while sure stops lasted (variant "margin"): v1 was shadowed, as the
+    # ego's area ended at its sure collision point with another car, yet that car crossed and
+    # the ego drove on past the point and came within 0.37 m of v1. With expiring shadows the
+    # stop is lifted (the car leaves the ego's way within the horizon) and v1 is kept.
+    assert _false_filters("intersection-v0", "idm", 71, "margin") > 0
     assert _false_filters("intersection-v0", "idm", 71) == 0
 
 

@@ -19,16 +19,17 @@ of them are judged on the very same episodes:
   (``StockScene.hypotheses(ego_lane_changes=True)``);
 - ``ego_all``: ``ego`` and ``ego_lanes`` together: the ego's speed and lane-change
   hypotheses;
-- ``default``: what ``envs.stock.wrap(env)`` does by default: ``ego_all`` (the ego's lane
-  changes where :func:`envs.stock.ego_changes_lanes`, which on these five envs adds paths
-  only where there are adjacent lanes) with the footprint margin
-  (:data:`envs.stock.STOCK_MARGIN`, ``STOCK_CONFIG``);
-- ``expiring``: ``default`` with ``expiring_shadows`` (a sure stop is lifted where some
-  hypothesis of the blocker leaves the way within the horizon:
-  :func:`rs_gym.multipath.risk_shadowing_hypotheses`).
+- ``margin``: ``ego_all`` (the ego's lane changes where :func:`envs.stock.ego_changes_lanes`,
+  which on these five envs adds paths only where there are adjacent lanes) with the footprint
+  margin (:data:`envs.stock.STOCK_MARGIN`): what ``envs.stock.wrap(env)`` did by default
+  before expiring shadows;
+- ``default``: what ``envs.stock.wrap(env)`` does by default (``STOCK_CONFIG``): ``margin``
+  with ``expiring_shadows`` (a sure stop is lifted where some hypothesis of the blocker
+  leaves the way within the horizon: :func:`rs_gym.multipath.risk_shadowing_hypotheses`).
 
-``behaviour`` to ``ego_all`` run with ``STOCK_CONFIG`` less its margin (``margin=0``, as
-before the margin came), so they isolate what each kind of hypothesis does.
+``behaviour`` to ``ego_all`` run with ``STOCK_CONFIG`` less its margin and expiring shadows
+(``margin=0``, ``expiring_shadows=False``, as before those came), so they isolate what each
+kind of hypothesis does.
 
 Ego drivers (``--ego``):
 
@@ -103,16 +104,16 @@ VARIANTS = (
     "ego",
     "ego_lanes",
     "ego_all",
+    "margin",
     "default",
-    "expiring",
 )
 EGOS = ("random", "idm")
 HERE = pathlib.Path(__file__).parent
 PAPER = ShadowingConfig()
 
 Filter = Callable[[StockScene], ShadowingResult | HypothesesResult]
-NO_MARGIN = dataclasses.replace(STOCK_CONFIG, margin=0.0)
-EXPIRING = dataclasses.replace(STOCK_CONFIG, expiring_shadows=True)
+NO_MARGIN = dataclasses.replace(STOCK_CONFIG, margin=0.0, expiring_shadows=False)
+LASTING = dataclasses.replace(STOCK_CONFIG, expiring_shadows=False)  # variant "margin"
 FILTERS: dict[str, Filter] = {
     "paper": lambda scene: risk_shadowing(*scene.agents(), PAPER),
     "behaviour": lambda scene: risk_shadowing(*scene.agents(), NO_MARGIN),
@@ -127,14 +128,14 @@ FILTERS: dict[str, Filter] = {
     "ego_all": lambda scene: risk_shadowing_hypotheses(
         *scene.hypotheses(ego_lane_changes=True), NO_MARGIN, ego_behaviour=STOCK_BEHAVIOUR
     ),
+    "margin": lambda scene: risk_shadowing_hypotheses(
+        *scene.hypotheses(ego_lane_changes=ego_changes_lanes(scene.env)),
+        LASTING,
+        ego_behaviour=STOCK_BEHAVIOUR,
+    ),
     "default": lambda scene: risk_shadowing_hypotheses(
         *scene.hypotheses(ego_lane_changes=ego_changes_lanes(scene.env)),
         STOCK_CONFIG,
-        ego_behaviour=STOCK_BEHAVIOUR,
-    ),
-    "expiring": lambda scene: risk_shadowing_hypotheses(
-        *scene.hypotheses(ego_lane_changes=ego_changes_lanes(scene.env)),
-        EXPIRING,
         ego_behaviour=STOCK_BEHAVIOUR,
     ),
 }
@@ -389,10 +390,11 @@ def render(rows: list[dict[str, Any]], notes: str = "") -> str:
         " `STOCK_BEHAVIOUR`; `lanes` = lane-change hypotheses, constant speed; `both` ="
         " lane-change hypotheses and `STOCK_BEHAVIOUR`; `ego` = `both` with the ego's own"
         " speed hypotheses; `ego_lanes` = `both` with the ego's lane-change hypotheses;"
-        " `ego_all` = both of the ego's; these without the footprint margin;"
-        f" `default` = `ego_all` with the margin ({STOCK_CONFIG.margin:g} m), what"
-        " `envs.stock.wrap(env)` does by default; `expiring` = `default` with"
-        " `expiring_shadows`. filtered / shadowed: share of the"
+        " `ego_all` = both of the ego's;"
+        " these without the footprint margin and expiring shadows; `margin` = `ego_all` with"
+        f" the margin ({STOCK_CONFIG.margin:g} m); `default` = `margin` with"
+        " `expiring_shadows`, what `envs.stock.wrap(env)` does by default. filtered /"
+        " shadowed: share of the"
         " (vehicle, decision) pairs. False filters:"
         " (decision, vehicle) entries, and episodes with at least one. CPU s: process time"
         " of the whole (env, ego) run (all its variants).",

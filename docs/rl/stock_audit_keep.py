@@ -24,7 +24,8 @@ from rs_gym.multipath import risk_shadowing_hypotheses
 AUDIT = Path(__file__).resolve().parents[1] / "audit" / "stock.py"
 KEEP = dataclasses.replace(
     STOCK_CONFIG,
-    margin=0.0,  # as the audit's "both"
+    margin=0.0,  # as the audit's "both" (no margin, lasting stops)
+    expiring_shadows=False,
     behaviour=dataclasses.replace(STOCK_BEHAVIOUR, keep_acceleration=True),
 )
 
