@@ -53,3 +53,15 @@ def test_merge_v0_random_81_the_merging_car_may_change_lanes_before_the_obstacle
     # it changed into ('b', 'c', 1), as the random ego did, and came within 0.99 m. Now it
     # also has a path changing from ('b', 'c', 2) into ('b', 'c', 1) and is kept.
     assert _false_filters("merge-v0", "random", 81) == 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="at 5-7 s the IDM ego and v3 turn left from opposite approaches, on paths that pass"
+    " each other, and both brake to a standstill inside the junction: a deadlock in which"
+    " highway-env's IDM ego rocks back and forth (reversing at up to 1.1 m/s) and v3 creeps;"
+    " at 12.7 s their real footprints are 0.95 m apart. The adapter takes a reversing vehicle"
+    " as standing and predicts no drift off its path (v3: out_of_reach)",
+)
+def test_intersection_v0_idm_1080_a_deadlock_in_the_junction() -> None:
+    assert _false_filters("intersection-v0", "idm", 1080) == 0
