@@ -46,3 +46,8 @@ def test_every_variant_is_a_filter_of_the_scene() -> None:
     audit = load()
     assert set(audit.FILTERS) == set(audit.VARIANTS)
     assert audit.NO_MARGIN.margin == 0.0 and audit.STOCK_CONFIG.margin > 0.0
+    # the hypothesis variants isolate the hypotheses: no margin, lasting stops; "margin" adds
+    # the margin, "default" (wrap's STOCK_CONFIG) expiring shadows on top
+    assert not audit.NO_MARGIN.expiring_shadows and not audit.LASTING.expiring_shadows
+    assert audit.LASTING.margin == audit.STOCK_CONFIG.margin
+    assert audit.STOCK_CONFIG.expiring_shadows

@@ -436,7 +436,7 @@ def main() -> None:
         "--variants",
         nargs="+",
         choices=VARIANTS,
-        default=["paper", "both", "default"],
+        default=["paper", "both", "margin", "default"],
         help="filter variants (module docstring; default: what envs.stock.wrap(env) does)",
     )
     parser.add_argument("--json", type=pathlib.Path, default=HERE / "stock_results.json")
