@@ -76,6 +76,18 @@ Hypotheses beyond one constant-speed path (what :func:`wrap` uses by default):
   its areas on them (:func:`rs_gym.multipath.risk_shadowing_hypotheses`), so a policy that
   may change lanes is not shown an empty neighbour lane where a vehicle drives. The paper's
   ego has one path, its plan; ``wrap(env, ego_lane_changes=False)`` keeps it so.
+- **The ego's steering** (``wrap(env)``'s default, ``ego_steering="auto"``): where the
+  env's action type sets the steering angle itself (:func:`ego_steering_range`:
+  ``ContinuousAction``/``DiscreteAction`` with ``lateral``, e.g. ``intersection-v1``), the
+  policy may steer the ego off every lane, so the ego also gets one :func:`steering_arc` per
+  share of the steering range in :data:`STEERING_FRACTIONS` (its ends, its middle and halfway
+  between, as :class:`rs_gym.behaviour.BehaviourModel` samples an acceleration interval at its
+  ends), each the circle highway-env's kinematic bicycle drives at that constant angle. On the
+  audit's 200 random-ego episodes of ``intersection-v1`` (random steering held for 1 s) they
+  take the false filters from 83 to 12 and the filtered share from 43 % to 29 %; with the
+  IDM driving the ego (which follows its lane) from 38 % to 21 % filtered, the price of not
+  knowing the policy (``ego_steering=False`` for a policy known to follow its lane;
+  ``docs/audit/stock_results.md``).
 - **The ego's speed** (``wrap(env)``'s default, ``ego_behaviour="auto"``): the ego gets
   :data:`STOCK_BEHAVIOUR`'s speed hypotheses too, since the policy that reads the filtered
   observation (an RL agent, a random one) may speed up or pull away; ``ego_behaviour=None``
@@ -139,12 +151,12 @@ from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
-from highway_env.envs.common.action import MultiAgentAction
+from highway_env.envs.common.action import ContinuousAction, MultiAgentAction
 from highway_env.envs.common.observation import KinematicObservation
 from highway_env.road.lane import AbstractLane, StraightLane
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from rs_gym import Agent, Path, ShadowingConfig
 from rs_gym.behaviour import BehaviourModel
@@ -159,6 +171,7 @@ __all__ = [
     "LANE_SAMPLING",
     "MIN_PATH_AHEAD",
     "SINGLE_PATH_CONFIG",
+    "STEERING_FRACTIONS",
     "STOCK_BEHAVIOUR",
     "STOCK_CONFIG",
     "STOCK_MARGIN",
@@ -167,6 +180,8 @@ __all__ = [
     "applied_acceleration",
     "check_observation",
     "ego_changes_lanes",
+    "ego_steering_range",
+    "steering_arc",
     "wrap",
 ]
 
@@ -181,6 +196,10 @@ LANE_CHANGE_END = 6.0  # the shift is complete (98 %) after this many time const
 LANE_CHANGE_MIN_SPEED = 5.0  # [m/s] a slower vehicle's shift is as long as at this speed
 LANE_CHANGE_POINTS = 13  # points sampled along a shift (every half time constant)
 OFF_LANE = 0.3  # [m] a vehicle further than this off its path's centre line shifts back
+# The ego's steering hypotheses (module docstring): shares of the action type's steering range,
+# its ends, its middle and halfway between.
+STEERING_FRACTIONS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+STEERING_ARC_TURN = 0.95  # an arc runs at most this share of its full circle
 # The behaviour model of every stock env (module docstring): highway-env's own IDM limits.
 # IDMVehicle.COMFORT_ACC_MAX as highway-env defines it: not read from the class, because
 # highway-env's intersection envs set it to 6 on the class at every reset (and never back),
@@ -348,6 +367,63 @@ def ego_changes_lanes(env: gym.Env) -> bool:
     if isinstance(action_type, MultiAgentAction):
         action_type = action_type.agents_action_types[0]
     return bool(getattr(action_type, "lateral", False))
+
+
+def ego_steering_range(env: gym.Env) -> tuple[float, float] | None:
+    """Return the steering range [rad] of the env's ego if its actions steer it, else None.
+
+    highway-env's ``ContinuousAction`` (and ``DiscreteAction``, its discretisation) with
+    ``lateral`` sets the steering angle itself (``intersection-v1``: ``[-pi/3, pi/3]``); with
+    ``MultiAgentAction`` the first controlled vehicle's type counts. ``DiscreteMetaAction``
+    (lane changes, steered by highway-env's own controller) and any other type: None.
+    """
+    action_type = getattr(env.unwrapped, "action_type", None)
+    if isinstance(action_type, MultiAgentAction):
+        action_type = action_type.agents_action_types[0]
+    if not isinstance(action_type, ContinuousAction) or not action_type.lateral:
+        return None
+    low, high = (float(x) for x in action_type.steering_range)
+    return low, high
+
+
+def steering_arc(
+    xy: ArrayLike, heading: float, steering: float, length: float, *, vehicle_length: float
+) -> Path:
+    """Return the path of a vehicle's centre that holds a steering angle (highway-env's model).
+
+    highway-env's kinematic bicycle (``Vehicle.step``) moves the centre along
+    ``heading + beta``, ``beta = arctan(tan(steering) / 2)``, and turns the heading at
+    ``speed * sin(beta) / (LENGTH / 2)``: at a constant steering angle the centre runs on a
+    circle of curvature ``2 sin(beta) / LENGTH`` whatever the speed. The arc is sampled every
+    :data:`LANE_SAMPLING` metres, for ``length`` metres but at most
+    :data:`STEERING_ARC_TURN` of its full circle (beyond its end an :class:`rs_gym.Path`
+    runs on straight). ``intersection-v1``'s ego is highway-env's dynamic ``BicycleVehicle``,
+    whose tyres slip: the kinematic arc is the tighter one.
+
+    Example:
+        >>> arc = steering_arc([0.0, 0.0], 0.0, 0.0, 50.0, vehicle_length=5.0)
+        >>> arc.position(50.0).round(6).tolist()
+        [50.0, 0.0]
+    """
+    xy0 = np.asarray(xy, dtype=float)
+    beta = math.atan(0.5 * math.tan(steering))
+    curvature = 2.0 * math.sin(beta) / vehicle_length
+    start = heading + beta
+    if abs(curvature) > 1e-9:
+        length = min(length, STEERING_ARC_TURN * 2.0 * math.pi / abs(curvature))
+    s = np.linspace(0.0, length, max(2, int(np.ceil(length / LANE_SAMPLING)) + 1))
+    if abs(curvature) <= 1e-9:
+        points = xy0 + np.outer(s, [math.cos(start), math.sin(start)])
+    else:
+        angle = start + curvature * s
+        points = xy0 + np.stack(
+            [
+                (np.sin(angle) - math.sin(start)) / curvature,
+                (math.cos(start) - np.cos(angle)) / curvature,
+            ],
+            axis=1,
+        )
+    return Path(points)
 
 
 class StockScene:
@@ -538,7 +614,10 @@ class StockScene:
         return ego, others
 
     def hypotheses(
-        self, *, ego_lane_changes: bool = False
+        self,
+        *,
+        ego_lane_changes: bool = False,
+        ego_steering: tuple[float, float] | None = None,
     ) -> tuple[Agent | tuple[Agent, ...], list[tuple[Agent, ...]]]:
         """Return ``(ego, others)`` with every vehicle's lane-change hypotheses (module docstring).
 
@@ -554,10 +633,16 @@ class StockScene:
                 (then ``ego`` is a tuple of Agents, its main path first), for a policy that
                 may change lanes (:func:`ego_changes_lanes`). False: the ego keeps its one
                 path, an :class:`rs_gym.Agent`.
+            ego_steering: The ego's steering range [rad] (:func:`ego_steering_range`), for a
+                policy that steers it: the ego also gets one :func:`steering_arc` per share
+                of that range in :data:`STEERING_FRACTIONS`, from where it is, as long as
+                its main path (then ``ego`` is a tuple). None: no arcs.
         """
         road = self._sync()
         ego_vehicle = self.ego_vehicle
         egos = self._options(ego_vehicle, EGO_ID, lane_changes=ego_lane_changes)
+        if ego_steering is not None:
+            egos += self._arcs(ego_vehicle, egos[0], ego_steering)
         others: list[tuple[Agent, ...]] = [
             self._options(vehicle, self._ids[id(vehicle)][1])
             for vehicle in road.vehicles
@@ -568,7 +653,22 @@ class StockScene:
             for o in road.objects
             if getattr(o, "collidable", True)
         ]
-        return (egos if ego_lane_changes else egos[0]), others
+        several = ego_lane_changes or ego_steering is not None
+        return (egos if several else egos[0]), others
+
+    def _arcs(self, vehicle: Any, main: Agent, steering: tuple[float, float]) -> tuple[Agent, ...]:
+        """Return ``main`` on one :func:`steering_arc` per share of ``steering``."""
+        low, high = steering
+        xy = np.asarray(vehicle.position, dtype=float)
+        length = max(float(main.path.length - main.s), MIN_PATH_AHEAD)
+        arcs = []
+        for share in STEERING_FRACTIONS:
+            angle = share * (high if share > 0 else -low)
+            arc = steering_arc(
+                xy, float(vehicle.heading), angle, length, vehicle_length=float(vehicle.LENGTH)
+            )
+            arcs.append(self._on(main, arc))
+        return tuple(arcs)
 
     def _options(self, vehicle: Any, label: str, *, lane_changes: bool = True) -> tuple[Agent, ...]:
         """Return a vehicle's path hypotheses: its main path, then its lane changes."""
@@ -697,6 +797,7 @@ def wrap(
     lane_changes: bool = True,
     ego_behaviour: BehaviourModel | Literal["auto"] | None = "auto",
     ego_lane_changes: bool | Literal["auto"] = "auto",
+    ego_steering: bool | Literal["auto"] = "auto",
     **make_kwargs: Any,
 ) -> StockShadowingObservation:
     """Put risk shadowing on a stock highway-env env (:class:`StockShadowingObservation`).
@@ -730,6 +831,11 @@ def wrap(
             kept. ``"auto"`` (default): on where the env's action type lets the ego change
             lanes (:func:`ego_changes_lanes`: ``highway-v0``, ``merge-v0``,
             ``roundabout-v0``), off otherwise and without ``lane_changes``.
+        ego_steering: With ``lane_changes``: give the ego steering arcs too
+            (:meth:`StockScene.hypotheses`), for a policy that sets the steering angle
+            itself. ``"auto"`` (default): on where the env's action type steers the ego
+            (:func:`ego_steering_range`: ``intersection-v1``), off otherwise and without
+            ``lane_changes``. False: a steering policy that follows its lane.
         **make_kwargs: Passed to ``gym.make`` when ``env`` is an id (e.g. ``config=``,
             ``render_mode=``); not allowed with an instance.
 
@@ -763,6 +869,7 @@ def wrap(
         lane_changes=lane_changes,
         ego_behaviour=ego_behaviour,
         ego_lane_changes=ego_lane_changes,
+        ego_steering=ego_steering,
     )
 
 
@@ -784,12 +891,15 @@ class StockShadowingObservation(RiskShadowingObservation):
             ``lane_changes``.
         ego_lane_changes: Lane-change hypotheses of the ego (see :func:`wrap`); True needs
             ``lane_changes``.
+        ego_steering: Steering arcs of the ego (see :func:`wrap`); True needs
+            ``lane_changes`` and an action type that steers (:func:`ego_steering_range`).
 
     Attributes:
         scene: The adapter (``scene.objects()[id]`` is the highway-env vehicle of an id).
         lane_changes: Whether lane-change hypotheses are used.
         ego_behaviour: The ego's speed hypotheses (None: constant speed).
         ego_lane_changes: Whether the ego gets lane-change hypotheses (``"auto"`` resolved).
+        ego_steering: The steering range the ego's arcs span, or None (``"auto"`` resolved).
         last_hypotheses: The latest :class:`rs_gym.multipath.HypothesesResult` (with
             ``lane_changes``).
 
@@ -805,6 +915,7 @@ class StockShadowingObservation(RiskShadowingObservation):
         lane_changes: bool = True,
         ego_behaviour: BehaviourModel | Literal["auto"] | None = "auto",
         ego_lane_changes: bool | Literal["auto"] = "auto",
+        ego_steering: bool | Literal["auto"] = "auto",
     ) -> None:
         check_observation(env)
         if isinstance(ego_behaviour, str) and ego_behaviour == "auto":
@@ -829,10 +940,28 @@ class StockShadowingObservation(RiskShadowingObservation):
                 "ego_lane_changes=True needs lane_changes=True (the hypotheses filter,"
                 " rs_gym.multipath.risk_shadowing_hypotheses)"
             )
+        steering = ego_steering_range(env)
+        if isinstance(ego_steering, str) and ego_steering == "auto":
+            ego_steering = lane_changes and steering is not None
+        if not isinstance(ego_steering, bool):
+            raise ValueError(f"ego_steering must be True, False or 'auto', got {ego_steering!r}")
+        if ego_steering and not lane_changes:
+            raise ValueError(
+                "ego_steering=True needs lane_changes=True (the hypotheses filter,"
+                " rs_gym.multipath.risk_shadowing_hypotheses)"
+            )
+        if ego_steering and steering is None:
+            kind = type(getattr(env.unwrapped, "action_type", None)).__name__
+            raise ValueError(
+                f"ego_steering=True: the env's action type ({kind}) does not set a steering"
+                ' angle; it needs config["action"] = {"type": "ContinuousAction",'
+                ' "lateral": True, ...} (as intersection-v1)'
+            )
         self.scene = StockScene(env)
         self.lane_changes = lane_changes
         self.ego_behaviour = ego_behaviour
         self.ego_lane_changes = ego_lane_changes
+        self.ego_steering: tuple[float, float] | None = steering if ego_steering else None
         self.last_hypotheses: HypothesesResult | None = None
         if config is None:  # rs_gym.risk_shadowing lifts no stop under a behaviour model
             config = STOCK_CONFIG if lane_changes else SINGLE_PATH_CONFIG
@@ -860,7 +989,9 @@ class StockShadowingObservation(RiskShadowingObservation):
         if not self.lane_changes:
             return super()._filter(obs, info)
         self._row_ids = list(self.scene.row_ids())
-        ego, others = self.scene.hypotheses(ego_lane_changes=self.ego_lane_changes)
+        ego, others = self.scene.hypotheses(
+            ego_lane_changes=self.ego_lane_changes, ego_steering=self.ego_steering
+        )
         self.last_hypotheses = risk_shadowing_hypotheses(
             ego, others, self.config, ego_behaviour=self.ego_behaviour
         )

@@ -17,13 +17,16 @@ from envs.stock import (
     EGO_ID,
     LANE_CHANGE_TAU,
     SINGLE_PATH_CONFIG,
+    STEERING_FRACTIONS,
     STOCK_BEHAVIOUR,
     STOCK_CONFIG,
     StockScene,
     StockShadowingObservation,
     check_observation,
     ego_changes_lanes,
+    ego_steering_range,
     lane_change_weight,
+    steering_arc,
     wrap,
 )
 from rs_gym import Agent, ShadowingConfig
@@ -408,6 +411,54 @@ def test_ego_lane_changes_follow_the_action_type(env_id: str, expected: bool) ->
     ego_paths = env.last_hypotheses.paths[EGO_ID]
     assert len(ego_paths) >= 1 and (expected or len(ego_paths) == 1)
     assert make(env_id, lane_changes=False).ego_lane_changes is False
+
+
+@pytest.mark.parametrize("steering", [0.0, 0.4, -1.0])
+def test_steering_arc_is_what_highway_envs_bicycle_drives(steering: float) -> None:
+    from highway_env.vehicle.kinematics import Vehicle
+
+    vehicle = Vehicle(None, [3.0, -2.0], heading=0.7, speed=8.0)
+    arc = steering_arc(
+        vehicle.position, vehicle.heading, steering, 60.0, vehicle_length=vehicle.LENGTH
+    )
+    dt = 1.0 / 300.0  # highway-env's own integration (Euler), finer than its 15 Hz
+    for k in range(1, 301):
+        vehicle.act({"acceleration": 0.0, "steering": steering})
+        vehicle.step(dt)
+        if k % 30 == 0:  # the exact circle, within Euler's first-order error (1-3 cm)
+            np.testing.assert_allclose(arc.position(8.0 * k * dt), vehicle.position, atol=0.05)
+
+
+def test_ego_steering_follows_the_action_type() -> None:
+    env = make("intersection-v1")
+    assert ego_steering_range(env) == pytest.approx((-np.pi / 3, np.pi / 3))
+    assert env.ego_steering == ego_steering_range(env)
+    obs, info = env.reset(seed=1)
+    check_step(env, obs, info)
+    paths = env.last_hypotheses.paths[EGO_ID]
+    assert len(paths) == 1 + len(STEERING_FRACTIONS)  # its lane, and the arcs
+    ego = env.scene.ego_vehicle
+    for arc in paths[1:]:
+        np.testing.assert_allclose(arc.position, ego.position, atol=1e-9)
+    # the middle arc runs straight on along the ego's heading
+    straight = paths[1 + STEERING_FRACTIONS.index(0.0)]
+    direction = straight.path.position(10.0) - straight.path.position(0.0)
+    np.testing.assert_allclose(
+        direction / 10.0, [np.cos(ego.heading), np.sin(ego.heading)], atol=1e-9
+    )
+    assert make("intersection-v1", lane_changes=False).ego_steering is None
+    assert wrap("intersection-v1", ego_steering=False).ego_steering is None
+    for env_id in ("intersection-v0", "highway-v0"):  # lane changes are not steering
+        assert ego_steering_range(make(env_id)) is None and make(env_id).ego_steering is None
+
+
+def test_ego_steering_is_refused_where_it_cannot_be() -> None:
+    with pytest.raises(ValueError, match="does not set a steering angle"):
+        wrap("intersection-v0", ego_steering=True)
+    with pytest.raises(ValueError, match="ego_steering=True needs lane_changes=True"):
+        wrap("intersection-v1", lane_changes=False, ego_behaviour=None, ego_steering=True)
+    with pytest.raises(ValueError, match="ego_steering must be True, False or 'auto'"):
+        wrap("intersection-v1", ego_steering="on")  # type: ignore[arg-type]
 
 
 def test_ego_lane_changes_need_the_hypotheses_filter() -> None:

@@ -23,9 +23,12 @@ of them are judged on the very same episodes:
   which on these five envs adds paths only where there are adjacent lanes) with the footprint
   margin (:data:`envs.stock.STOCK_MARGIN`): what ``envs.stock.wrap(env)`` did by default
   before expiring shadows;
-- ``default``: what ``envs.stock.wrap(env)`` does by default (``STOCK_CONFIG``): ``margin``
-  with ``expiring_shadows`` (a sure stop is lifted where some hypothesis of the blocker
-  leaves the way within the horizon: :func:`rs_gym.multipath.risk_shadowing_hypotheses`).
+- ``expiring``: ``margin`` with ``expiring_shadows`` (``STOCK_CONFIG``: a sure stop is
+  lifted where some hypothesis of the blocker leaves the way within the horizon,
+  :func:`rs_gym.multipath.risk_shadowing_hypotheses`);
+- ``default``: what ``envs.stock.wrap(env)`` does by default: ``expiring`` with the ego's
+  steering arcs where the action type steers the ego (:func:`envs.stock.ego_steering_range`:
+  only ``intersection-v1`` of these five; elsewhere ``default`` is ``expiring``).
 
 ``behaviour`` to ``ego_all`` run with ``STOCK_CONFIG`` less its margin and expiring shadows
 (``margin=0``, ``expiring_shadows=False``, as before those came), so they isolate what each
@@ -88,6 +91,7 @@ from envs.stock import (
     STOCK_CONFIG,
     StockScene,
     ego_changes_lanes,
+    ego_steering_range,
 )
 from policies.evaluation.audit import FalseFilter, false_filters
 from policies.evaluation.records import EpisodeRecord, StepRecord
@@ -105,6 +109,7 @@ VARIANTS = (
     "ego_lanes",
     "ego_all",
     "margin",
+    "expiring",
     "default",
 )
 EGOS = ("random", "idm")
@@ -133,8 +138,16 @@ FILTERS: dict[str, Filter] = {
         LASTING,
         ego_behaviour=STOCK_BEHAVIOUR,
     ),
-    "default": lambda scene: risk_shadowing_hypotheses(
+    "expiring": lambda scene: risk_shadowing_hypotheses(
         *scene.hypotheses(ego_lane_changes=ego_changes_lanes(scene.env)),
+        STOCK_CONFIG,
+        ego_behaviour=STOCK_BEHAVIOUR,
+    ),
+    "default": lambda scene: risk_shadowing_hypotheses(
+        *scene.hypotheses(
+            ego_lane_changes=ego_changes_lanes(scene.env),
+            ego_steering=ego_steering_range(scene.env),
+        ),
         STOCK_CONFIG,
         ego_behaviour=STOCK_BEHAVIOUR,
     ),
@@ -392,9 +405,10 @@ def render(rows: list[dict[str, Any]], notes: str = "") -> str:
         " speed hypotheses; `ego_lanes` = `both` with the ego's lane-change hypotheses;"
         " `ego_all` = both of the ego's;"
         " these without the footprint margin and expiring shadows; `margin` = `ego_all` with"
-        f" the margin ({STOCK_CONFIG.margin:g} m); `default` = `margin` with"
-        " `expiring_shadows`, what `envs.stock.wrap(env)` does by default. filtered /"
-        " shadowed: share of the"
+        f" the margin ({STOCK_CONFIG.margin:g} m); `expiring` = `margin` with"
+        " `expiring_shadows`; `default` = `expiring` with the ego's steering arcs where its"
+        " action type steers (intersection-v1), what `envs.stock.wrap(env)` does by"
+        " default. filtered / shadowed: share of the"
         " (vehicle, decision) pairs. False filters:"
         " (decision, vehicle) entries, and episodes with at least one. CPU s: process time"
         " of the whole (env, ego) run (all its variants).",
@@ -436,7 +450,7 @@ def main() -> None:
         "--variants",
         nargs="+",
         choices=VARIANTS,
-        default=["paper", "both", "margin", "default"],
+        default=["paper", "both", "margin", "expiring", "default"],
         help="filter variants (module docstring; default: what envs.stock.wrap(env) does)",
     )
     parser.add_argument("--json", type=pathlib.Path, default=HERE / "stock_results.json")

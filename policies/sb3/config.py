@@ -364,14 +364,16 @@ def stock_shadowing_config(overrides: Mapping[str, Any] | None = None) -> Shadow
 def stock_ego_options(ego_hypotheses: bool) -> dict[str, Any]:
     """Return the :func:`envs.stock.wrap` keywords of a stock run's ``ego_hypotheses``.
 
-    On: none (``wrap``'s defaults, the ego's speed and lane-change hypotheses); off: the ego
-    at constant speed on its one path.
+    On: none (``wrap``'s defaults, the ego's speed, lane-change and steering hypotheses); off:
+    the ego at constant speed on its one path.
 
     Example:
         >>> stock_ego_options(False)
-        {'ego_behaviour': None, 'ego_lane_changes': False}
+        {'ego_behaviour': None, 'ego_lane_changes': False, 'ego_steering': False}
     """
-    return {} if ego_hypotheses else {"ego_behaviour": None, "ego_lane_changes": False}
+    if ego_hypotheses:
+        return {}
+    return {"ego_behaviour": None, "ego_lane_changes": False, "ego_steering": False}
 
 
 def check_stock_options(args: TrainArgs) -> None:
