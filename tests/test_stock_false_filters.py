@@ -4,9 +4,9 @@ Each case is one episode of the false-filter audit (``docs/audit/stock.py``,
 ``docs/audit/stock_results.md``) with the filter ``envs.stock.wrap(env)`` uses by default
 (variant ``default``). The strict xfails are the cases the method still fails (their notes
 say why); if a change makes one pass, the xfail turns into a failure and the audit's tables
-need re-measuring. The passing cases were false filters before the ego's own hypotheses, the
-footprint margin, the lane changes from later lanes of a path or expiring shadows, and must
-stay clean.
+need re-measuring. The passing cases were false filters before the ego's own hypotheses
+(speed, lane changes, steering), the footprint margin, the lane changes from later lanes of a
+path or expiring shadows, and must stay clean.
 """
 
 from __future__ import annotations
@@ -55,6 +55,14 @@ def test_merge_v0_random_81_the_merging_car_may_change_lanes_before_the_obstacle
     assert _false_filters("merge-v0", "random", 81) == 0
 
 
+def test_intersection_v1_random_24_the_ego_steers_off_its_lane() -> None:
+    # intersection-v1's random ego sets its steering angle itself (held for 1 s): with its
+    # lane path only (variant "expiring") 4 vehicles filtered at some decision come within
+    # d_thr of it; with the steering arcs of the default none do.
+    assert _false_filters("intersection-v1", "random", 24, "expiring") > 0
+    assert _false_filters("intersection-v1", "random", 24) == 0
+
+
 @pytest.mark.xfail(
     strict=True,
     reason="at 5-7 s the IDM ego and v3 turn left from opposite approaches, on paths that pass"
@@ -65,3 +73,13 @@ def test_merge_v0_random_81_the_merging_car_may_change_lanes_before_the_obstacle
 )
 def test_intersection_v0_idm_1080_a_deadlock_in_the_junction() -> None:
     assert _false_filters("intersection-v0", "idm", 1080) == 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="intersection-v1's random ego draws a new steering angle every second: v5, out of"
+    " reach of every arc of constant steering (and of the ego's lane) at 9-10 s, comes within"
+    " 0.82 m of it at 12.9 s, after a sequence of angles that no single arc follows",
+)
+def test_intersection_v1_random_5_a_steering_sequence_no_arc_follows() -> None:
+    assert _false_filters("intersection-v1", "random", 5) == 0
