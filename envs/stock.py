@@ -85,7 +85,7 @@ Hypotheses beyond one constant-speed path (what :func:`wrap` uses by default):
   ends), each the circle highway-env's kinematic bicycle drives at that constant angle. On the
   audit's 200 random-ego episodes of ``intersection-v1`` (random steering held for 1 s) they
   take the false filters from 83 to 12 and the filtered share from 43 % to 29 %; with the
-  IDM driving the ego (which follows its lane) from 38 % to 21 % filtered, the price of not
+  IDM driving the ego (which follows its lane) from 38 % to 17 % filtered, the price of not
   knowing the policy (``ego_steering=False`` for a policy known to follow its lane;
   ``docs/audit/stock_results.md``).
 - **The ego's speed** (``wrap(env)``'s default, ``ego_behaviour="auto"``): the ego gets
