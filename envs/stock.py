@@ -82,7 +82,9 @@ Hypotheses beyond one constant-speed path (what :func:`wrap` uses by default):
   policy may steer the ego off every lane, so the ego also gets one :func:`steering_arc` per
   share of the steering range in :data:`STEERING_FRACTIONS` (its ends, its middle and halfway
   between, as :class:`rs_gym.behaviour.BehaviourModel` samples an acceleration interval at its
-  ends), each the circle highway-env's kinematic bicycle drives at that constant angle. On the
+  ends), each the circle highway-env's kinematic bicycle drives at that constant angle
+  (``intersection-v1``'s dynamic ``BicycleVehicle`` drives up to 2-3 m off it at 9 m/s:
+  :func:`steering_arc`). On the
   audit's 200 random-ego episodes of ``intersection-v1`` (random steering held for 1 s) they
   take the false filters from 83 to 12 and the filtered share from 43 % to 29 %; with the
   IDM driving the ego (which follows its lane) from 38 % to 17 % filtered, the price of not
@@ -397,8 +399,12 @@ def steering_arc(
     circle of curvature ``2 sin(beta) / LENGTH`` whatever the speed. The arc is sampled every
     :data:`LANE_SAMPLING` metres, for ``length`` metres but at most
     :data:`STEERING_ARC_TURN` of its full circle (beyond its end an :class:`rs_gym.Path`
-    runs on straight). ``intersection-v1``'s ego is highway-env's dynamic ``BicycleVehicle``,
-    whose tyres slip: the kinematic arc is the tighter one.
+    runs on straight). ``intersection-v1``'s ego is highway-env's dynamic ``BicycleVehicle``
+    (tyre slip, yaw inertia), which drives other curves: held at 1/4, 1/2 and all of its
+    steering range for 3 s from straight driving, its centre stays within 0.35 / 0.59 /
+    0.95 m of the kinematic arc at 4.5 m/s, but within 1.98 / 2.25 / 2.89 m at 9 m/s (measured
+    with highway-env's own integration at 15 Hz). The arcs are the kinematic model's; the
+    dynamic model's would need its lateral state integrated per arc.
 
     Example:
         >>> arc = steering_arc([0.0, 0.0], 0.0, 0.0, 50.0, vehicle_length=5.0)
