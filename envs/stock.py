@@ -365,10 +365,15 @@ def ego_changes_lanes(env: gym.Env) -> bool:
     steering; ``intersection-v0``: speed only); with ``MultiAgentAction`` the first controlled
     vehicle's type counts. Any other action type: False.
     """
+    return bool(getattr(_ego_action_type(env), "lateral", False))
+
+
+def _ego_action_type(env: gym.Env) -> Any:
+    """The env's action type, or with ``MultiAgentAction`` the first controlled vehicle's."""
     action_type = getattr(env.unwrapped, "action_type", None)
     if isinstance(action_type, MultiAgentAction):
         action_type = action_type.agents_action_types[0]
-    return bool(getattr(action_type, "lateral", False))
+    return action_type
 
 
 def ego_steering_range(env: gym.Env) -> tuple[float, float] | None:
@@ -379,9 +384,7 @@ def ego_steering_range(env: gym.Env) -> tuple[float, float] | None:
     ``MultiAgentAction`` the first controlled vehicle's type counts. ``DiscreteMetaAction``
     (lane changes, steered by highway-env's own controller) and any other type: None.
     """
-    action_type = getattr(env.unwrapped, "action_type", None)
-    if isinstance(action_type, MultiAgentAction):
-        action_type = action_type.agents_action_types[0]
+    action_type = _ego_action_type(env)
     if not isinstance(action_type, ContinuousAction) or not action_type.lateral:
         return None
     low, high = (float(x) for x in action_type.steering_range)
@@ -879,6 +882,25 @@ def wrap(
     )
 
 
+def _ego_flag(name: str, value: Any, auto: bool, lane_changes: bool) -> bool:
+    """Resolve an ego hypothesis switch: ``"auto"`` is ``auto`` with ``lane_changes``.
+
+    Raises:
+        ValueError: If ``value`` is not True, False or ``"auto"``, or True without
+            ``lane_changes`` (the ego's hypotheses need the hypotheses filter).
+    """
+    if isinstance(value, str) and value == "auto":
+        value = lane_changes and auto
+    if not isinstance(value, bool):
+        raise ValueError(f"{name} must be True, False or 'auto', got {value!r}")
+    if value and not lane_changes:
+        raise ValueError(
+            f"{name}=True needs lane_changes=True (the hypotheses filter,"
+            " rs_gym.multipath.risk_shadowing_hypotheses)"
+        )
+    return value
+
+
 class StockShadowingObservation(RiskShadowingObservation):
     """:class:`rs_gym.wrappers.RiskShadowingObservation` on a stock highway-env env.
 
@@ -935,27 +957,11 @@ class StockShadowingObservation(RiskShadowingObservation):
                 "ego_behaviour needs lane_changes=True (the hypotheses filter,"
                 " rs_gym.multipath.risk_shadowing_hypotheses)"
             )
-        if isinstance(ego_lane_changes, str) and ego_lane_changes == "auto":
-            ego_lane_changes = lane_changes and ego_changes_lanes(env)
-        if not isinstance(ego_lane_changes, bool):
-            raise ValueError(
-                f"ego_lane_changes must be True, False or 'auto', got {ego_lane_changes!r}"
-            )
-        if ego_lane_changes and not lane_changes:
-            raise ValueError(
-                "ego_lane_changes=True needs lane_changes=True (the hypotheses filter,"
-                " rs_gym.multipath.risk_shadowing_hypotheses)"
-            )
+        ego_lane_changes = _ego_flag(
+            "ego_lane_changes", ego_lane_changes, ego_changes_lanes(env), lane_changes
+        )
         steering = ego_steering_range(env)
-        if isinstance(ego_steering, str) and ego_steering == "auto":
-            ego_steering = lane_changes and steering is not None
-        if not isinstance(ego_steering, bool):
-            raise ValueError(f"ego_steering must be True, False or 'auto', got {ego_steering!r}")
-        if ego_steering and not lane_changes:
-            raise ValueError(
-                "ego_steering=True needs lane_changes=True (the hypotheses filter,"
-                " rs_gym.multipath.risk_shadowing_hypotheses)"
-            )
+        ego_steering = _ego_flag("ego_steering", ego_steering, steering is not None, lane_changes)
         if ego_steering and steering is None:
             kind = type(getattr(env.unwrapped, "action_type", None)).__name__
             raise ValueError(
