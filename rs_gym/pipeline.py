@@ -121,7 +121,7 @@ from rs_gym.agent import Agent
 from rs_gym.behaviour import BehaviourModel, queued_agents
 from rs_gym.config import ShadowingConfig
 from rs_gym.planner import Plan, PlannerConfig, RiskMapsPlanner
-from rs_gym.shadowing import ShadowingResult, risk_shadowing
+from rs_gym.shadowing import ShadowingResult, _check_single_path, risk_shadowing
 
 __all__ = ["Decision", "PipelineConfig", "ShadowedPlanner"]
 
@@ -238,14 +238,15 @@ class PipelineConfig:
                 "PipelineConfig.filter_speed_gain must be > 0 when filter_speed_up is set"
                 f" ({self.filter_speed_up}); or set filter_speed_up=0 to switch it off"
             )
-        if self.filter is not None and self.filter.expiring_shadows:
-            if self.filter.behaviour is not None or self.filter_behaviour is not None:
-                raise ValueError(
-                    "PipelineConfig.filter.expiring_shadows cannot be combined with a filter"
-                    " behaviour model (filter.behaviour, behaviour, filter_speed_up,"
-                    " filter_pull_away): the pipeline filters with rs_gym.risk_shadowing, which"
-                    " lifts shadows at constant speed only; set those to None / 0"
-                )
+        if self.filter is not None:  # the pipeline filters with rs_gym.risk_shadowing
+            behaviour = self.filter.behaviour
+            behaviour = self.filter_behaviour if behaviour is None else behaviour
+            _check_single_path(
+                dataclasses.replace(self.filter, behaviour=behaviour),
+                "PipelineConfig.filter.expiring_shadows with a filter behaviour model"
+                " (filter.behaviour, behaviour, filter_speed_up, filter_pull_away; set those"
+                " to None / 0)",
+            )
 
     @property
     def filter_behaviour(self) -> BehaviourModel | None:

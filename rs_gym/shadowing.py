@@ -273,12 +273,7 @@ def risk_shadowing(
             f"config must be a ShadowingConfig or None, got {type(config).__name__}"
             + (": build it with ShadowingConfig(**config)" if isinstance(config, dict) else "")
         )
-    if config.behaviour is not None and config.expiring_shadows:
-        raise ValueError(
-            "risk_shadowing does not combine ShadowingConfig.behaviour with expiring_shadows:"
-            " use rs_gym.multipath.risk_shadowing_hypotheses (one path per agent is allowed),"
-            " which lifts a sure stop per behaviour row"
-        )
+    _check_single_path(config, "risk_shadowing(config=...)")
     others = check_agents(ego, others)
     agents = (ego, *others)
     rows = None
@@ -559,6 +554,21 @@ def _measure_open(
 
 
 @cache
+def _check_single_path(config: ShadowingConfig, where: str) -> None:
+    """Refuse a config :func:`risk_shadowing` cannot run: behaviour and expiring shadows.
+
+    It lifts shadows at constant speed only; :func:`rs_gym.multipath.risk_shadowing_hypotheses`
+    lifts a sure stop per behaviour row. ``where`` names the caller's setting in the message.
+    """
+    if config.behaviour is not None and config.expiring_shadows:
+        raise ValueError(
+            f"{where}: ShadowingConfig.behaviour and expiring_shadows cannot be combined with"
+            " rs_gym.risk_shadowing, which does not combine them (it lifts shadows at constant"
+            " speed only): drop one, or filter with rs_gym.multipath.risk_shadowing_hypotheses"
+            " (one path per agent is allowed; envs.stock.wrap does)"
+        )
+
+
 def _default_config() -> ShadowingConfig:
     """Return ``ShadowingConfig()``, built (and validated) once: it is frozen, so it is shared."""
     return ShadowingConfig()

@@ -34,7 +34,7 @@ import numpy as np
 
 from rs_gym.agent import Agent
 from rs_gym.config import ShadowingConfig
-from rs_gym.shadowing import ShadowingResult, risk_shadowing
+from rs_gym.shadowing import ShadowingResult, _check_single_path, risk_shadowing
 
 __all__ = ["BLANK_MODES", "BlankMode", "RiskShadowingObservation"]
 
@@ -161,13 +161,8 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         :func:`rs_gym.risk_shadowing` does not combine ``behaviour`` with
         ``expiring_shadows``; a subclass with another filter overrides this.
         """
-        if isinstance(config, ShadowingConfig) and config.behaviour is not None:
-            if config.expiring_shadows:
-                raise ValueError(
-                    "RiskShadowingObservation(config=...): ShadowingConfig.behaviour and"
-                    " expiring_shadows cannot be combined with rs_gym.risk_shadowing; drop one"
-                    " (envs.stock.wrap, whose filter is risk_shadowing_hypotheses, takes both)"
-                )
+        if isinstance(config, ShadowingConfig):
+            _check_single_path(config, "RiskShadowingObservation(config=...)")
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
