@@ -578,10 +578,13 @@ class StockScene:
 
     # -- agents --------------------------------------------------------------------------
 
-    def _agent(self, obj: Any, label: str, is_vehicle: bool) -> Agent:
+    def _agent(
+        self, obj: Any, label: str, is_vehicle: bool, lanes: tuple[Any, ...] | None = None
+    ) -> Agent:
+        """Return ``obj`` as an Agent (the road already synced; ``lanes``: its path's lanes)."""
         length, width = float(obj.LENGTH), float(obj.WIDTH)
         if is_vehicle:
-            path = self.path_of(obj)
+            path = self._path_of_lanes(self.lanes_of(obj) if lanes is None else lanes)
             s = float(path.project(np.asarray(obj.position, dtype=float)))
             kind = "truck" if length > TRUCK_LENGTH else "car"
             speed = max(float(obj.speed), 0.0)
@@ -681,7 +684,8 @@ class StockScene:
 
     def _options(self, vehicle: Any, label: str, *, lane_changes: bool = True) -> tuple[Agent, ...]:
         """Return a vehicle's path hypotheses: its main path, then its lane changes."""
-        main = self._agent(vehicle, label, True)
+        lanes = self.lanes_of(vehicle)
+        main = self._agent(vehicle, label, True, lanes)
         xy = np.asarray(vehicle.position, dtype=float)
         options = [main]
         if abs(float(np.dot(xy - main.position, _normal(main.heading)))) > OFF_LANE:
@@ -690,7 +694,6 @@ class StockScene:
             network = self._base.road.network
             route = getattr(vehicle, "route", None)
             target = tuple(getattr(vehicle, "target_lane_index", None) or vehicle.lane_index)
-            lanes = self.lanes_of(vehicle)
             covered = set(lanes)
             for side in network.side_lanes(target):
                 if not network.get_lane(side).is_reachable_from(xy):
