@@ -153,11 +153,16 @@ from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
-from highway_env.envs.common.action import ContinuousAction, MultiAgentAction
+from highway_env.envs.common.action import (
+    ContinuousAction,
+    DiscreteMetaAction,
+    MultiAgentAction,
+)
 from highway_env.envs.common.observation import KinematicObservation
 from highway_env.road.lane import AbstractLane, StraightLane
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle
+from highway_env.vehicle.kinematics import Vehicle
 from numpy.typing import ArrayLike, NDArray
 
 from rs_gym import Agent, Path, ShadowingConfig
@@ -182,6 +187,7 @@ __all__ = [
     "applied_acceleration",
     "check_observation",
     "ego_changes_lanes",
+    "ego_speed_model",
     "ego_steering_range",
     "steering_arc",
     "wrap",
@@ -389,6 +395,69 @@ def ego_steering_range(env: gym.Env) -> tuple[float, float] | None:
         return None
     low, high = (float(x) for x in action_type.steering_range)
     return low, high
+
+
+def ego_speed_model(env: gym.Env) -> BehaviourModel:
+    """Return the ego's speed hypotheses from the env's action type (``wrap``'s ``"auto"``).
+
+    The bounds are the action type's own, so whatever a policy sends, the ego's speed stays
+    below the speed-up hypothesis' and it covers no more ground at any time (the filter's
+    reach of the ego holds for any policy):
+
+    - ``DiscreteMetaAction`` with ``longitudinal`` (``intersection-v0``, ``roundabout-v0``,
+      ``highway-v0``, ``merge-v0``): the ego tracks one of ``target_speeds`` with
+      highway-env's speed controller, acceleration ``KP_A * (target - speed)`` (``KP_A`` =
+      1/0.6 s), and a policy steps the target by one speed (FASTER, SLOWER) per decision
+      (period ``T = 1 / policy_frequency``). Between decisions the lag ``target - speed``
+      decays by ``exp(-KP_A T)``, a step adds at most ``gap`` (the largest step between two
+      consecutive target speeds), so the lag never exceeds ``gap / (1 - exp(-KP_A T))``
+      (it starts within ``gap / 2``: ``MDPVehicle`` starts at the target nearest its speed;
+      highway-env's Euler steps decay it faster still). The ego so speeds up (and pulls
+      away) at most at ``a = KP_A * gap / (1 - exp(-KP_A T))``, never beyond the highest
+      target speed (``top_speed``), and brakes at most at ``a``: ``intersection-v0`` (0 /
+      4.5 / 9 m/s, 1 Hz) 9.2 m/s^2 up to 9 m/s, ``roundabout-v0`` (0 / 8 / 16) 16.4 up to
+      16, ``highway-v0`` and ``merge-v0`` (20 / 25 / 30) 10.3 up to 30. A constant
+      acceleration ``a`` from the current speed then runs ahead of every speed sequence the
+      policy can make (test: ``tests/test_stock.py``, FASTER at every decision).
+    - ``ContinuousAction`` (and ``DiscreteAction``) with ``longitudinal``
+      (``intersection-v1``): the acceleration is the action, within ``acceleration_range``
+      (-5 to 5 m/s^2 by default), up to ``speed_range``'s top or else the vehicle class's
+      ``MAX_SPEED`` (40 m/s).
+    - Any other action type (no longitudinal control, ``MultiAgentAction`` of others:
+      the first controlled vehicle's type counts): :data:`STOCK_BEHAVIOUR`, the limits of
+      highway-env's IDM.
+
+    The model is read once, from the action type the env has when the wrapper is built.
+    """
+    action_type = _ego_action_type(env)
+    if isinstance(action_type, DiscreteMetaAction) and action_type.longitudinal:
+        targets = np.sort(np.asarray(action_type.target_speeds, dtype=float))
+        vehicle_class = action_type.vehicle_class
+        kp_a = float(getattr(vehicle_class, "func", vehicle_class).KP_A)
+        period = 1.0 / float(env.unwrapped.config["policy_frequency"])
+        gap = float(np.max(np.diff(targets), initial=0.0))
+        bound = kp_a * gap / (1.0 - math.exp(-kp_a * period))
+        return _speed_model(bound, bound, float(targets[-1]))
+    if isinstance(action_type, ContinuousAction) and action_type.longitudinal:
+        low, high = (float(x) for x in action_type.acceleration_range)
+        if action_type.speed_range:
+            top = float(action_type.speed_range[1])
+        else:
+            vehicle_class = action_type.vehicle_class
+            top = float(getattr(vehicle_class, "MAX_SPEED", Vehicle.MAX_SPEED))
+        return _speed_model(high, -low, top)
+    return STOCK_BEHAVIOUR
+
+
+def _speed_model(up: float, brake: float, top: float) -> BehaviourModel:
+    """Speed up and pull away at ``up`` up to ``top``, brake at ``brake`` [m/s^2, m/s]."""
+    top = max(top, 0.0)
+    brake = max(brake, 0.0)
+    if up <= 0.0 or top <= BehaviourModel.stopped:  # it cannot speed up (one target speed)
+        return BehaviourModel(brake=brake, top_speed=top)
+    return BehaviourModel(
+        pull_away=up, pull_away_speed=top, brake=brake, speed_up=up, speed_gain=top, top_speed=top
+    )
 
 
 def steering_arc(
@@ -950,7 +1019,7 @@ class StockShadowingObservation(RiskShadowingObservation):
     ) -> None:
         check_observation(env)
         if isinstance(ego_behaviour, str) and ego_behaviour == "auto":
-            ego_behaviour = STOCK_BEHAVIOUR if lane_changes else None
+            ego_behaviour = ego_speed_model(env) if lane_changes else None
         if ego_behaviour is not None and not isinstance(ego_behaviour, BehaviourModel):
             raise ValueError(
                 f"ego_behaviour must be a BehaviourModel, None or 'auto', got {ego_behaviour!r}"

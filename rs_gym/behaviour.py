@@ -185,6 +185,11 @@ class BehaviourModel:
             agent held up behind a slow truck may speed up when the truck lets it, but the
             truck's own possible speed-up does not lift its shadow (what the planner, which
             takes no speed-up, expects of it). Only the filter reads it.
+        top_speed: No hypothesis speeds up beyond this [m/s] (a vehicle's top speed: e.g. the
+            highest target speed of a highway-env ``DiscreteMetaAction``, which its speed
+            controller never exceeds); it caps ``speed_gain``, ``pull_away_speed``,
+            ``free_pull_away`` and ``keep_speed``, and an agent already at it gets no
+            speed-up nor pull-away hypothesis. None (default): no cap beyond those.
 
     Raises:
         ValueError: If a value is negative, NaN/inf or not a number (naming the field), or a
@@ -205,6 +210,7 @@ class BehaviourModel:
     keep_min: float = 0.2
     free_pull_away: float = 0.0
     speed_up_blocks: bool = True
+    top_speed: float | None = None
 
     def __post_init__(self) -> None:
         for name in (
@@ -221,6 +227,9 @@ class BehaviourModel:
         ):
             value = check_non_negative(f"BehaviourModel.{name}", getattr(self, name))
             object.__setattr__(self, name, value)
+        if self.top_speed is not None:
+            top = check_non_negative("BehaviourModel.top_speed", self.top_speed)
+            object.__setattr__(self, "top_speed", top)
         for name in ("queued_only", "keep_acceleration", "speed_up_blocks"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(
@@ -257,12 +266,15 @@ class BehaviourModel:
         found = [Hypothesis(CONSTANT_SPEED, agent.speed)]
         a = agent.acceleration
         if self.keep_acceleration and abs(a) >= max(self.keep_min, 1e-9):
-            if a > 0.0 and agent.speed < self.keep_speed:
-                found.append(Hypothesis(a, self.keep_speed))
+            keep = self._capped(self.keep_speed)
+            if a > 0.0 and agent.speed < keep:
+                found.append(Hypothesis(a, keep))
             elif a < 0.0 and agent.speed > 0.0:
                 found.append(Hypothesis(a, 0.0))
         if agent.speed < self.stopped:
-            top = max(self.pull_away_speed, agent.speed)
+            top = self._capped(self.pull_away_speed)
+            if top <= agent.speed:  # standing at its top speed (top_speed 0)
+                return tuple(found)
             if self.pull_away > 0 and (queued or not self.queued_only):
                 found.append(Hypothesis(self.pull_away, top))
             elif self.free_pull_away > 0:
@@ -270,11 +282,14 @@ class BehaviourModel:
             return tuple(found)
         if self.brake > 0:
             found.append(Hypothesis(-self.brake, 0.0))
-        if self.speed_up > 0:
-            found.append(
-                Hypothesis(self.speed_up, agent.speed + self.speed_gain, self.speed_up_blocks)
-            )
+        top = self._capped(agent.speed + self.speed_gain)
+        if self.speed_up > 0 and top > agent.speed:
+            found.append(Hypothesis(self.speed_up, top, self.speed_up_blocks))
         return tuple(found)
+
+    def _capped(self, speed: float) -> float:
+        """``speed`` limited to ``top_speed`` (if set)."""
+        return speed if self.top_speed is None else min(speed, self.top_speed)
 
     def rows(
         self,

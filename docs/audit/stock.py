@@ -26,9 +26,12 @@ of them are judged on the very same episodes:
 - ``expiring``: ``margin`` with ``expiring_shadows`` (``STOCK_CONFIG``: a sure stop is
   lifted where some hypothesis of the blocker leaves the way within the horizon,
   :func:`rs_gym.multipath.risk_shadowing_hypotheses`);
-- ``default``: what ``envs.stock.wrap(env)`` does by default: ``expiring`` with the ego's
-  steering arcs where the action type steers the ego (:func:`envs.stock.ego_steering_range`:
-  only ``intersection-v1`` of these five; elsewhere ``default`` is ``expiring``).
+- ``arcs``: ``expiring`` with the ego's steering arcs where the action type steers the ego
+  (:func:`envs.stock.ego_steering_range`: only ``intersection-v1`` of these five; elsewhere
+  ``arcs`` is ``expiring``);
+- ``default``: what ``envs.stock.wrap(env)`` does by default: ``arcs`` with the ego's speed
+  hypotheses from its action type (:func:`envs.stock.ego_speed_model`: the fastest the
+  action type lets the ego speed up, brake and go) instead of :data:`STOCK_BEHAVIOUR`.
 
 ``behaviour`` to ``ego_all`` run with ``STOCK_CONFIG`` less its margin and expiring shadows
 (``margin=0``, ``expiring_shadows=False``, as before those came), so they isolate what each
@@ -91,6 +94,7 @@ from envs.stock import (
     STOCK_CONFIG,
     StockScene,
     ego_changes_lanes,
+    ego_speed_model,
     ego_steering_range,
 )
 from policies.evaluation.audit import FalseFilter, false_filters
@@ -110,6 +114,7 @@ VARIANTS = (
     "ego_all",
     "margin",
     "expiring",
+    "arcs",
     "default",
 )
 EGOS = ("random", "idm")
@@ -143,13 +148,21 @@ FILTERS: dict[str, Filter] = {
         STOCK_CONFIG,
         ego_behaviour=STOCK_BEHAVIOUR,
     ),
-    "default": lambda scene: risk_shadowing_hypotheses(
+    "arcs": lambda scene: risk_shadowing_hypotheses(
         *scene.hypotheses(
             ego_lane_changes=ego_changes_lanes(scene.env),
             ego_steering=ego_steering_range(scene.env),
         ),
         STOCK_CONFIG,
         ego_behaviour=STOCK_BEHAVIOUR,
+    ),
+    "default": lambda scene: risk_shadowing_hypotheses(
+        *scene.hypotheses(
+            ego_lane_changes=ego_changes_lanes(scene.env),
+            ego_steering=ego_steering_range(scene.env),
+        ),
+        STOCK_CONFIG,
+        ego_behaviour=ego_speed_model(scene.env),
     ),
 }
 
@@ -406,9 +419,10 @@ def render(rows: list[dict[str, Any]], notes: str = "") -> str:
         " `ego_all` = both of the ego's;"
         " these without the footprint margin and expiring shadows; `margin` = `ego_all` with"
         f" the margin ({STOCK_CONFIG.margin:g} m); `expiring` = `margin` with"
-        " `expiring_shadows`; `default` = `expiring` with the ego's steering arcs where its"
-        " action type steers (intersection-v1), what `envs.stock.wrap(env)` does by"
-        " default. filtered / shadowed: share of the"
+        " `expiring_shadows`; `arcs` = `expiring` with the ego's steering arcs where its"
+        " action type steers (intersection-v1); `default` = `arcs` with the ego's speed"
+        " hypotheses from its action type (`ego_speed_model`), what `envs.stock.wrap(env)`"
+        " does by default. filtered / shadowed: share of the"
         " (vehicle, decision) pairs. False filters:"
         " (decision, vehicle) entries, and episodes with at least one. CPU s: process time"
         " of the whole (env, ego) run (all its variants).",
@@ -450,7 +464,7 @@ def main() -> None:
         "--variants",
         nargs="+",
         choices=VARIANTS,
-        default=["paper", "both", "margin", "expiring", "default"],
+        default=["paper", "both", "margin", "expiring", "arcs", "default"],
         help="filter variants (module docstring; default: what envs.stock.wrap(env) does)",
     )
     parser.add_argument("--json", type=pathlib.Path, default=HERE / "stock_results.json")
