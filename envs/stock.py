@@ -405,20 +405,22 @@ def ego_speed_model(env: gym.Env) -> BehaviourModel:
     reach of the ego holds for any policy):
 
     - ``DiscreteMetaAction`` with ``longitudinal`` (``intersection-v0``, ``roundabout-v0``,
-      ``highway-v0``, ``merge-v0``): the ego tracks one of ``target_speeds`` with
-      highway-env's speed controller, acceleration ``KP_A * (target - speed)`` (``KP_A`` =
-      1/0.6 s), and a policy steps the target by one speed (FASTER, SLOWER) per decision
-      (period ``T = 1 / policy_frequency``). Between decisions the lag ``target - speed``
-      decays by ``exp(-KP_A T)``, a step adds at most ``gap`` (the largest step between two
-      consecutive target speeds), so the lag never exceeds ``gap / (1 - exp(-KP_A T))``
-      (it starts within ``gap / 2``: ``MDPVehicle`` starts at the target nearest its speed;
-      highway-env's Euler steps decay it faster still). The ego so speeds up (and pulls
-      away) at most at ``a = KP_A * gap / (1 - exp(-KP_A T))``, never beyond the highest
-      target speed (``top_speed``), and brakes at most at ``a``: ``intersection-v0`` (0 /
-      4.5 / 9 m/s, 1 Hz) 9.2 m/s^2 up to 9 m/s, ``roundabout-v0`` (0 / 8 / 16) 16.4 up to
-      16, ``highway-v0`` and ``merge-v0`` (20 / 25 / 30) 10.3 up to 30. A constant
-      acceleration ``a`` from the current speed then runs ahead of every speed sequence the
-      policy can make (test: ``tests/test_stock.py``, FASTER at every decision).
+      ``highway-v0``, ``merge-v0``): the ego tracks a target speed with highway-env's speed
+      controller, acceleration ``KP_A * (target - speed)`` (``KP_A`` = 1/0.6 s), and FASTER
+      (SLOWER) sets the target to the one above (below) the target speed *nearest the current
+      speed* (``MDPVehicle.act``, ``speed_to_index``), so a target up to one and a half steps
+      above the speed (the speed just past halfway to the next target: 6.75 m/s on
+      ``intersection-v0``'s 0 / 4.5 / 9 m/s). Between decisions the gap to the target only
+      closes, so the ego never speeds up harder than ``KP_A`` times the largest gap FASTER can
+      open at a speed between 0 and the highest target, nor brakes harder than ``KP_A`` times
+      the largest SLOWER can, and never goes beyond the highest target (``top_speed``):
+      ``intersection-v0`` 11.25 m/s^2 (braking too) up to 9 m/s, ``roundabout-v0`` (0 / 8 /
+      16) 20 up to 16, ``highway-v0`` and ``merge-v0`` (20 / 25 / 30) 41.7 up to 30, braking
+      12.5: a standstill is nearest the lowest target, 20 m/s, so FASTER there sets 25 m/s
+      (their egos stay above 20 m/s unless they crash; from 25 m/s the speed-up reaches
+      30 m/s in 0.12 s, 0.7 m ahead of 12.5 m/s^2). Every hypothesis starts at the current
+      speed, so the speed-up runs ahead of every sequence of actions a policy can send (test:
+      ``tests/test_stock.py``, highway-env's ``MDPVehicle`` stepped as its envs step it).
     - ``ContinuousAction`` (and ``DiscreteAction``) with ``longitudinal``
       (``intersection-v1``): the acceleration is the action, within ``acceleration_range``
       (-5 to 5 m/s^2 by default), up to ``speed_range``'s top or else the vehicle class's
@@ -431,13 +433,11 @@ def ego_speed_model(env: gym.Env) -> BehaviourModel:
     """
     action_type = _ego_action_type(env)
     if isinstance(action_type, DiscreteMetaAction) and action_type.longitudinal:
-        targets = np.sort(np.asarray(action_type.target_speeds, dtype=float))
+        targets = np.asarray(action_type.target_speeds, dtype=float)
         vehicle_class = action_type.vehicle_class
         kp_a = float(getattr(vehicle_class, "func", vehicle_class).KP_A)
-        period = 1.0 / float(env.unwrapped.config["policy_frequency"])
-        gap = float(np.max(np.diff(targets), initial=0.0))
-        bound = kp_a * gap / (1.0 - math.exp(-kp_a * period))
-        return _speed_model(bound, bound, float(targets[-1]))
+        up, down = _target_steps(targets)
+        return _speed_model(kp_a * up, kp_a * down, float(np.max(targets)))
     if isinstance(action_type, ContinuousAction) and action_type.longitudinal:
         low, high = (float(x) for x in action_type.acceleration_range)
         if action_type.speed_range:
@@ -447,6 +447,31 @@ def ego_speed_model(env: gym.Env) -> BehaviourModel:
             top = float(getattr(vehicle_class, "MAX_SPEED", Vehicle.MAX_SPEED))
         return _speed_model(high, -low, top)
     return STOCK_BEHAVIOUR
+
+
+def _target_steps(targets: NDArray[np.float64]) -> tuple[float, float]:
+    """The largest ``target - speed`` FASTER and ``speed - target`` SLOWER can set [m/s].
+
+    ``MDPVehicle.speed_to_index`` rounds ``(speed - targets[0]) / (targets[-1] - targets[0])``
+    times ``n - 1`` to the nearest index (treating the list as uniform); FASTER sets the
+    target one index above it, SLOWER one below (clipped to the list). Over speeds from 0 to
+    the highest target the gaps peak where the rounding changes index (FASTER: from above,
+    SLOWER: from below) and at the range's ends.
+    """
+    n = targets.size
+    if n < 2 or targets[-1] == targets[0]:
+        return 0.0, 0.0
+    edges = targets[0] + (np.arange(1, n) - 0.5) / (n - 1) * (targets[-1] - targets[0])
+    top = float(np.max(targets))
+    speeds = np.clip(np.concatenate(([0.0, top], edges)), 0.0, top)
+    nearest = np.clip(
+        np.round((speeds - targets[0]) / (targets[-1] - targets[0]) * (n - 1)), 0, n - 1
+    ).astype(int)
+    above = np.concatenate((nearest[:2], np.arange(1, n)))  # at an edge: the index above it
+    below = np.concatenate((nearest[:2], np.arange(0, n - 1)))  # ... and just under it
+    up = targets[np.minimum(above + 1, n - 1)] - speeds
+    down = speeds - targets[np.maximum(below - 1, 0)]
+    return max(float(np.max(up)), 0.0), max(float(np.max(down)), 0.0)
 
 
 def _speed_model(up: float, brake: float, top: float) -> BehaviourModel:

@@ -33,6 +33,23 @@ def test_hypotheses_sample_the_interval_at_its_ends() -> None:
     assert BehaviourModel().is_constant_speed and not PULL.is_constant_speed
 
 
+def test_top_speed_caps_every_speed_up() -> None:
+    road = straight_path((0.0, 0.0), (100.0, 0.0))
+    capped = dataclasses.replace(FULL, top_speed=10.0, keep_acceleration=True, keep_speed=12.0)
+    assert capped.hypotheses(Agent("b", road, s=0.0, speed=9.0))[-1] == Hypothesis(1.0, 10.0)
+    # at its top speed an agent has no speed-up, and brakes as before
+    assert capped.hypotheses(Agent("c", road, s=0.0, speed=10.0)) == (
+        Hypothesis(0.0, 10.0),
+        Hypothesis(-4.0, 0.0),
+    )
+    standing = Agent("a", road, s=0.0, speed=0.2)
+    assert dataclasses.replace(FULL, top_speed=2.5).hypotheses(standing)[-1] == Hypothesis(2.0, 2.5)
+    assert dataclasses.replace(FULL, top_speed=0.0).hypotheses(standing) == (Hypothesis(0.0, 0.2),)
+    pulling = Agent("d", road, s=0.0, speed=9.0, acceleration=2.0)
+    assert capped.hypotheses(pulling)[1] == Hypothesis(2.0, 10.0)  # the kept acceleration too
+    assert FULL.top_speed is None  # the default: no cap
+
+
 def test_constant_acceleration_motions_stop_at_their_cap() -> None:
     t = np.arange(0.0, 8.01, 1.0)
     arc = hypothesis_arclength([0.0, 0.0, 5.0], [0.0, 10.0, 5.0], [2.0, -4.0, 0.0], [3.0, 0, 5], t)
@@ -173,6 +190,8 @@ def test_the_cost_is_polynomial_in_queued_agents() -> None:
         ("stopped", float("inf")),
         ("keep_speed", -1.0),
         ("keep_acceleration", 1),
+        ("top_speed", -1.0),
+        ("top_speed", float("nan")),
     ],
 )
 def test_bad_behaviour_settings_name_the_field(field: str, value: object) -> None:

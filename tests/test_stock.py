@@ -11,6 +11,7 @@ import highway_env  # noqa: F401  (registers the stock ids)
 import numpy as np
 import pandas as pd
 import pytest
+from highway_env.vehicle.controller import ControlledVehicle
 
 import rs_gym
 from envs.stock import (
@@ -24,6 +25,7 @@ from envs.stock import (
     StockShadowingObservation,
     check_observation,
     ego_changes_lanes,
+    ego_speed_model,
     ego_steering_range,
     lane_change_weight,
     steering_arc,
@@ -559,12 +561,81 @@ def test_wrapper_with_ego_speed_hypotheses() -> None:
     plain = wrap("intersection-v0", ego_behaviour=None)
     _, plain_info = plain.reset(seed=3)
     assert set(info["filtered"]) <= set(plain_info["filtered"])  # never filters more
-    assert wrap("intersection-v0").ego_behaviour is STOCK_BEHAVIOUR  # "auto"
+    auto = wrap("intersection-v0")
+    assert auto.ego_behaviour == ego_speed_model(auto)  # "auto": from the action type
     assert wrap("intersection-v0", lane_changes=False).ego_behaviour is None
     with pytest.raises(ValueError, match="lane_changes"):
         wrap("intersection-v0", lane_changes=False, ego_behaviour=STOCK_BEHAVIOUR)
     with pytest.raises(ValueError, match="ego_behaviour must be a BehaviourModel, None or 'auto'"):
         wrap("intersection-v0", ego_behaviour="stock")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("env_id", ["intersection-v0", "roundabout-v0", "highway-v0"])
+def test_the_egos_speed_model_bounds_every_target_speed_sequence(env_id: str) -> None:
+    """Whatever DiscreteMetaAction sequence a policy sends, from any decision on the ego's
+    speed stays within the model's speed-up and braking and it covers no more ground than
+    the speed-up hypothesis: highway-env's MDPVehicle, stepped as AbstractEnv._simulate does
+    (the action at the first frame, Road.act and Road.step at every frame)."""
+    from highway_env.road.road import Road, RoadNetwork
+
+    from rs_gym.behaviour import hypothesis_arclength
+
+    env = gym.make(env_id)
+    model = ego_speed_model(env)
+    action_type = env.unwrapped.action_type
+    config = env.unwrapped.config
+    frames = int(config["simulation_frequency"] // config["policy_frequency"])
+    dt = 1.0 / config["simulation_frequency"]
+    top = float(np.max(action_type.target_speeds))
+    assert model.top_speed == top and model.speed_up == model.pull_away >= model.brake
+    speed_up = model.hypotheses(Agent("ego", straight_path((0, 0), (1, 0)), s=0.0, speed=1.0))
+    assert speed_up[-1].acceleration == model.speed_up  # the standing ego pulls away as fast
+    rng = np.random.default_rng(0)
+    road = Road(RoadNetwork.straight_road_network(lanes=1, length=1e5))
+    tightest = np.inf
+    for trial in range(24):
+        start = 0.0 if trial < 4 else rng.uniform(0.0, top)
+        vehicle = action_type.vehicle_class(road, [0.0, 0.0], heading=0.0, speed=start)
+        road.vehicles = [vehicle]
+        odometer, speeds, decisions = [0.0], [vehicle.speed], []
+        for _ in range(10):
+            decisions.append(len(odometer) - 1)
+            p = (1.0, 0.0, 0.0) if trial % 4 == 0 else (0.6, 0.25, 0.15)
+            vehicle.act(str(rng.choice(["FASTER", "IDLE", "SLOWER"], p=p)))
+            for _ in range(frames):
+                road.act()
+                x = vehicle.position[0]
+                road.step(dt)
+                odometer.append(odometer[-1] + vehicle.position[0] - x)
+                speeds.append(vehicle.speed)
+        odometer_, speeds_ = np.array(odometer), np.array(speeds)
+        for k in decisions:
+            v, t = speeds_[k], dt * np.arange(len(odometer_) - k)
+            ahead = hypothesis_arclength([0.0], [v], [model.speed_up], [top], t)[0]
+            travelled = odometer_[k:] - odometer_[k]
+            assert np.all(travelled <= ahead + 1e-9)
+            assert np.all(speeds_[k:] <= np.minimum(v + model.speed_up * t, top) + 1e-9)
+            assert np.all(speeds_[k:] >= v - model.brake * t - 1e-9)
+            tightest = min(tightest, float(np.min(ahead[1:] - travelled[1:])))
+    assert tightest < 0.5  # the bound is close: FASTER at every decision nearly reaches it
+
+
+def test_the_egos_speed_model_follows_the_action_type() -> None:
+    continuous = gym.make("intersection-v1")
+    model = ego_speed_model(continuous)  # ContinuousAction: -5 to 5 m/s^2, MAX_SPEED 40 m/s
+    assert (model.speed_up, model.brake, model.top_speed) == (5.0, 5.0, 40.0)
+    action = dict(continuous.unwrapped.config["action"])
+    action.update(acceleration_range=[-3.0, 2.0], speed_range=[0.0, 12.0])
+    model = ego_speed_model(gym.make("intersection-v1", config={"action": action}))
+    assert (model.speed_up, model.pull_away, model.brake, model.top_speed) == (2.0, 2.0, 3.0, 12.0)
+    lateral_only = {"type": "DiscreteMetaAction", "longitudinal": False, "lateral": True}
+    assert ego_speed_model(gym.make("highway-v0", config={"action": lateral_only})) is (
+        STOCK_BEHAVIOUR
+    )
+    slow = {"type": "DiscreteMetaAction", "longitudinal": True, "target_speeds": [2.0, 4.0]}
+    model = ego_speed_model(gym.make("highway-v0", config={"action": slow}))
+    kp_a = ControlledVehicle.KP_A  # a standstill is nearest 2 m/s: FASTER sets 4 m/s
+    assert (model.speed_up, model.brake, model.top_speed) == (4.0 * kp_a, 2.0 * kp_a, 4.0)
 
 
 # -- Agent.acceleration: highway-env's applied longitudinal acceleration --------------------
