@@ -90,10 +90,16 @@ Hypotheses beyond one constant-speed path (what :func:`wrap` uses by default):
   IDM driving the ego (which follows its lane) from 38 % to 17 % filtered, the price of not
   knowing the policy (``ego_steering=False`` for a policy known to follow its lane;
   ``docs/audit/stock_results.md``).
-- **The ego's speed** (``wrap(env)``'s default, ``ego_behaviour="auto"``): the ego gets
-  :data:`STOCK_BEHAVIOUR`'s speed hypotheses too, since the policy that reads the filtered
-  observation (an RL agent, a random one) may speed up or pull away; ``ego_behaviour=None``
-  is the paper's ego at constant speed, for a planner whose plan that is.
+- **The ego's speed** (``wrap(env)``'s default, ``ego_behaviour="auto"``): the policy that
+  reads the filtered observation (an RL agent, a random one) may speed up, pull away or
+  brake, as hard as the env's action type lets it, so the ego gets the speed hypotheses of
+  :func:`ego_speed_model`: the bounds of its action type (``DiscreteMetaAction``: highway-env's
+  speed controller towards the target speeds, e.g. ``intersection-v0``'s ego may pull away at
+  11.25 m/s^2 up to 9 m/s; ``ContinuousAction``: its acceleration range), which no sequence
+  of actions outruns. Until this round the ego had :data:`STOCK_BEHAVIOUR`'s (3 m/s^2, at
+  most 5 m/s more), which a policy pulling away in two FASTER steps outran
+  (``docs/audit/stock_results.md``). ``ego_behaviour=None`` is the paper's ego at constant
+  speed, for a planner whose plan that is.
 - **Footprint margin** (:data:`STOCK_MARGIN`, ``STOCK_CONFIG.margin``): every reachability
   area is grown by 0.5 m for the overlap check with the ego's (and the ego's by as much),
   not for the collision points, so an agent's shadow over others is not widened. It covers
@@ -929,9 +935,9 @@ def wrap(
         ego_behaviour: With ``lane_changes``: speed hypotheses of the ego as well, for a
             policy the filter cannot know (an RL agent, or a random one, that may speed up or
             pull away towards a vehicle filtered under its constant speed; see
-            ``docs/audit/stock_results.md``). ``"auto"`` (default): :data:`STOCK_BEHAVIOUR`
-            with ``lane_changes``, None without. None: the ego keeps its speed (a planner
-            whose plan that is).
+            ``docs/audit/stock_results.md``). ``"auto"`` (default): with ``lane_changes``
+            the bounds of the env's action type (:func:`ego_speed_model`), None without.
+            None: the ego keeps its speed (a planner whose plan that is).
         ego_lane_changes: With ``lane_changes``: give the ego a path into each adjacent lane
             too (:meth:`StockScene.hypotheses`), so a vehicle it may change lanes towards is
             kept. ``"auto"`` (default): on where the env's action type lets the ego change

@@ -63,6 +63,16 @@ def test_intersection_v1_random_24_the_ego_steers_off_its_lane() -> None:
     assert _false_filters("intersection-v1", "random", 24) == 0
 
 
+def test_intersection_v0_random_1003_the_ego_pulls_away_in_two_faster_steps() -> None:
+    # At 3-6 s the ego stands 40 m before the junction while v1 and v3 approach; then the
+    # random policy pulls away to 9 m/s in two FASTER steps (7.5 m/s^2 at first). With
+    # STOCK_BEHAVIOUR's ego speed hypotheses (variant "arcs": 3 m/s^2 up to 5 m/s) both were
+    # out of reach and came within 0.87 / 0.68 m; the bounds of the action type
+    # (envs.stock.ego_speed_model: 11.25 m/s^2 up to 9 m/s) keep them.
+    assert _false_filters("intersection-v0", "random", 1003, "arcs") > 0
+    assert _false_filters("intersection-v0", "random", 1003) == 0
+
+
 @pytest.mark.xfail(
     strict=True,
     reason="at 5-7 s the IDM ego and v3 turn left from opposite approaches, on paths that pass"

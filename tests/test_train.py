@@ -603,7 +603,7 @@ def _train_stock(tmp_path: Path, capsys: pytest.CaptureFixture, *extra: str) -> 
 def test_train_on_a_stock_env(
     tmp_path: Path, capsys: pytest.CaptureFixture, shadowing: bool
 ) -> None:
-    from envs.stock import STOCK_BEHAVIOUR, STOCK_CONFIG, StockShadowingObservation
+    from envs.stock import STOCK_CONFIG, StockShadowingObservation, ego_speed_model
     from policies.sb3.env import StockInfo
     from policies.sb3.run import load_policy, observation_config, wrap_for_run
 
@@ -629,7 +629,7 @@ def test_train_on_a_stock_env(
     assert args["ego_hypotheses"] is True
     if shadowing:
         assert env.config == STOCK_CONFIG
-        assert env.ego_behaviour is STOCK_BEHAVIOUR  # wrap()'s defaults
+        assert env.ego_behaviour == ego_speed_model(env)  # wrap()'s defaults
     model = load_policy(str(run), env)
     obs, info = env.reset(seed=5)
     action, _ = model.predict(obs, deterministic=True)
