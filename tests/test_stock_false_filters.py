@@ -75,13 +75,14 @@ def test_intersection_v0_random_1003_the_ego_pulls_away_in_two_faster_steps() ->
 
 @pytest.mark.xfail(
     strict=True,
-    reason="at 5-7 s the IDM ego and v3 turn left from opposite approaches, on paths that pass"
-    " each other, and both brake to a standstill inside the junction: a deadlock in which"
-    " highway-env's IDM ego rocks back and forth (reversing at up to 1.1 m/s) and v3 creeps;"
-    " at 12.7 s their real footprints are 0.95 m apart. The adapter takes a reversing vehicle"
-    " as standing and predicts no drift off its path (v3: out_of_reach)",
+    reason="v3, turning left from the opposite approach on a path that passes the ego's, is"
+    " rammed by v6 at 5.5-6 s (intersection-v0's IDM traffic fails to see each other) and stands"
+    " crashed 5 m from the ego, which has stopped in the junction; at 11.3 s v7 runs into the"
+    " wreck at 7 m/s and highway-env's collision response (each vehicle moved by half the"
+    " overlap, every frame) shoves v3 1.75 m sideways, towards the ego: 0.95 m apart at 12.7 s."
+    " No motion along a path predicts a standing wreck being pushed (v3: out_of_reach)",
 )
-def test_intersection_v0_idm_1080_a_deadlock_in_the_junction() -> None:
+def test_intersection_v0_idm_1080_a_wreck_shoved_by_another_crash() -> None:
     assert _false_filters("intersection-v0", "idm", 1080) == 0
 
 
