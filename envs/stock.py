@@ -415,7 +415,7 @@ def ego_speed_model(env: gym.Env) -> BehaviourModel:
       controller, acceleration ``KP_A * (target - speed)`` (``KP_A`` = 1/0.6 s), and FASTER
       (SLOWER) sets the target to the one above (below) the target speed *nearest the current
       speed* (``MDPVehicle.act``, ``speed_to_index``), so a target up to one and a half steps
-      above the speed (the speed just past halfway to the next target: 6.75 m/s on
+      above the speed (just past halfway to the next target: 6.75 m/s above 2.25 m/s on
       ``intersection-v0``'s 0 / 4.5 / 9 m/s). Between decisions the gap to the target only
       closes, so the ego never speeds up harder than ``KP_A`` times the largest gap FASTER can
       open at a speed between 0 and the highest target, nor brakes harder than ``KP_A`` times
@@ -431,11 +431,11 @@ def ego_speed_model(env: gym.Env) -> BehaviourModel:
       (``intersection-v1``): the acceleration is the action, within ``acceleration_range``
       (-5 to 5 m/s^2 by default), up to ``speed_range``'s top or else the vehicle class's
       ``MAX_SPEED`` (40 m/s).
-    - Any other action type (no longitudinal control, ``MultiAgentAction`` of others:
-      the first controlled vehicle's type counts): :data:`STOCK_BEHAVIOUR`, the limits of
-      highway-env's IDM.
+    - Any other action type, or one without longitudinal control: :data:`STOCK_BEHAVIOUR`,
+      the limits of highway-env's IDM.
 
-    The model is read once, from the action type the env has when the wrapper is built.
+    With ``MultiAgentAction`` the first controlled vehicle's type counts. The model is read
+    once, from the action type the env has when the wrapper is built.
     """
     action_type = _ego_action_type(env)
     if isinstance(action_type, DiscreteMetaAction) and action_type.longitudinal:
