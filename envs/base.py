@@ -24,6 +24,7 @@ from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
 from numpy.typing import ArrayLike, NDArray
 
+from envs.ego import DEFAULT_HORIZON, ego_speed_model
 from envs.interactions import PairGeometry, pair_geometry
 from envs.rendering import OverlayViewer
 from envs.road import route_lanes, route_points
@@ -33,6 +34,7 @@ from envs.track import Track
 from envs.traffic import TrafficRoad
 from envs.vehicles import MAX_SPEED, EgoVehicle, ScriptedCar, scripted_class
 from rs_gym import Agent, Path
+from rs_gym.behaviour import BehaviourModel
 
 __all__ = ["EPISODE_KEYS", "REWARD_TERMS", "RouteEnv"]
 
@@ -809,6 +811,19 @@ class RouteEnv(AbstractEnv):
         """
         ego, *others = self.road.vehicles
         return self._agent(ego), [self._agent(v) for v in others]
+
+    def ego_speed_model(self, horizon: float = DEFAULT_HORIZON) -> BehaviourModel:
+        """Return the speed hypotheses that bound every motion a policy can give the ego.
+
+        :func:`envs.ego.ego_speed_model` (the one rule, shared with the stock envs): the
+        action type's hardest acceleration and braking and its top speed. What
+        :class:`rs_gym.wrappers.RiskShadowingObservation` reads for its default, sound ego.
+
+        Args:
+            horizon: The filter's horizon [s] (an ego without a top speed gains at most
+                ``speed_up * horizon`` within it).
+        """
+        return ego_speed_model(self, horizon=horizon)
 
     def _agent(self, vehicle: EgoVehicle | ScriptedCar) -> Agent:
         kind = getattr(vehicle, "KIND", "car")

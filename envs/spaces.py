@@ -118,6 +118,16 @@ class AccelerationAction(ActionType):
         u = a / self.a_max if a >= 0.0 else -a / self.a_min
         return np.array([np.clip(u, -1.0, 1.0)], dtype=np.float32)
 
+    def speed_bounds(self) -> tuple[float, float, float | None]:
+        """Return what any sequence of actions can do to the ego's speed.
+
+        ``(speed_up, braking, top_speed)``: the hardest acceleration and braking [m/s^2]
+        (``a_max``, ``-a_min``) and the speed it never exceeds [m/s] (None: no bound; the
+        :class:`envs.vehicles.EgoVehicle` only keeps its speed non-negative). Read by
+        :func:`envs.ego.ego_speed_model`, the one rule for the wrapper's ego reach.
+        """
+        return self.a_max, -self.a_min, None
+
     def act(self, action: ArrayLike) -> None:
         """Command the acceleration of ``action`` to the ego."""
         self.controlled_vehicle.act({"acceleration": self.to_acceleration(action)})

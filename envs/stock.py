@@ -161,16 +161,14 @@ import gymnasium as gym
 import numpy as np
 from highway_env.envs.common.action import (
     ContinuousAction,
-    DiscreteMetaAction,
-    MultiAgentAction,
 )
 from highway_env.envs.common.observation import KinematicObservation
 from highway_env.road.lane import AbstractLane, StraightLane
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle
-from highway_env.vehicle.kinematics import Vehicle
 from numpy.typing import ArrayLike, NDArray
 
+import envs.ego
 from rs_gym import Agent, Path, ShadowingConfig
 from rs_gym.behaviour import BehaviourModel
 from rs_gym.multipath import HypothesesResult, risk_shadowing_hypotheses
@@ -377,15 +375,7 @@ def ego_changes_lanes(env: gym.Env) -> bool:
     steering; ``intersection-v0``: speed only); with ``MultiAgentAction`` the first controlled
     vehicle's type counts. Any other action type: False.
     """
-    return bool(getattr(_ego_action_type(env), "lateral", False))
-
-
-def _ego_action_type(env: gym.Env) -> Any:
-    """The env's action type, or with ``MultiAgentAction`` the first controlled vehicle's."""
-    action_type = getattr(env.unwrapped, "action_type", None)
-    if isinstance(action_type, MultiAgentAction):
-        action_type = action_type.agents_action_types[0]
-    return action_type
+    return bool(getattr(envs.ego.ego_action_type(env), "lateral", False))
 
 
 def ego_steering_range(env: gym.Env) -> tuple[float, float] | None:
@@ -396,7 +386,7 @@ def ego_steering_range(env: gym.Env) -> tuple[float, float] | None:
     ``MultiAgentAction`` the first controlled vehicle's type counts. ``DiscreteMetaAction``
     (lane changes, steered by highway-env's own controller) and any other type: None.
     """
-    action_type = _ego_action_type(env)
+    action_type = envs.ego.ego_action_type(env)
     if not isinstance(action_type, ContinuousAction) or not action_type.lateral:
         return None
     low, high = (float(x) for x in action_type.steering_range)
@@ -406,89 +396,11 @@ def ego_steering_range(env: gym.Env) -> tuple[float, float] | None:
 def ego_speed_model(env: gym.Env) -> BehaviourModel:
     """Return the ego's speed hypotheses from the env's action type (``wrap``'s ``"auto"``).
 
-    The bounds are the action type's own, so whatever a policy sends, the ego's speed stays
-    below the speed-up hypothesis' and it covers no more ground at any time (the filter's
-    reach of the ego holds for any policy):
-
-    - ``DiscreteMetaAction`` with ``longitudinal`` (``intersection-v0``, ``roundabout-v0``,
-      ``highway-v0``, ``merge-v0``): the ego tracks a target speed with highway-env's speed
-      controller, acceleration ``KP_A * (target - speed)`` (``KP_A`` = 1/0.6 s), and FASTER
-      (SLOWER) sets the target to the one above (below) the target speed *nearest the current
-      speed* (``MDPVehicle.act``, ``speed_to_index``), so a target up to one and a half steps
-      above the speed (just past halfway to the next target: 6.75 m/s above 2.25 m/s on
-      ``intersection-v0``'s 0 / 4.5 / 9 m/s). Between decisions the gap to the target only
-      closes, so the ego never speeds up harder than ``KP_A`` times the largest gap FASTER can
-      open at a speed between 0 and the highest target, nor brakes harder than ``KP_A`` times
-      the largest SLOWER can, and never goes beyond the highest target (``top_speed``):
-      ``intersection-v0`` 11.25 m/s^2 (braking too) up to 9 m/s, ``roundabout-v0`` (0 / 8 /
-      16) 20 up to 16, ``highway-v0`` and ``merge-v0`` (20 / 25 / 30) 41.7 up to 30, braking
-      12.5: a standstill is nearest the lowest target, 20 m/s, so FASTER there sets 25 m/s
-      (their egos stay above 20 m/s unless they crash; from 25 m/s the speed-up reaches
-      30 m/s in 0.12 s, 0.7 m ahead of 12.5 m/s^2). Every hypothesis starts at the current
-      speed, so the speed-up runs ahead of every sequence of actions a policy can send (test:
-      ``tests/test_stock.py``, highway-env's ``MDPVehicle`` stepped as its envs step it).
-    - ``ContinuousAction`` (and ``DiscreteAction``) with ``longitudinal``
-      (``intersection-v1``): the acceleration is the action, within ``acceleration_range``
-      (-5 to 5 m/s^2 by default), up to ``speed_range``'s top or else the vehicle class's
-      ``MAX_SPEED`` (40 m/s).
-    - Any other action type, or one without longitudinal control: :data:`STOCK_BEHAVIOUR`,
-      the limits of highway-env's IDM.
-
-    With ``MultiAgentAction`` the first controlled vehicle's type counts. The model is read
-    once, from the action type the env has when the wrapper is built.
+    :func:`envs.ego.ego_speed_model`, the one rule the rs-gym envs use too, with
+    :data:`STOCK_BEHAVIOUR` (highway-env's IDM limits) for an action type without longitudinal
+    control.
     """
-    action_type = _ego_action_type(env)
-    if isinstance(action_type, DiscreteMetaAction) and action_type.longitudinal:
-        targets = np.asarray(action_type.target_speeds, dtype=float)
-        vehicle_class = action_type.vehicle_class
-        kp_a = float(getattr(vehicle_class, "func", vehicle_class).KP_A)
-        up, down = _target_steps(targets)
-        return _speed_model(kp_a * up, kp_a * down, float(np.max(targets)))
-    if isinstance(action_type, ContinuousAction) and action_type.longitudinal:
-        low, high = (float(x) for x in action_type.acceleration_range)
-        if action_type.speed_range:
-            top = float(action_type.speed_range[1])
-        else:
-            vehicle_class = action_type.vehicle_class
-            top = float(getattr(vehicle_class, "MAX_SPEED", Vehicle.MAX_SPEED))
-        return _speed_model(high, -low, top)
-    return STOCK_BEHAVIOUR
-
-
-def _target_steps(targets: NDArray[np.float64]) -> tuple[float, float]:
-    """The largest ``target - speed`` FASTER and ``speed - target`` SLOWER can set [m/s].
-
-    ``MDPVehicle.speed_to_index`` rounds ``(speed - targets[0]) / (targets[-1] - targets[0])``
-    times ``n - 1`` to the nearest index (treating the list as uniform); FASTER sets the
-    target one index above it, SLOWER one below (clipped to the list). Over speeds from 0 to
-    the highest target the gaps peak where the rounding changes index (FASTER: from above,
-    SLOWER: from below) and at the range's ends.
-    """
-    n = targets.size
-    if n < 2 or targets[-1] == targets[0]:
-        return 0.0, 0.0
-    edges = targets[0] + (np.arange(1, n) - 0.5) / (n - 1) * (targets[-1] - targets[0])
-    top = float(np.max(targets))
-    speeds = np.clip(np.concatenate(([0.0, top], edges)), 0.0, top)
-    nearest = np.clip(
-        np.round((speeds - targets[0]) / (targets[-1] - targets[0]) * (n - 1)), 0, n - 1
-    ).astype(int)
-    above = np.concatenate((nearest[:2], np.arange(1, n)))  # at an edge: the index above it
-    below = np.concatenate((nearest[:2], np.arange(0, n - 1)))  # ... and just under it
-    up = targets[np.minimum(above + 1, n - 1)] - speeds
-    down = speeds - targets[np.maximum(below - 1, 0)]
-    return max(float(np.max(up)), 0.0), max(float(np.max(down)), 0.0)
-
-
-def _speed_model(up: float, brake: float, top: float) -> BehaviourModel:
-    """Speed up and pull away at ``up`` up to ``top``, brake at ``brake`` [m/s^2, m/s]."""
-    top = max(top, 0.0)
-    brake = max(brake, 0.0)
-    if up <= 0.0 or top <= BehaviourModel.stopped:  # it cannot speed up (one target speed)
-        return BehaviourModel(brake=brake, top_speed=top)
-    return BehaviourModel(
-        pull_away=up, pull_away_speed=top, brake=brake, speed_up=up, speed_gain=top, top_speed=top
-    )
+    return envs.ego.ego_speed_model(env, fallback=STOCK_BEHAVIOUR)
 
 
 def steering_arc(
