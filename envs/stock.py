@@ -98,8 +98,13 @@ Hypotheses beyond one constant-speed path (what :func:`wrap` uses by default):
   11.25 m/s^2 up to 9 m/s; ``ContinuousAction``: its acceleration range), which no sequence
   of actions outruns. Until this round the ego had :data:`STOCK_BEHAVIOUR`'s (3 m/s^2, at
   most 5 m/s more), which a policy pulling away in two FASTER steps outran
-  (``docs/audit/stock_results.md``). ``ego_behaviour=None`` is the paper's ego at constant
-  speed, for a planner whose plan that is.
+  (``docs/audit/stock_results.md``). With a model the ego's area is never cut at a collision
+  point (``risk_shadowing_hypotheses(..., ego_stops=False)``: a policy may wait for a blocker
+  to leave and drive on), the rule :class:`rs_gym.wrappers.RiskShadowingObservation` applies
+  to the rs-gym envs, both read through :func:`envs.ego.ego_speed_model`; the audit tables
+  were measured before that (with cut areas: they can only keep more agents now).
+  ``ego_behaviour=None`` is the paper's ego at constant speed, for a planner whose plan that
+  is.
 - **Footprint margin** (:data:`STOCK_MARGIN`, ``STOCK_CONFIG.margin``): every reachability
   area is grown by 0.5 m for the overlap check with the ego's (and the ego's by as much),
   not for the collision points, so an agent's shadow over others is not widened. It covers
@@ -995,6 +1000,7 @@ class StockShadowingObservation(RiskShadowingObservation):
         super().__init__(
             env,
             config,
+            ego_behaviour=ego_behaviour if ego_behaviour is not None else "constant_speed",
             agents=self.scene.agents,
             row_ids=self.scene.row_ids,
         )
@@ -1020,7 +1026,11 @@ class StockShadowingObservation(RiskShadowingObservation):
             ego_lane_changes=self.ego_lane_changes, ego_steering=self.ego_steering
         )
         self.last_hypotheses = risk_shadowing_hypotheses(
-            ego, others, self.config, ego_behaviour=self.ego_behaviour
+            ego,
+            others,
+            self.config,
+            ego_behaviour=self.ego_behaviour,
+            ego_stops=self.ego_behaviour is None,
         )
         self.last_result = None
         return obs

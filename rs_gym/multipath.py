@@ -56,6 +56,7 @@ from rs_gym.prediction import predict_poses
 from rs_gym.shadowing import ShadowingResult, _areas_near, _default_config, risk_shadowing
 
 __all__ = [
+    "FilterResult",
     "HypothesesResult",
     "MultiPathResult",
     "risk_shadowing_hypotheses",
@@ -218,6 +219,32 @@ class HypothesesResult:
     def shadowed(self) -> tuple[str, ...]:
         """Ids filtered because a third agent blocks the way (reason ``"shadowed"``)."""
         return tuple(key for key, why in self.reason.items() if why == "shadowed")
+
+    @property
+    def out_of_reach(self) -> tuple[str, ...]:
+        """Ids filtered even alone with the ego (reason ``"out_of_reach"``)."""
+        return tuple(key for key, why in self.reason.items() if why == "out_of_reach")
+
+    @property
+    def areas(self) -> dict[str, shapely.Geometry]:
+        """The 2-D reachability area of every agent, ego included (margin included).
+
+        Per agent the union of its areas on each path hypothesis (``reachability``), as
+        :attr:`rs_gym.ShadowingResult.areas` (for plots and overlays; the filter never needs
+        it). Built on every access.
+        """
+        found = {}
+        for key, paths in self.paths.items():
+            lo, hi = zip(*self.reachability[key], strict=True)
+            parts = swept_areas(list(paths), lo, hi, self.config.margin)
+            found[key] = shapely.union_all(parts)
+        return found
+
+
+#: What a filter call returns: one path per agent (:func:`rs_gym.risk_shadowing`) or
+#: hypotheses (:func:`risk_shadowing_hypotheses`); both have ``filtered``, ``relevant``,
+#: ``reason``, ``blocked_by``, ``areas`` and ``config``.
+FilterResult = ShadowingResult | HypothesesResult
 
 
 @dataclass(frozen=True, eq=False)
@@ -399,13 +426,21 @@ def _row_stops(
     free_end: NDArray[np.float64],
     config: ShadowingConfig,
     expiry: tuple[Sequence[Agent], NDArray[np.float64], NDArray[np.float64]] | None,
+    free_rows: int = 0,
 ) -> tuple[dict[int, tuple[float, int]], NDArray[np.float64]]:
     """Return the lasting sure stops (:func:`_row_ends`) and every row's interval end.
 
     ``expiry`` (the row agents, their arc lengths and :func:`_expire`'s ``travel``) lifts
-    the stops whose blocker leaves the way; None keeps every stop (the paper's areas).
+    the stops whose blocker leaves the way; None keeps every stop (the paper's areas). The
+    first ``free_rows`` rows (the ego's, with ``ego_stops=False``) are never stopped.
     """
     stops = _row_ends(scene, encounters, config.rear_end)
+    if free_rows:
+        ends, when = stops
+        stops = (
+            {r: end for r, end in ends.items() if r >= free_rows},
+            {r: got for r, got in when.items() if r >= free_rows},
+        )
     hi_row = free_end.copy()
     if expiry is None:
         ends = stops[0]
@@ -441,6 +476,7 @@ def risk_shadowing_hypotheses(
     config: ShadowingConfig | None = None,
     *,
     ego_behaviour: BehaviourModel | None = None,
+    ego_stops: bool = True,
 ) -> HypothesesResult:
     """Filter the agents that cannot reach the ego on any path, bounding all joint hypotheses.
 
@@ -467,6 +503,15 @@ def risk_shadowing_hypotheses(
             reads the filtered observation): the ego's area runs to its furthest hypothesis,
             and the ego blocks another agent only under every one of them. None (default):
             the ego keeps constant speed, its plan.
+        ego_stops: Whether a sure collision point ends the ego's area, as it ends every
+            other agent's (the paper: the ego's area ends at its first collision point).
+            False (beyond the paper): the ego's area always runs to its free end, the
+            furthest its hypotheses drive in the horizon. A policy the filter does not know
+            may wait until a blocker has left and then drive on past the blocker's point, so
+            only an uncut area bounds every position it can reach; with ``ego_behaviour``
+            bounding its speed (:func:`envs.ego.ego_speed_model`), an agent filtered then
+            cannot come within ``d_thr`` of the ego however it drives (the wrapper's sound
+            default, :class:`rs_gym.wrappers.RiskShadowingObservation`).
 
     Returns:
         The :class:`HypothesesResult`.
@@ -526,7 +571,8 @@ def risk_shadowing_hypotheses(
     expiry = None
     if config.expiring_shadows:
         expiry = (row_agents, arclength, rows.travelled(config.horizon - config.times))
-    stops, hi_row = _row_stops(scene, found, free_end, config, expiry)
+    free_rows = 0 if ego_stops else int(np.count_nonzero(agent_of_row == 0))
+    stops, hi_row = _row_stops(scene, found, free_end, config, expiry, free_rows)
     hi, blocker = _path_ends(scene, hi_row, stops)
     near = _near_ego(paths, lo, hi, n_ego, config)
     ids = [a.id for a in first]
@@ -548,7 +594,7 @@ def risk_shadowing_hypotheses(
         part = slice(starts[k], starts[k + 1])
         reason[ids[k]] = "out_of_reach"
         # alone with the ego: only their mutual sure points end their rows
-        _, mutual_hi = _row_stops(scene, with_ego.get(k, []), free_end, config, expiry)
+        _, mutual_hi = _row_stops(scene, with_ego.get(k, []), free_end, config, expiry, free_rows)
         pair_rows = np.nonzero((agent_of_row == 0) | (agent_of_row == k))[0]
         pair_hi = np.full(len(paths), -np.inf)
         np.maximum.at(pair_hi, rows.owner[pair_rows], mutual_hi[pair_rows])

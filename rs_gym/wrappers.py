@@ -26,6 +26,7 @@ The rs-gym observations are already scaled into ``[-1, 1]`` (``observation_posit
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any, Literal, Protocol, SupportsFloat, cast, get_args
 
@@ -33,14 +34,44 @@ import gymnasium as gym
 import numpy as np
 
 from rs_gym.agent import Agent
+from rs_gym.behaviour import BehaviourModel
 from rs_gym.config import ShadowingConfig
+from rs_gym.multipath import HypothesesResult, risk_shadowing_hypotheses
+from rs_gym.pipeline import PipelineConfig
 from rs_gym.shadowing import ShadowingResult, _check_single_path, risk_shadowing
 
-__all__ = ["BLANK_MODES", "BlankMode", "RiskShadowingObservation"]
+__all__ = [
+    "BLANK_MODES",
+    "CONSTANT_SPEED_EGO",
+    "BlankMode",
+    "RiskShadowingObservation",
+    "sound_config",
+]
 
 #: Which agents' rows the wrapper blanks (its ``blank`` argument).
 BlankMode = Literal["filtered", "out_of_reach"]
 BLANK_MODES: tuple[str, ...] = get_args(BlankMode)
+#: ``ego_behaviour`` of the paper's ego: constant speed along its path (a planner that follows
+#: its own plan; not a learned policy, see :class:`RiskShadowingObservation`).
+CONSTANT_SPEED_EGO = "constant_speed"
+
+
+def sound_config() -> ShadowingConfig:
+    """Return the filter settings of the wrapper's sound default.
+
+    The hand-written agent's filter (:meth:`rs_gym.pipeline.PipelineConfig.default`: its
+    rear-end rule and its filter behaviour model, ``PipelineConfig.filter_behaviour``: queued
+    agents pull away, observed accelerations are kept, moving agents may speed up, waiting ones
+    pull away), so the wrapper and the agent share one definition of "what can reach the ego";
+    plus ``expiring_shadows``: a policy may wait at its stop line for longer than the agent's
+    plans do, and a car held up by a truck drives on once the truck has left its way (the
+    agent's stop check does the same when its plan stops).
+    """
+    pipeline = PipelineConfig.default()
+    assert pipeline.filter is not None  # the default system filters
+    return dataclasses.replace(
+        pipeline.filter, behaviour=pipeline.filter_behaviour, expiring_shadows=True
+    )
 
 
 class _SupportsAgents(Protocol):
@@ -51,29 +82,65 @@ class _SupportsAgents(Protocol):
         ...
 
 
+class _SupportsEgoModel(Protocol):
+    """An unwrapped environment that bounds what any policy can do to its ego's speed."""
+
+    def ego_speed_model(self, horizon: float = ...) -> BehaviourModel:
+        """Return the ego's speed hypotheses (``envs.ego.ego_speed_model``)."""
+        ...
+
+
 class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """Blank the observation rows of the agents that risk shadowing filters out.
 
-    After every ``reset`` and ``step`` the wrapper runs :func:`rs_gym.risk_shadowing` on
-    ``env.unwrapped.agents()`` and sets the rows of the filtered agents to zero (presence 0,
-    every feature 0), as if those agents were not there. The ego's row is never touched.
-    ``info["filtered"]`` lists the filtered ids (in observation-row order) and
-    ``last_result`` keeps the :class:`rs_gym.ShadowingResult` for plots and overlays. The
-    observation space is unchanged (an all-zero row must be inside it).
+    After every ``reset`` and ``step`` the wrapper filters ``env.unwrapped.agents()`` and sets
+    the rows of the filtered agents to zero (presence 0, every feature 0), as if those agents
+    were not there. The ego's row is never touched. ``info["filtered"]`` lists the filtered
+    ids (in observation-row order) and ``last_result`` keeps the filter's result for plots,
+    overlays and the audit. The observation space is unchanged (an all-zero row must be
+    inside it).
+
+    **Sound for any policy (the default, ``ego_behaviour="auto"``).** The policy reading the
+    observation is unknown to the filter: it may stop, wait at its stop line and then
+    accelerate as hard as the env allows. So the ego is not predicted at constant speed. Its
+    hypotheses come from the env's action space (``env.unwrapped.ego_speed_model()``, i.e.
+    :func:`envs.ego.ego_speed_model`, the same rule as for stock highway-env envs): full
+    acceleration from the current speed up to the top speed, full braking, constant speed.
+    The ego's area runs to the furthest of them and is never cut at a collision point
+    (:func:`rs_gym.multipath.risk_shadowing_hypotheses` with ``ego_stops=False``: a policy may
+    wait until a blocker has left and drive on), so it holds every position the ego can reach
+    within the horizon, whatever the actions. The other agents get the hand-written agent's
+    filter model (:func:`sound_config`). An agent blanked by this wrapper cannot come within
+    ``d_thr`` of the ego under its hypotheses, however the policy drives (property test:
+    ``tests/test_wrapper_soundness.py``). ``ego_behaviour`` may also be a
+    :class:`rs_gym.behaviour.BehaviourModel` of the ego given by hand.
+
+    **The paper's ego (``ego_behaviour="constant_speed"``,** :data:`CONSTANT_SPEED_EGO`): the
+    ego at its current speed and its area cut at its first collision point, every other
+    agent at constant speed (``ShadowingConfig()`` unless ``config`` says otherwise),
+    :func:`rs_gym.risk_shadowing`. That is the paper's filter, meant for a planner that
+    follows its own plan (the hand-written agent re-runs it at its plan's top speed). It is
+    NOT sound for a learned policy: measured on the dense intersection, a policy that stands
+    at its stop line saw 99 % of the crossing and oncoming vehicles near the junction
+    blanked (README, RL section).
 
     With ``blank="out_of_reach"`` only the agents filtered for the reason ``"out_of_reach"``
-    (filtered even alone with the ego, :attr:`rs_gym.ShadowingResult.out_of_reach`) are
-    blanked; shadowed agents (filtered only because a third agent's collision point ends
-    their reachability area) stay visible. This is a pairwise reach filter, the ablation
-    without the group interactions. ``info["filtered"]`` and ``last_result`` are the same in
-    both modes (the filter's full verdict); ``last_blanked`` holds the ids whose rows were
-    blanked at the last ``reset``/``step``, i.e. what the policy did not see.
+    (filtered even alone with the ego) are blanked; shadowed agents (filtered only because a
+    third agent's collision point ends their reachability area) stay visible. This is a
+    pairwise reach filter, the ablation without the group interactions. ``info["filtered"]``
+    and ``last_result`` are the same in both modes (the filter's full verdict);
+    ``last_blanked`` holds the ids whose rows were blanked at the last ``reset``/``step``,
+    i.e. what the policy did not see.
 
     Args:
         env: The environment to wrap.
-        config: Settings of the filter; defaults to ``ShadowingConfig()``.
+        config: Settings of the filter; defaults to :func:`sound_config` (and to
+            ``ShadowingConfig()`` with ``ego_behaviour="constant_speed"``).
         blank: Which rows to blank: ``"filtered"`` (default, every filtered agent) or
             ``"out_of_reach"`` (only the agents out of reach even alone with the ego).
+        ego_behaviour: What the ego may do: ``"auto"`` (default: the bounds of the env's
+            action space, read once here from ``env.unwrapped.ego_speed_model``), a
+            :class:`rs_gym.behaviour.BehaviourModel`, or ``"constant_speed"`` (the paper's).
         agents: Optional callable returning ``(ego, others)`` for the current state, used
             instead of ``env.unwrapped.agents()`` (for envs without that method, e.g. stock
             highway-env envs through ``envs.stock``). Called once per ``reset``/``step``,
@@ -83,29 +150,41 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
             also writes that list to ``info["agent_ids"]``. Neither callable is recorded in
             the env spec's constructor arguments (they belong to one env instance).
 
+    Attributes:
+        ego_behaviour: The ego's model (None: constant speed, the paper's ego).
+
     Raises:
         ValueError: If the environment does not offer ``agents()`` (and no ``agents``
             callable is given), its observation space is not a 1-D or 2-D ``Box`` that
-            contains all-zero rows, or ``blank`` is not one of :data:`BLANK_MODES`.
+            contains all-zero rows, ``blank`` is not one of :data:`BLANK_MODES`, or
+            ``ego_behaviour="auto"`` on an env that does not bound its ego
+            (no ``ego_speed_model``).
 
     Example:
         >>> import gymnasium as gym
         >>> import rs_gym
         >>> from rs_gym.wrappers import RiskShadowingObservation
-        >>> env = RiskShadowingObservation(gym.make("rs_gym/intersection-v0"))
-        >>> obs, info = env.reset(seed=0)
+        >>> paper = RiskShadowingObservation(
+        ...     gym.make("rs_gym/intersection-v0"), ego_behaviour="constant_speed"
+        ... )
+        >>> obs, info = paper.reset(seed=0)
         >>> "car" in info["filtered"]  # the truck shadows the fast car
         True
         >>> float(abs(obs[info["agent_ids"].index("car")]).sum())
         0.0
         >>> reach = RiskShadowingObservation(
-        ...     gym.make("rs_gym/intersection-v0"), blank="out_of_reach"
+        ...     gym.make("rs_gym/intersection-v0"), blank="out_of_reach",
+        ...     ego_behaviour="constant_speed",
         ... )
         >>> obs, info = reach.reset(seed=0)
         >>> reach.last_result.reason["car"], "car" in info["filtered"]  # shadowed: kept
         ('shadowed', True)
         >>> float(obs[info["agent_ids"].index("car")][0])  # present
         1.0
+        >>> sound = RiskShadowingObservation(gym.make("rs_gym/intersection-v0"))
+        >>> obs, info = sound.reset(seed=0)  # the ego may do anything: the truck still
+        >>> info["filtered"], sound.last_result.reason["car"]  # holds the car back
+        (['car'], 'shadowed')
     """
 
     def __init__(
@@ -114,6 +193,7 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         config: ShadowingConfig | None = None,
         *,
         blank: BlankMode = "filtered",
+        ego_behaviour: BehaviourModel | Literal["auto", "constant_speed"] = "auto",
         agents: Callable[[], tuple[Agent, Sequence[Agent]]] | None = None,
         row_ids: Callable[[], Sequence[str | None]] | None = None,
     ) -> None:
@@ -121,7 +201,9 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
             raise ValueError(
                 f"unknown blank mode {blank!r}; valid: {', '.join(repr(m) for m in BLANK_MODES)}"
             )
-        gym.utils.RecordConstructorArgs.__init__(self, config=config, blank=blank)
+        gym.utils.RecordConstructorArgs.__init__(
+            self, config=config, blank=blank, ego_behaviour=ego_behaviour
+        )
         gym.ObservationWrapper.__init__(self, env)
         self._agents_fn = agents
         self._row_ids_fn = row_ids
@@ -148,20 +230,59 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
             )
         if not (np.all(space.low <= 0.0) and np.all(space.high >= 0.0)):
             raise ValueError("the observation space must contain all-zero rows (blanked agents)")
-        self.config = ShadowingConfig() if config is None else config
+        constant = isinstance(ego_behaviour, str) and ego_behaviour == CONSTANT_SPEED_EGO
+        if config is None:
+            config = ShadowingConfig() if constant else sound_config()
+        if not isinstance(config, ShadowingConfig):
+            raise ValueError(
+                f"config must be a ShadowingConfig or None, got {type(config).__name__}"
+            )
+        self.config = config
+        self.ego_behaviour: BehaviourModel | None = (
+            None if constant else self._resolve_ego(env, ego_behaviour, config)
+        )
         self._check_config(self.config)
         self.blank: BlankMode = blank
-        self.last_result: ShadowingResult | None = None
+        self.last_result: ShadowingResult | HypothesesResult | None = None
         self.last_blanked: tuple[str, ...] = ()
         self._row_ids: list[str | None] = []
+
+    @staticmethod
+    def _resolve_ego(env: gym.Env, ego_behaviour: Any, config: ShadowingConfig) -> BehaviourModel:
+        """The ego's model: given, or ``"auto"`` from the env (fails closed without one)."""
+        if isinstance(ego_behaviour, BehaviourModel):
+            return ego_behaviour
+        if not (isinstance(ego_behaviour, str) and ego_behaviour == "auto"):
+            raise ValueError(
+                "ego_behaviour must be 'auto', 'constant_speed' or a"
+                f" rs_gym.behaviour.BehaviourModel, got {ego_behaviour!r}"
+            )
+        model = getattr(env.unwrapped, "ego_speed_model", None)
+        if not callable(model):
+            raise ValueError(
+                f"ego_behaviour='auto': {type(env.unwrapped).__name__} has no"
+                " ego_speed_model(horizon) bounding what a policy can do to its ego; pass"
+                " ego_behaviour= a rs_gym.behaviour.BehaviourModel of the ego's speed bounds"
+                " (for a stock highway-env env use envs.stock.wrap, which reads them from its"
+                " action type), or ego_behaviour='constant_speed' for a planner that follows"
+                " its own plan"
+            )
+        result = cast("_SupportsEgoModel", env.unwrapped).ego_speed_model(config.horizon)
+        if not isinstance(result, BehaviourModel):
+            raise ValueError(
+                f"{type(env.unwrapped).__name__}.ego_speed_model() must return a"
+                f" rs_gym.behaviour.BehaviourModel, got {type(result).__name__}"
+            )
+        return result
 
     def _check_config(self, config: ShadowingConfig) -> None:
         """Refuse, at construction, a config that this wrapper's filter cannot run.
 
-        :func:`rs_gym.risk_shadowing` does not combine ``behaviour`` with
-        ``expiring_shadows``; a subclass with another filter overrides this.
+        :func:`rs_gym.risk_shadowing` (the constant-speed ego) does not combine ``behaviour``
+        with ``expiring_shadows``; the hypotheses filter (every other ego) takes any config.
+        A subclass with another filter overrides this.
         """
-        if isinstance(config, ShadowingConfig):
+        if self.ego_behaviour is None:
             _check_single_path(config, "RiskShadowingObservation(config=...)")
 
     def reset(
@@ -189,12 +310,19 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
                 )
             self._row_ids = list(ids)
         ego, others = self._agents() if self._agents_fn is None else self._agents_fn()
-        self.last_result = result = risk_shadowing(ego, others, self.config)
+        result: ShadowingResult | HypothesesResult
+        if self.ego_behaviour is None:
+            result = risk_shadowing(ego, others, self.config)
+        else:
+            result = risk_shadowing_hypotheses(
+                ego, others, self.config, ego_behaviour=self.ego_behaviour, ego_stops=False
+            )
+        self.last_result = result
         hidden = set(self.hidden(result))
         self.last_blanked = tuple(key for key in self._row_ids if key is not None and key in hidden)
         return obs
 
-    def hidden(self, result: ShadowingResult) -> tuple[str, ...]:
+    def hidden(self, result: ShadowingResult | HypothesesResult) -> tuple[str, ...]:
         """Return the ids of ``result``'s agents this wrapper hides, in ``result.filtered`` order.
 
         Every filtered agent, or with ``blank="out_of_reach"`` only those out of reach; observed

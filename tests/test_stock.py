@@ -241,7 +241,11 @@ def test_callables_match_a_direct_filter_call() -> None:
         warnings.filterwarnings("ignore", message=".*out of date.*")
         env = gym.make("roundabout-v0")
     scene = StockScene(env)
-    wrapped = RiskShadowingObservation(env, agents=scene.agents, row_ids=scene.row_ids)
+    with pytest.raises(ValueError, match="ego_speed_model"):  # fails closed: no ego bounds
+        RiskShadowingObservation(env, agents=scene.agents, row_ids=scene.row_ids)
+    wrapped = RiskShadowingObservation(
+        env, agents=scene.agents, row_ids=scene.row_ids, ego_behaviour="constant_speed"
+    )
     _, info = wrapped.reset(seed=3)
     ego, others = scene.agents()
     expected = rs_gym.risk_shadowing(ego, others).filtered

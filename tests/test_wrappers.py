@@ -12,7 +12,10 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 import rs_gym
-from rs_gym.wrappers import BlankMode, RiskShadowingObservation
+from rs_gym.multipath import risk_shadowing_hypotheses
+from rs_gym.wrappers import BlankMode, RiskShadowingObservation, sound_config
+
+EGOS = ["auto", "constant_speed"]  # the sound default and the paper's ego
 
 ENV_SCENARIOS = [
     ("rs_gym/intersection-v0", "truck_obstruction"),
@@ -26,15 +29,28 @@ def make(
     scenario: str = "truck_obstruction",
     flatten: bool = False,
     blank: BlankMode = "filtered",
+    ego: str = "auto",
 ) -> RiskShadowingObservation:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*out of date.*")
         env = gym.make(env_id, config={"scenario": scenario, "observation_flatten": flatten})
-    return RiskShadowingObservation(env, blank=blank)
+    return RiskShadowingObservation(env, blank=blank, ego_behaviour=ego)  # type: ignore[arg-type]
 
 
-def test_filtered_rows_are_blank_and_named() -> None:
-    env = make()
+def expected_filtered(env: RiskShadowingObservation) -> tuple[str, ...]:
+    """What the wrapper's filter gives on the current state, computed independently."""
+    ego, others = env.unwrapped.agents()
+    if env.ego_behaviour is None:
+        return rs_gym.risk_shadowing(ego, others).filtered
+    model = env.unwrapped.ego_speed_model(8.0)
+    return risk_shadowing_hypotheses(
+        ego, others, sound_config(), ego_behaviour=model, ego_stops=False
+    ).filtered
+
+
+@pytest.mark.parametrize("ego", EGOS)
+def test_filtered_rows_are_blank_and_named(ego: str) -> None:
+    env = make(ego=ego)
     obs, info = env.reset(seed=0)
     result = env.last_result
     assert result is not None and "car" in result.filtered
@@ -47,13 +63,13 @@ def test_filtered_rows_are_blank_and_named() -> None:
     assert obs in env.observation_space
 
 
-def test_matches_the_filter_at_every_step() -> None:
-    env = make()
+@pytest.mark.parametrize("ego", EGOS)
+def test_matches_the_filter_at_every_step(ego: str) -> None:
+    env = make(ego=ego)
     plain_obs, _ = env.unwrapped.reset(seed=3)
     obs, info = env.reset(seed=3)
     for _ in range(40):
-        ego, others = env.unwrapped.agents()
-        expected = rs_gym.risk_shadowing(ego, others).filtered
+        expected = expected_filtered(env)
         assert set(info["filtered"]) == set(expected)
         raw = env.unwrapped.observation_type.observe()
         for row, key in enumerate(info["agent_ids"]):
@@ -100,7 +116,26 @@ def test_refuses_behaviour_with_expiring_shadows_at_construction() -> None:
         behaviour=rs_gym.behaviour.BehaviourModel(brake=4.0), expiring_shadows=True
     )
     with pytest.raises(ValueError, match=r"cannot be combined with rs_gym\.risk_shadowing"):
-        RiskShadowingObservation(env, config)
+        RiskShadowingObservation(env, config, ego_behaviour="constant_speed")
+    # the sound default filters with the hypotheses filter, which takes the pair
+    assert RiskShadowingObservation(env, config).config.expiring_shadows
+
+
+def test_the_ego_model_is_checked_and_read_from_the_env() -> None:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date.*")
+        env = gym.make("rs_gym/intersection-v0", config={"scenario": "truck_obstruction"})
+    with pytest.raises(ValueError, match="ego_behaviour must be"):
+        RiskShadowingObservation(env, ego_behaviour="constant")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="config must be a ShadowingConfig"):
+        RiskShadowingObservation(env, {"horizon": 8.0})  # type: ignore[arg-type]
+    wrapped = RiskShadowingObservation(env)
+    model = wrapped.ego_behaviour
+    assert model is not None and (model.speed_up, model.brake) == (3.0, 6.0)  # (-6, 3) m/s^2
+    assert model.pull_away == 3.0 and model.speed_gain == 3.0 * wrapped.config.horizon
+    assert RiskShadowingObservation(env, ego_behaviour="constant_speed").ego_behaviour is None
+    assert wrapped.spec is not None
+    assert wrapped.spec.additional_wrappers[-1].kwargs["ego_behaviour"] == "auto"
 
 
 def _factory() -> gym.Env:
@@ -123,11 +158,12 @@ def test_works_in_vectorised_envs(vec_cls: type) -> None:
         vec.close()
 
 
-def test_reach_only_keeps_the_shadowed_car_of_truck_obstruction() -> None:
+@pytest.mark.parametrize("ego", EGOS)
+def test_reach_only_keeps_the_shadowed_car_of_truck_obstruction(ego: str) -> None:
     # At the start of truck_obstruction the turning truck shadows the fast car: the default
     # wrapper blanks the car, the reach-only one keeps its row; info is the same in both.
-    obs, info = make(blank="out_of_reach").reset(seed=0)
-    full_obs, full_info = make().reset(seed=0)
+    obs, info = make(blank="out_of_reach", ego=ego).reset(seed=0)
+    full_obs, full_info = make(ego=ego).reset(seed=0)
     row = info["agent_ids"].index("car")
     assert info["filtered"] == full_info["filtered"] and "car" in info["filtered"]
     assert not full_obs[row].any()
@@ -135,9 +171,10 @@ def test_reach_only_keeps_the_shadowed_car_of_truck_obstruction() -> None:
     np.testing.assert_array_equal(np.delete(obs, row, axis=0), np.delete(full_obs, row, axis=0))
 
 
+@pytest.mark.parametrize("ego", EGOS)
 @pytest.mark.parametrize("scenario", ["crossing", "truck_obstruction"])
-def test_reach_only_blanks_exactly_the_out_of_reach_rows(scenario: str) -> None:
-    env = make(scenario=scenario, blank="out_of_reach")
+def test_reach_only_blanks_exactly_the_out_of_reach_rows(scenario: str, ego: str) -> None:
+    env = make(scenario=scenario, blank="out_of_reach", ego=ego)
     obs, info = env.reset(seed=0)
     seen: set[str] = set()
     for _ in range(60):

@@ -84,13 +84,18 @@ def false_filters(record: EpisodeRecord) -> list[FalseFilter]:
                             time=step.time,
                             agent=agent_id,
                             reason=result.reason[agent_id],
-                            blocker=result.blocked_by.get(agent_id),
+                            blocker=_main_blocker(result.blocked_by.get(agent_id)),
                             when=float(times[index]),
                             gap=float(distance),
                         )
                     )
                     break
     return found
+
+
+def _main_blocker(blocker: str | tuple[str | None, ...] | None) -> str | None:
+    """The blocker of an agent's area: on its main path for the hypotheses filter's results."""
+    return blocker[0] if isinstance(blocker, tuple) else blocker
 
 
 def count_by_reason(found: Iterable[FalseFilter]) -> dict[str, int]:

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from policies.evaluation.metrics import EpisodeMetrics, episode_metrics
 from rs_gym.agent import Agent
 from rs_gym.footprint import agent_footprints
-from rs_gym.shadowing import ShadowingResult
+from rs_gym.multipath import FilterResult
 
 __all__ = ["FILTER_REASONS", "EpisodeRecord", "StepRecord", "footprint_gap"]
 
@@ -73,7 +73,7 @@ class StepRecord:
     ego: Agent
     others: tuple[Agent, ...]
     filtered: tuple[str, ...] = ()
-    result: ShadowingResult | None = None
+    result: FilterResult | None = None
     gap: float = math.inf
 
     @property
@@ -116,7 +116,7 @@ class EpisodeRecord:
         jerk: float,
         ego: Agent,
         others: Sequence[Agent],
-        result: ShadowingResult | None = None,
+        result: FilterResult | None = None,
         filtered: Sequence[str] | None = None,
     ) -> StepRecord:
         """Record one step (the gap to the nearest other agent is computed here).

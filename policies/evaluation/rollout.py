@@ -14,8 +14,9 @@ from policies.base import SceneEnv
 from policies.evaluation.records import EpisodeRecord
 from policies.reference import ConstantSpeedPolicy
 from policies.risk_maps import RiskMapsPolicy
+from rs_gym.multipath import FilterResult
 from rs_gym.registration import SHORT_NAMES, make, scenario_key
-from rs_gym.shadowing import ShadowingResult, risk_shadowing
+from rs_gym.shadowing import risk_shadowing
 from rs_gym.wrappers import RiskShadowingObservation
 
 __all__ = [
@@ -152,7 +153,7 @@ def run_episode(
     policy = policy if policy is not None else make_policy(spec.policy, env)
     record = EpisodeRecord(spec.policy, spec.scenario, spec.seed)
 
-    def add(info: dict[str, Any], state: tuple[ShadowingResult | None, tuple[str, ...]]) -> None:
+    def add(info: dict[str, Any], state: tuple[FilterResult | None, tuple[str, ...]]) -> None:
         ego, others = cast(SceneEnv, env.unwrapped).agents()
         record.add(
             time=info["time"],
@@ -188,11 +189,13 @@ def run_episode(
 
 def _filter_state(
     env: gym.Env, policy: Predictor, final: bool = False
-) -> tuple[ShadowingResult | None, tuple[str, ...]]:
+) -> tuple[FilterResult | None, tuple[str, ...]]:
     """Return what the filter saw now and which agents the policy did not see.
 
     A trained model sees the filter through :class:`RiskShadowingObservation` (always
-    current); with ``blank="out_of_reach"`` it sees the shadowed agents too. A hand-written
+    current): the agents it did not see are the rows the wrapper blanked (``last_blanked``,
+    with ``blank="out_of_reach"`` the out-of-reach ones only; an agent beyond the observed
+    rows is not seen either way, so it is not counted as filtered). A hand-written
     agent keeps the result of its last decision and the ids its planner did not see
     (``last_filtered``, which its plan check may make smaller than the filter's); at the
     ``final`` state, after the last step, the filter runs once more with the agent's settings
@@ -201,8 +204,7 @@ def _filter_state(
     layer = env
     while isinstance(layer, gym.Wrapper):
         if isinstance(layer, RiskShadowingObservation):
-            result = layer.last_result
-            return result, layer.hidden(result) if result is not None else ()
+            return layer.last_result, layer.last_blanked if layer.last_result else ()
         layer = layer.env
     result = getattr(policy, "last_result", None)
     if result is None:

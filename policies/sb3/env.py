@@ -8,6 +8,7 @@ marks the episode's success for SB3 (:class:`SuccessInfo`).
 
 from __future__ import annotations
 
+import dataclasses
 import signal
 from collections.abc import Callable, Mapping, Sequence
 from functools import partial
@@ -27,9 +28,8 @@ from policies.sb3.config import (
     stock_ego_options,
     stock_shadowing_config,
 )
-from rs_gym.config import ShadowingConfig
 from rs_gym.registration import make
-from rs_gym.wrappers import BlankMode, RiskShadowingObservation
+from rs_gym.wrappers import BlankMode, RiskShadowingObservation, sound_config
 
 __all__ = [
     "MONITOR_KEYWORDS",
@@ -235,7 +235,8 @@ def make_run_env(
             dense intersection).
         randomize: Perturb starts and speeds.
         shadowing: Wrap with :class:`rs_gym.wrappers.RiskShadowingObservation`.
-        shadowing_config: Fields of its :class:`rs_gym.ShadowingConfig`.
+        shadowing_config: Fields of its :class:`rs_gym.ShadowingConfig` that override
+            the wrapper's sound default (:func:`rs_gym.wrappers.sound_config`).
         env_config: Further env config (default :data:`OBSERVATION_CONFIG`).
         seed: Seed of the scenario mixture's draws before the first seeded reset.
         ignore_signals: Ignore SIGINT and SIGTERM in this process (for ``SubprocVecEnv``
@@ -281,7 +282,8 @@ def make_run_env(
     if len(scenarios) > 1:
         env = ScenarioMixture(env, scenarios, seed=seed)
     if shadowing:
-        filter_config = ShadowingConfig(**(shadowing_config or {}))
+        # the wrapper's sound default (any policy), with the run's overrides on top
+        filter_config = dataclasses.replace(sound_config(), **(shadowing_config or {}))
         env = RiskShadowingObservation(env, filter_config, blank=blank)
     return env
 
@@ -367,7 +369,8 @@ def make_run_vec_env(
             Monitor CSVs also record each episode's ``scenario``).
         randomize: Perturb starts and speeds.
         shadowing: Wrap with :class:`rs_gym.wrappers.RiskShadowingObservation`.
-        shadowing_config: Fields of its :class:`rs_gym.ShadowingConfig`.
+        shadowing_config: Fields of its :class:`rs_gym.ShadowingConfig` that override
+            the wrapper's sound default (:func:`rs_gym.wrappers.sound_config`).
         env_config: Further env config (default :data:`OBSERVATION_CONFIG`).
         n_envs: Number of envs: a ``DummyVecEnv`` for 1, a ``SubprocVecEnv`` (forkserver)
             above (see ``subprocesses``), whose workers ignore SIGINT and SIGTERM.
