@@ -1,14 +1,15 @@
 """Overhead of ``RiskShadowingObservation`` per environment step.
 
-Runs each env with and without the wrapper side by side (same seeds, zero actions, resets
-included, the two interleaved in rounds so that a busy machine slows both alike) and prints
-the median step time of both, the wrapped step as a multiple of the plain one and the
-wrapper's overhead; the last two columns are the same wrapper with the compiled kernels
-turned off (``rs_gym._kernels.ENABLED = False``: the numpy paths), interleaved too. Pinned to
-one core where the OS allows it.
+Runs each env without the wrapper, with its sound default (``ego_behaviour="auto"``: the ego's
+action bounds, the hypotheses filter) and with the paper's constant-speed ego side by side
+(same seeds, zero actions, resets included, interleaved in rounds so that a busy machine slows
+all alike) and prints the median step time of each and the wrapped steps as multiples of the
+plain one. Pinned to one core where the OS allows it. The dense case steps the RL task's env
+``rs_gym/intersection-dense-v1`` where it is registered (its policy step holds several
+simulation frames), else the dense v0 env.
 
-Run: ``python benchmarks/bench_wrapper.py [--steps 2000]``. Target (issue 14): a wrapped step
-at most 3x a plain one.
+Run: ``python benchmarks/bench_wrapper.py [--steps 2000]``. Target (issue 28): a wrapped step
+(sound default) at most 2x a plain one.
 """
 
 from __future__ import annotations
@@ -23,15 +24,20 @@ import gymnasium as gym
 import numpy as np
 
 import rs_gym  # noqa: F401  (registers the environments)
-from rs_gym import _kernels
 from rs_gym.wrappers import RiskShadowingObservation
 
 warnings.filterwarnings("ignore", message=".*out of date.*")
 
+DENSE = (
+    "rs_gym/intersection-dense-v1"
+    if "rs_gym/intersection-dense-v1" in gym.registry
+    else "rs_gym/intersection-dense-v0"
+)
 CASES = (
-    ("rs_gym/intersection-v0", "truck_obstruction"),
-    ("rs_gym/intersection-v0", "turning"),
-    ("rs_gym/following-v0", "strong_brake"),
+    ("rs_gym/intersection-v0", {"scenario": "truck_obstruction"}),
+    ("rs_gym/intersection-v0", {"scenario": "turning"}),
+    ("rs_gym/following-v0", {"scenario": "strong_brake"}),
+    (DENSE, {"ego_route": "left"}),
 )
 
 
@@ -62,32 +68,29 @@ def main() -> None:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     print(f"median step time over {args.steps} steps, one core")
     print(
-        f"{'env':<24} {'scenario':<18} {'plain ms':>9} {'wrapped ms':>11} {'ratio':>6}"
-        f" {'overhead':>9} {'numpy ms':>11} {'ratio':>6}"
+        f"{'env':<28} {'case':<18} {'plain ms':>9} {'sound ms':>9} {'ratio':>6}"
+        f" {'const. ms':>9} {'ratio':>6}"
     )
     rounds = 10
-    for env_id, scenario in CASES:
-        plain = gym.make(env_id, config={"scenario": scenario})
-        wrapped = RiskShadowingObservation(gym.make(env_id, config={"scenario": scenario}))
-        numpy = RiskShadowingObservation(gym.make(env_id, config={"scenario": scenario}))
-        compiled = _kernels.ENABLED
-        step_times(plain, 50), step_times(wrapped, 50), step_times(numpy, 50)  # warm-up
-        plain.reset(seed=0), wrapped.reset(seed=0), numpy.reset(seed=0)
-        times_plain, times_wrapped, times_numpy = [], [], []
+    for env_id, config in CASES:
+        plain = gym.make(env_id, config=dict(config))
+        sound = RiskShadowingObservation(gym.make(env_id, config=dict(config)))
+        paper = RiskShadowingObservation(
+            gym.make(env_id, config=dict(config)), ego_behaviour="constant_speed"
+        )
+        envs = (plain, sound, paper)
+        for env in envs:  # warm-up
+            step_times(env, 50)
+            env.reset(seed=0)
+        times: list[list[float]] = [[], [], []]
         for _ in range(rounds):
-            times_plain += step_times(plain, args.steps // rounds, reset=False)
-            times_wrapped += step_times(wrapped, args.steps // rounds, reset=False)
-            _kernels.ENABLED = False  # the same wrapper on the numpy paths
-            times_numpy += step_times(numpy, args.steps // rounds, reset=False)
-            _kernels.ENABLED = compiled
-        t_plain = statistics.median(times_plain)
-        t_wrapped = statistics.median(times_wrapped)
-        t_numpy = statistics.median(times_numpy)
-        overhead = (t_wrapped - t_plain) / t_plain
+            for env, found in zip(envs, times, strict=True):
+                found += step_times(env, args.steps // rounds, reset=False)
+        t_plain, t_sound, t_paper = (statistics.median(t) for t in times)
+        case = next(iter(config.values()))
         print(
-            f"{env_id:<24} {scenario:<18} {1e3 * t_plain:>9.3f} {1e3 * t_wrapped:>11.3f}"
-            f" {t_wrapped / t_plain:>5.1f}x {100 * overhead:>8.0f}%"
-            f" {1e3 * t_numpy:>11.3f} {t_numpy / t_plain:>5.1f}x"
+            f"{env_id:<28} {case:<18} {1e3 * t_plain:>9.3f} {1e3 * t_sound:>9.3f}"
+            f" {t_sound / t_plain:>5.1f}x {1e3 * t_paper:>9.3f} {t_paper / t_plain:>5.1f}x"
         )
 
 
