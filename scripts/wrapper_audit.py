@@ -125,7 +125,7 @@ def run(episodes: int, seed: int) -> dict[str, Any]:
                     break
                 _, _, terminated, truncated, info = env.step(policy.act(env, dt))
                 done = terminated or truncated
-            horizon = int(round(paper_config.horizon / dt))
+            horizon = round(paper_config.horizon / dt)
             for variant in VARIANTS:
                 s = stats[variant]
                 s["episodes"] += 1
@@ -196,7 +196,8 @@ def main() -> None:
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.out.with_suffix(".tmp")
-        tmp.write_text(json.dumps({"args": vars(args) | {"out": str(args.out)}, **totals}, indent=1))
+        record = {"args": vars(args) | {"out": str(args.out)}, **totals}
+        tmp.write_text(json.dumps(record, indent=1))
         tmp.replace(args.out)
 
 
