@@ -179,3 +179,38 @@ def test_an_ego_waiting_at_its_stop_line_sees_the_crossing_traffic(route: str) -
         if term or trunc or term_p or trunc_p:
             break
     assert kept_sound > kept_paper
+
+
+class _Recorder:
+    """A random policy that notes, at every decision, the rows the wrapper blanked."""
+
+    def __init__(self, env: RiskShadowingObservation) -> None:
+        self.env, self.rng, self.blanked = env, np.random.default_rng(0), []
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):  # type: ignore[no-untyped-def]
+        self.blanked.append(self.env.last_blanked)
+        return self.rng.uniform(-1.0, 1.0, size=1).astype(np.float32), None
+
+
+@pytest.mark.parametrize("blank", ["filtered", "out_of_reach"])
+def test_the_audit_counts_the_rows_the_policy_did_not_see(blank: str) -> None:
+    from policies.evaluation.audit import false_filters
+    from policies.evaluation.rollout import EpisodeSpec, run_episode
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date.*")
+        base = gym.make("rs_gym/intersection-dense-v0", config={"ego_route": "left"})
+    env = RiskShadowingObservation(base, blank=blank)  # type: ignore[arg-type]
+    policy = _Recorder(env)
+    record = run_episode(EpisodeSpec("dense", "left", "random", seed=5), policy=policy, env=env)
+    seen = [step.filtered for step in record.steps[: len(policy.blanked)]]
+    assert seen == policy.blanked and any(seen)
+    hidden = {key for step in record.steps for key in step.filtered}
+    assert all(step.result is not None for step in record.steps)
+    if blank == "out_of_reach":  # shadowed rows stay visible: never counted as unseen
+        assert all(
+            step.result.reason[key] == "out_of_reach"
+            for step in record.steps
+            for key in step.filtered
+        )
+    assert hidden and false_filters(record) == []
