@@ -29,7 +29,7 @@ from envs.interactions import PairGeometry, pair_geometry
 from envs.rendering import OverlayViewer
 from envs.road import route_lanes, route_points
 from envs.scenarios import AgentSpec, ScenarioSpec, ScriptedEvent, resolve_scenario
-from envs.spaces import AccelerationAction, AgentRowsObservation
+from envs.spaces import AccelerationAction, AgentRowsObservation, TargetSpeedAction
 from envs.track import Track
 from envs.traffic import TrafficRoad
 from envs.vehicles import MAX_SPEED, EgoVehicle, ScriptedCar, scripted_class
@@ -202,7 +202,9 @@ class RouteEnv(AbstractEnv):
     road: Road
     time: float  # [s] since the reset
     viewer: OverlayViewer | None
-    action_space: gym.spaces.Box
+    # Box(-1, 1, (1,)) for the acceleration; Discrete for the dense env's meta-action
+    action_space: gym.spaces.Box | gym.spaces.Discrete
+    action_type: AccelerationAction | TargetSpeedAction
     observation_space: gym.spaces.Box
     _overlay_state: tuple[dict[str, shapely.Geometry], tuple[str, ...]] | None
 
@@ -327,8 +329,12 @@ class RouteEnv(AbstractEnv):
             raise ValueError(
                 f"{name}: policy_frequency ({policy}) must divide simulation_frequency ({sim})"
             )
-        if policy < 5:
-            raise ValueError(f"{name}: policy_frequency must be >= 5 Hz, got {policy}")
+        lowest = self._min_policy_frequency(config)
+        if policy < lowest:
+            raise ValueError(
+                f"{name}: policy_frequency must be >= {lowest} Hz"
+                f"{self._policy_frequency_hint(config)}, got {policy}"
+            )
         a_range = config["acceleration_range"]
         if not _is_pair(a_range) or not a_range[0] < 0.0 < a_range[1]:
             raise ValueError(
@@ -389,6 +395,20 @@ class RouteEnv(AbstractEnv):
                 " leave it False and send accelerations with step()"
             )
         return self._validate_scenario(config)
+
+    def _min_policy_frequency(self, config: Mapping[str, Any]) -> int:
+        """Return the lowest ``policy_frequency`` [Hz] the config allows (a hook).
+
+        5 Hz: the action is an acceleration held for the whole policy step, so a slower
+        policy would hold a command for longer than a driver would (and the comfort metrics
+        are computed at the policy rate). A subclass whose action is tracked by a controller
+        every simulation frame (the dense env's discrete meta-action) allows less.
+        """
+        return 5
+
+    def _policy_frequency_hint(self, config: Mapping[str, Any]) -> str:
+        """Return what to add to the message of a too low ``policy_frequency`` (a hook)."""
+        return ""
 
     def _validate_scenario(self, config: Mapping[str, Any]) -> ScenarioSpec:
         """Validate ``config["scenario"]`` and return its spec.
@@ -469,15 +489,8 @@ class RouteEnv(AbstractEnv):
 
     def define_spaces(self) -> None:
         """Set the action and observation types and spaces from the config."""
-        self.action_type = AccelerationAction(self, self.config["acceleration_range"])
-        self.observation_type = AgentRowsObservation(
-            self,
-            n_rows=self._observation_rows(),
-            center=self.config["observation_center"],
-            position_scale=self.config["observation_position_scale"],
-            speed_scale=self.config["observation_speed_scale"],
-            flatten=self.config["observation_flatten"],
-        )
+        self.action_type = self._make_action_type()
+        self.observation_type = self._make_observation_type()
         # keep the space objects while they do not change, so a seeded action space stays
         # seeded across resets (highway-env rebuilds them twice per reset)
         action_space, observation_space = self.action_type.space(), self.observation_type.space()
@@ -485,6 +498,21 @@ class RouteEnv(AbstractEnv):
             self.action_space = action_space
         if self.observation_space != observation_space:
             self.observation_space = observation_space
+
+    def _make_action_type(self) -> AccelerationAction | TargetSpeedAction:
+        """Return the action type of the config (a hook): the ego's acceleration here."""
+        return AccelerationAction(self, self.config["acceleration_range"])
+
+    def _make_observation_type(self) -> AgentRowsObservation:
+        """Return the observation type of the config (a hook): the agent rows, absolute."""
+        return AgentRowsObservation(
+            self,
+            n_rows=self._observation_rows(),
+            center=self.config["observation_center"],
+            position_scale=self.config["observation_position_scale"],
+            speed_scale=self.config["observation_speed_scale"],
+            flatten=self.config["observation_flatten"],
+        )
 
     def _observation_rows(self) -> int:
         """Return the observation's row count: one per agent of the scenario, ego first."""
@@ -838,8 +866,14 @@ class RouteEnv(AbstractEnv):
             acceleration=float(vehicle.applied_acceleration),
         )
 
-    def acceleration_to_action(self, acceleration: float) -> NDArray[np.float32]:
-        """Return the action that commands ``acceleration`` [m/s^2] (clipped to the limits)."""
+    def acceleration_to_action(
+        self, acceleration: float
+    ) -> NDArray[np.float32] | NDArray[np.int64]:
+        """Return the action that commands ``acceleration`` [m/s^2] (clipped to the limits).
+
+        With the dense env's discrete action, the index (a 0-d integer array) of the target
+        speed nearest to the one at which its controller commands ``acceleration`` now.
+        """
         return self.action_type.from_acceleration(acceleration)
 
     def action_to_acceleration(self, action: ArrayLike) -> float:

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping
+from functools import lru_cache
+from itertools import pairwise
 from typing import Any, ClassVar, cast
 
 import numpy as np
@@ -13,19 +16,31 @@ from numpy.typing import NDArray
 from envs.base import RouteEnv
 from envs.road import intersection_network, route_lanes, route_points
 from envs.scenarios import AgentSpec, ScenarioSpec
+from envs.spaces import (
+    OBSERVATION_FRAMES,
+    AccelerationAction,
+    AgentRowsObservation,
+    TargetSpeedAction,
+    TargetSpeedEgo,
+)
 from envs.traffic import TURNS, FlowRoad, FlowSpec, flow_tables
 from envs.vehicles import MAX_SPEED, EgoVehicle, ScriptedCar
 from rs_gym import Agent, Path
 
 __all__ = [
+    "ACTION_TYPES",
     "CLEAR_AHEAD",
     "CLEAR_BEHIND",
+    "DENSE_REWARD_TERMS",
     "DENSE_SCENARIOS",
+    "EGO_FEATURES",
     "EGO_ROUTES",
     "FLOW_PRESETS",
     "DenseIntersectionEnv",
+    "DenseIntersectionEnvV1",
     "background_road",
     "flow_spec",
+    "warm_states",
 ]
 
 #: Arrival rates per approach [vehicles/h] of the named densities (``config["flow_rate"]``).
@@ -49,6 +64,20 @@ GOAL_PAST_BOX = 25.0  # [m] the goal lies this far along the exit lane
 #: distances behind and ahead of the ego's are removed (the ego enters a gap of the flow).
 CLEAR_BEHIND = 12.0
 CLEAR_AHEAD = 25.0
+#: ``config["action_type"]``: the ego's acceleration (a ``Box``) or the discrete meta-action.
+ACTION_TYPES = ("continuous", "discrete")
+#: Reward terms the dense env adds to :data:`envs.base.REWARD_TERMS` (weights in the config).
+DENSE_REWARD_TERMS = ("time_reward", "timeout_reward")
+#: The extra columns of the ego's row with ``observation_ego_features`` (the others' are 0):
+#: the route one-hot (in :data:`EGO_ROUTES` order) and the signed distances along the route
+#: to the stop line and to the goal, over ``observation_position_scale``.
+EGO_FEATURES = (
+    "route_straight",
+    "route_left",
+    "route_right",
+    "stop_line_distance",
+    "goal_distance",
+)
 _KEYS = (
     "ego_route",
     "flow_rate",
@@ -59,6 +88,13 @@ _KEYS = (
     "warmup",
     "observation_count",
     "followers_respect_ego",
+    "action_type",
+    "target_speeds",
+    "observation_frame",
+    "observation_ego_features",
+    "warmup_pool",
+    "warmup_pool_spacing",
+    "warmup_pool_seed",
 )
 
 
@@ -112,6 +148,17 @@ def _numbers(value: Any, count: int) -> list[float] | None:
     if len(items) != count or not all(_number(v) for v in items):
         return None
     return [float(v) for v in items]
+
+
+def _speeds(value: Any) -> list[float] | None:
+    """One or more finite numbers (a tuple, list or array), or None."""
+    if isinstance(value, (str, bytes, Mapping)):
+        return None
+    try:
+        count = len(value)
+    except TypeError:
+        return None
+    return _numbers(value, count) if count else None
 
 
 def _rates(value: Any) -> tuple[float, float, float, float] | None:
@@ -199,6 +246,50 @@ def background_road(
     return FlowRoad(tables.network, tables, flow_spec(merged), dt, np.random.default_rng(seed))
 
 
+@lru_cache(maxsize=8)
+def warm_states(
+    flow: FlowSpec, dt: float, lead_in: float, spacing: float, size: int, seed: int
+) -> tuple[FlowRoad, ...]:
+    """Return a pool of warmed-up background traffic states (built once per process).
+
+    One run of the background alone (:func:`background_road`'s road, its own generator
+    seeded with ``seed``): ``lead_in`` seconds from an empty map, then a copy of the road
+    every ``spacing`` seconds, ``size`` copies. The states are never modified (an episode
+    deep-copies one, :meth:`DenseIntersectionEnv._reset`).
+
+    Args:
+        flow: The demand.
+        dt: Time step [s].
+        lead_in: Traffic simulated before the first state [s].
+        spacing: Traffic simulated between two states [s].
+        size: Number of states.
+        seed: Seed of the run's arrivals.
+
+    Returns:
+        The states, in time order.
+    """
+    tables = flow_tables()
+    road = FlowRoad(tables.network, tables, flow, dt, np.random.default_rng(seed))
+    states = []
+    frames = round(lead_in / dt)
+    for _ in range(size):
+        for _ in range(frames):
+            road.act()
+            road.step(dt)
+        states.append(copy.deepcopy(road, _shared_memo(road)))
+        frames = round(spacing / dt)
+    return tuple(states)
+
+
+def _shared_memo(road: FlowRoad) -> dict[int, Any]:
+    """A ``deepcopy`` memo that shares the immutable parts of a road (network, routes)."""
+    tables = road.tables
+    memo: dict[int, Any] = {id(road.network): road.network, id(tables.network): tables.network}
+    for item in (*tables.tracks, *tables.paths):
+        memo[id(item)] = item
+    return memo
+
+
 class DenseIntersectionEnv(RouteEnv):
     """Cross or turn at an intersection with continuous traffic on every approach.
 
@@ -256,7 +347,8 @@ class DenseIntersectionEnv(RouteEnv):
     ## Rewards
 
     As :class:`envs.intersection.IntersectionEnv`: ``progress_reward``, ``collision_reward``,
-    ``arrival_reward``, ``comfort_reward``.
+    ``arrival_reward``, ``comfort_reward``; plus ``time_reward`` and ``timeout_reward``
+    (weight 0 in v0, see the Arguments), reported in ``info["rewards"]`` as well.
 
     ## Starting State
 
@@ -290,6 +382,38 @@ class DenseIntersectionEnv(RouteEnv):
       it) even when ``others_yield_to_ego`` is False.
     - ``duration`` = 40 [s]; rendering: the whole map (``scaling`` 2.7 px/m).
 
+    The options of the RL task (``rs_gym/intersection-dense-v1``, :class:`DenseIntersectionEnvV1`,
+    sets them; the defaults here keep v0 as it was):
+
+    - ``action_type`` = ``"continuous"``: the acceleration ``Box`` above, or ``"discrete"``:
+      :class:`envs.spaces.TargetSpeedAction`, ``Discrete(len(target_speeds))``, action ``k``
+      sets the target speed ``target_speeds[k]``, tracked every frame by a speed controller
+      (highway-env's gain 1/0.6 s) whose acceleration is clipped to ``acceleration_range``;
+      ``env.unwrapped.action_type.speed_bounds()`` is ``(a_max, -a_min, max(target_speeds))``.
+      ``policy_frequency`` may then go down to 1 Hz (the continuous action needs >= 5 Hz).
+    - ``target_speeds`` = (0, 3, 6, 9, 12) [m/s]: increasing, the highest at least the ego's
+      highest initial speed (9 m/s), so that it bounds the ego's speed.
+    - ``observation_frame`` = ``"absolute"``: the others' rows as above; ``"relative"``:
+      position and velocity minus the ego's; ``"rotated"``: those rotated into the ego's
+      heading, and the heading relative to the ego's
+      (:class:`envs.spaces.AgentRowsObservation`). The ego's row stays absolute.
+    - ``observation_ego_features`` = False: five more columns (:data:`EGO_FEATURES`), filled in
+      the ego's row only (0 in the others', so an all-zero row still means absent): the route
+      one-hot (straight, left, right), the signed distance along the route to the stop line
+      and to the goal, over ``observation_position_scale`` (:meth:`ego_features`).
+    - ``time_reward`` = 0: weight of the reward term ``time_reward``, the step's duration [s]
+      (a cost per second with a negative weight: standing is not free).
+    - ``timeout_reward`` = 0: weight of ``timeout_reward``, 1 at the step where the episode
+      is truncated at ``duration`` (neither goal nor collision).
+    - ``warmup_pool`` = 0: with N > 0 the warm-up is not simulated at every reset; the episode
+      starts from one of N warmed-up traffic states (:func:`warm_states`, one background run
+      per process: ``warmup`` seconds from an empty map, then a state every
+      ``warmup_pool_spacing`` seconds), drawn from ``np_random``, run on for a random whole
+      number of frames in ``[0, warmup_pool_spacing)``, with the later arrivals drawn from
+      ``np_random``. ``warmup_pool_seed`` = 0 seeds the pool's run (use another seed for
+      held-out evaluation episodes: their starting states are then disjoint from training's).
+    - ``warmup_pool_spacing`` = 5 [s], ``warmup_pool_seed`` = 0: see ``warmup_pool``.
+
     ``info`` at every step: the keys of :class:`envs.intersection.IntersectionEnv` plus
     ``agents_present`` (other agents on the map) and ``background_collisions`` (pairs of
     background vehicles that collided since reset, warm-up included: always 0).
@@ -297,6 +421,7 @@ class DenseIntersectionEnv(RouteEnv):
     ## Version History
 
     - v0: initial version (highway-env 1.12).
+    - v1: the RL task, :class:`DenseIntersectionEnvV1` (v0 unchanged).
     """
 
     SCENARIOS: ClassVar[dict[str, ScenarioSpec]] = DENSE_SCENARIOS
@@ -321,6 +446,15 @@ class DenseIntersectionEnv(RouteEnv):
                 "followers_respect_ego": True,  # vehicles behind the ego keep a gap to it
                 "duration": 40.0,  # [s]
                 "scaling": 2.7,  # [px/m] the whole map in 600 px
+                "action_type": "continuous",  # or "discrete" (target speeds)
+                "target_speeds": (0.0, 3.0, 6.0, 9.0, 12.0),  # [m/s] of the discrete action
+                "observation_frame": "absolute",  # others' rows: absolute, relative, rotated
+                "observation_ego_features": False,  # route one-hot, stop line and goal distances
+                "time_reward": 0.0,  # per second of the step
+                "timeout_reward": 0.0,  # once, when the episode is truncated at duration
+                "warmup_pool": 0,  # warmed-up states to start from (0: warm up every reset)
+                "warmup_pool_spacing": 5.0,  # [s] traffic simulated between two pool states
+                "warmup_pool_seed": 0,  # seed of the pool's traffic run
             }
         )
         return config
@@ -344,14 +478,68 @@ class DenseIntersectionEnv(RouteEnv):
             raise ValueError(f"{name}: observation_count must be an integer >= 1, got {count!r}")
         if not 1 <= count <= 200:
             raise ValueError(f"{name}: observation_count must be in [1, 200], got {count!r}")
-        if not isinstance(config["followers_respect_ego"], (bool, np.bool_)):
-            raise ValueError(
-                f"{name}: followers_respect_ego must be a bool,"
-                f" got {config['followers_respect_ego']!r}"
-            )
+        for key in ("followers_respect_ego", "observation_ego_features"):
+            if not isinstance(config[key], (bool, np.bool_)):
+                raise ValueError(f"{name}: {key} must be a bool, got {config[key]!r}")
+        self._validate_rl_keys(config)
         spec = DENSE_SCENARIOS[route]
         self._check_agent(spec, spec.ego)
         return spec
+
+    def _validate_rl_keys(self, config: Mapping[str, Any]) -> None:
+        """Validate the action, observation frame, reward and warm-up pool keys.
+
+        Raises:
+            ValueError: Naming the first invalid key.
+        """
+        name = type(self).__name__
+        action = config["action_type"]
+        if not isinstance(action, str) or action not in ACTION_TYPES:
+            raise ValueError(
+                f"{name}: unknown action_type {action!r}; valid: {', '.join(ACTION_TYPES)}"
+            )
+        targets = _speeds(config["target_speeds"])
+        top_start = EGO_SPEED + EGO_SPEED_RANGE
+        if (
+            not targets
+            or min(targets) < 0.0
+            or any(b <= a for a, b in pairwise(targets))
+            or not top_start <= targets[-1] <= MAX_SPEED
+        ):
+            raise ValueError(
+                f"{name}: target_speeds must be increasing speeds >= 0 [m/s], the highest in"
+                f" [{top_start:g}, {MAX_SPEED:g}] (at least the ego's highest initial speed, so"
+                f" that it bounds the ego's speed), got {config['target_speeds']!r}"
+            )
+        frame = config["observation_frame"]
+        if not isinstance(frame, str) or frame not in OBSERVATION_FRAMES:
+            raise ValueError(
+                f"{name}: unknown observation_frame {frame!r}; valid:"
+                f" {', '.join(OBSERVATION_FRAMES)}"
+            )
+        for key in DENSE_REWARD_TERMS:
+            if not _number(config[key]):
+                raise ValueError(f"{name}: {key} must be a finite number, got {config[key]!r}")
+        pool, seed = config["warmup_pool"], config["warmup_pool_seed"]
+        for key, value, high in (("warmup_pool", pool, 10_000), ("warmup_pool_seed", seed, None)):
+            integer = isinstance(value, (int, np.integer)) and not isinstance(value, np.bool_)
+            if not integer or isinstance(value, bool) or value < 0 or value > (high or value):
+                bound = f"in [0, {high}]" if high is not None else ">= 0"
+                raise ValueError(f"{name}: {key} must be an integer {bound}, got {value!r}")
+        spacing = config["warmup_pool_spacing"]
+        if not (_number(spacing) and 0.0 < spacing <= 600.0):
+            raise ValueError(
+                f"{name}: warmup_pool_spacing must be a number in (0, 600] [s], got {spacing!r}"
+            )
+
+    def _min_policy_frequency(self, config: Mapping[str, Any]) -> int:
+        """1 Hz with the discrete action (a controller tracks it every frame), else 5 Hz."""
+        return 1 if config.get("action_type") == "discrete" else 5
+
+    def _policy_frequency_hint(self, config: Mapping[str, Any]) -> str:
+        if config.get("action_type") == "discrete":
+            return ""
+        return " with the continuous action (action_type='discrete' allows down to 1 Hz)"
 
     def _make_network(self) -> RoadNetwork:
         return intersection_network()
@@ -359,6 +547,47 @@ class DenseIntersectionEnv(RouteEnv):
     def _observation_rows(self) -> int:
         """Return the observation's row count: the ego's row plus ``observation_count`` rows."""
         return 1 + int(self.config["observation_count"])
+
+    def _make_action_type(self) -> AccelerationAction | TargetSpeedAction:
+        """Return the acceleration, or with ``action_type="discrete"`` the target speeds."""
+        if self.config["action_type"] == "discrete":
+            return TargetSpeedAction(
+                self, self.config["target_speeds"], self.config["acceleration_range"]
+            )
+        return super()._make_action_type()
+
+    def _make_observation_type(self) -> AgentRowsObservation:
+        """Return the agent rows in ``observation_frame``, with the ego's features if asked."""
+        config = self.config
+        extra = bool(config["observation_ego_features"])
+        return AgentRowsObservation(
+            self,
+            n_rows=self._observation_rows(),
+            center=config["observation_center"],
+            position_scale=config["observation_position_scale"],
+            speed_scale=config["observation_speed_scale"],
+            flatten=config["observation_flatten"],
+            frame=config["observation_frame"],
+            ego_feature_names=EGO_FEATURES if extra else (),
+            ego_features=self.ego_features if extra else None,
+        )
+
+    def ego_features(self) -> NDArray[np.float64]:
+        """Return the ego's extra observation columns (:data:`EGO_FEATURES`), scaled.
+
+        The route one-hot (straight, left, right), then the signed distances along the route
+        [m] from the ego's centre to the stop line (where the entry lane ends, 45 m at the
+        nominal start; negative once past it) and to the goal, both over
+        ``observation_position_scale`` (the observation clips them into ``[-1, 1]``).
+        """
+        route = self._scenario.name
+        ego = self.ego
+        scale = float(self.config["observation_position_scale"])
+        stop_line = ego.track.lane_starts[1]
+        one_hot = [float(route == name) for name in EGO_ROUTES]
+        return np.array(
+            [*one_hot, (stop_line - ego.s) / scale, (self._scenario.goal - ego.s) / scale]
+        )
 
     # -- scene -----------------------------------------------------------------------------
 
@@ -377,12 +606,17 @@ class DenseIntersectionEnv(RouteEnv):
             ego_is_leader=bool(config["followers_respect_ego"]),
             neighbour_vehicles_connected_lanes=bool(config["neighbour_vehicles_connected_lanes"]),
         )
-        for _ in range(round(float(config["warmup"]) / dt)):
-            road.act()
-            road.step(dt)
+        if int(config["warmup_pool"]) > 0:
+            road = self._pooled_road(road)
+        else:
+            for _ in range(round(float(config["warmup"]) / dt)):
+                road.act()
+                road.step(dt)
         start, speed, _ = self._draw(spec.ego)
         route = tables.routes.index(cast(tuple[str, str, str, str], spec.ego.route))
-        ego = EgoVehicle(road, tables.tracks[route], start, speed, spec.ego.id)
+        ego = self.action_type.vehicle_class(road, tables.tracks[route], start, speed, spec.ego.id)
+        if isinstance(self.action_type, TargetSpeedAction) and isinstance(ego, TargetSpeedEgo):
+            self.action_type.attach(ego)
         road.insert_ego(ego, CLEAR_BEHIND, CLEAR_AHEAD)
         self.road = road
         self.controlled_vehicles = [ego]
@@ -395,6 +629,48 @@ class DenseIntersectionEnv(RouteEnv):
         self._overlay_state = None
         if self.viewer is not None:
             self.viewer.overlay = type(self.viewer.overlay)()
+
+    def _pooled_road(self, fresh: FlowRoad) -> FlowRoad:
+        """Return a copy of a pooled warm state, run on for a random part of the spacing.
+
+        The state (:func:`warm_states`) and the extra time (a whole number of frames,
+        uniform in ``[0, warmup_pool_spacing)``) are drawn from ``np_random``; the copy
+        draws its later arrivals from ``np_random`` too and takes ``fresh``'s switches.
+        """
+        config = self.config
+        dt = fresh.dt
+        pool = warm_states(
+            fresh.flow,
+            dt,
+            float(config["warmup"]),
+            float(config["warmup_pool_spacing"]),
+            int(config["warmup_pool"]),
+            int(config["warmup_pool_seed"]),
+        )
+        state = pool[int(self.np_random.integers(len(pool)))]
+        extra = int(self.np_random.integers(max(round(config["warmup_pool_spacing"] / dt), 1)))
+        memo = _shared_memo(state)
+        memo[id(state.network)] = fresh.network
+        memo[id(state.np_random)] = self.np_random
+        road = copy.deepcopy(state, memo)
+        road.yield_to_ego = fresh.yield_to_ego
+        road.ego_is_leader = fresh.ego_is_leader
+        road.neighbour_vehicles_connected_lanes = fresh.neighbour_vehicles_connected_lanes
+        for _ in range(extra):
+            road.act()
+            road.step(dt)
+        return road
+
+    def _rewards(self, action: Any = None) -> dict[str, float]:
+        """Return the base terms plus ``time_reward`` and ``timeout_reward``.
+
+        ``time_reward`` is the step's duration [s] (0 at reset), ``timeout_reward`` 1 at the
+        step where the episode is truncated at ``duration`` without goal or collision.
+        """
+        rewards = super()._rewards(action)
+        rewards["time_reward"] = 0.0 if self.time <= 0.0 else 1.0 / self._frequencies[1]
+        rewards["timeout_reward"] = float(self._is_truncated() and not self._is_terminated())
+        return rewards
 
     @property
     def flow_road(self) -> FlowRoad:
@@ -473,3 +749,99 @@ class DenseIntersectionEnv(RouteEnv):
     def simplify(self) -> DenseIntersectionEnv:
         """Return a copy of the environment (every agent kept; see :meth:`RouteEnv.simplify`)."""
         return cast(DenseIntersectionEnv, super().simplify())
+
+
+class DenseIntersectionEnvV1(DenseIntersectionEnv):
+    """``rs_gym/intersection-dense-v1``: the dense intersection as a task RL can learn.
+
+    ## Description
+
+    :class:`DenseIntersectionEnv` (same road, traffic, ego routes, goals, collisions and
+    ``info``) with defaults chosen for learning (issue 29): standing costs time, the ego's
+    route and its distances to the stop line and the goal are observed, the others are seen
+    from the ego, the action is a target speed held for one second, and an episode starts
+    from a pooled warmed-up traffic state instead of simulating 40 s of traffic at every
+    reset. Every default can be changed as in v0 (``config={...}``).
+
+    ## Action Space
+
+    ``Discrete(5)`` (``action_type="discrete"``): target speeds 0, 3, 6, 9, 12 m/s
+    (``target_speeds``), highway-env's ``DiscreteMetaAction`` convention with the target
+    chosen directly; tracked every simulation frame by a proportional speed controller
+    (highway-env's gain 1/0.6 s) whose acceleration is clipped to ``acceleration_range``
+    (-6, 3) m/s^2. ``speed_bounds()`` = ``(3, 6, 12)``: what the risk shadowing wrapper
+    assumes the ego can do, and a bound the controller never exceeds.
+
+    Decisions: ``policy_frequency`` 1 Hz over ``simulation_frequency`` 20 Hz (v0's traffic
+    step, so the background's no-collision rules hold as tested); an episode is at most 40
+    decisions (``duration`` 40 s), highway-env's intersection rate (1 Hz).
+
+    ## Observation Space
+
+    ``Box(-1, 1, (16, 12), float32)``: v0's rows (the ego, then its 15 nearest others) with
+    ``observation_frame="rotated"`` (the others' position and velocity relative to the
+    ego's, in the ego's heading frame, their heading relative to the ego's; the ego's row
+    absolute) and ``observation_ego_features=True``: columns ``presence, x, y, vx, vy, cos_h,
+    sin_h, route_straight, route_left, route_right, stop_line_distance, goal_distance``, the
+    last five in the ego's row only (0 elsewhere; distances along the route over 120 m,
+    signed). An all-zero row is an absent (or blanked) agent; ``info["agent_ids"]`` names
+    every row's agent. ``observation_flatten`` flattens it to ``(192,)``.
+
+    ## Rewards
+
+    Per step: ``progress_reward`` 1 per unit of progress (1 = start to goal),
+    ``arrival_reward`` +1 once at the goal, ``collision_reward`` -5 once, ``time_reward``
+    -0.05 per second (-2 for a whole 40 s episode standing, less than a collision so that
+    crashing never pays), ``comfort_reward`` 0 (the comfort cost is still reported in
+    ``info["rewards"]`` and by the evaluation), ``timeout_reward`` 0 (the clock is not
+    observed: a time-out penalty would not be a function of the state). Driving to the goal
+    at 9 m/s on an empty road returns about +1.5, standing -2.
+
+    ## Starting State
+
+    As v0 (the ego 45 m before the stop line at 8 m/s, with ``randomize`` shifted by up to
+    5 m and 1 m/s), the traffic from a pool of 128 warmed-up states (``warmup_pool``): one
+    background run per process and flow, 120 s (``warmup``) from an empty map, then a state
+    every 5 s (``warmup_pool_spacing``); each reset copies one drawn from ``np_random`` and
+    runs it on for a random 0-5 s (whole frames) with arrivals from ``np_random``, so
+    ``reset(seed=...)`` reproduces an episode exactly. The pool is built on the first reset
+    of a process (about 15,000 frames of traffic, a few seconds), and its states are
+    stationary traffic (v0's 40 s from an empty map are not quite: fewer vehicles and
+    shorter queues than the long-run mean). ``warmup_pool_seed`` (0) gives another pool,
+    e.g. for held-out evaluation.
+
+    ## Episode End
+
+    As v0: terminated at the goal or a collision, truncated at ``duration`` (40 s).
+
+    ## Arguments
+
+    Every key of :class:`DenseIntersectionEnv`; v1's defaults differ in ``action_type``,
+    ``policy_frequency``, ``observation_frame``, ``observation_ego_features``,
+    ``comfort_reward``, ``time_reward``, ``warmup``, ``warmup_pool``.
+
+    ## Version History
+
+    - v1: initial version of the RL task (issue 29).
+    """
+
+    @classmethod
+    def default_config(cls) -> dict[str, Any]:
+        """Return v0's configuration with the RL task's defaults (see the class docstring)."""
+        config = super().default_config()
+        config.update(
+            {
+                "action_type": "discrete",  # target speeds, tracked by a speed controller
+                "policy_frequency": 1,  # [Hz] one decision per second
+                "simulation_frequency": 20,  # [Hz] v0's traffic step
+                "observation_frame": "rotated",  # others relative, in the ego's heading
+                "observation_ego_features": True,  # route one-hot, stop line, goal
+                "comfort_reward": 0.0,  # reported in info["rewards"], not rewarded
+                "time_reward": -0.05,  # per second: standing costs
+                "timeout_reward": 0.0,
+                "warmup": 120.0,  # [s] the pool's run before its first state
+                "warmup_pool": 128,  # warmed-up states
+                "warmup_pool_spacing": 5.0,  # [s]
+            }
+        )
+        return config

@@ -18,6 +18,8 @@ ENV_IDS: dict[str, str] = {
     "rs_gym/intersection-v0": "envs.intersection:IntersectionEnv",
     "rs_gym/following-v0": "envs.following:FollowingEnv",
     "rs_gym/intersection-dense-v0": "envs.dense:DenseIntersectionEnv",
+    # the RL task of issue 29 (discrete target speeds at 1 Hz, time cost, route observed)
+    "rs_gym/intersection-dense-v1": "envs.dense:DenseIntersectionEnvV1",
 }
 
 # Short names for the command lines: "intersection" -> "rs_gym/intersection-v0".
@@ -25,6 +27,7 @@ SHORT_NAMES: dict[str, str] = {
     "intersection": "rs_gym/intersection-v0",
     "following": "rs_gym/following-v0",
     "dense": "rs_gym/intersection-dense-v0",
+    "dense-v1": "rs_gym/intersection-dense-v1",
 }
 
 
