@@ -768,16 +768,28 @@ class StockScene:
 
         Some stock envs change the road after observing: ``intersection-v0``'s ``step``
         removes arrived vehicles and spawns new ones after its observation, so the rows must be
-        read off the road at the moment of the observation, not after ``step`` returns.
+        read off the road at the moment of the observation, not after ``step`` returns. The
+        hook is an :class:`_ObserveHook` object, not a closure, so that the env pickles and a
+        deep copy observes its own road.
         """
-        original = obs_type.observe
-
-        def observe() -> np.ndarray:
-            self._observed = (obs_type, self._base.road, self._rows(obs_type))
-            return original()
-
-        obs_type.observe = observe
+        obs_type.observe = _ObserveHook(self, obs_type)
         self._hooked = obs_type
+
+    def record(self, obs_type: KinematicObservation) -> None:
+        """Note the rows ``obs_type`` observes now (called by the hook before it observes)."""
+        self._observed = (obs_type, self._base.road, self._rows(obs_type))
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The state to pickle or deep-copy: vehicle names keyed by object, not by ``id()``."""
+        state = self.__dict__.copy()
+        state["_ids"] = list(self._ids.values())
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Restore the state, keying the vehicle names by the restored objects' ``id()``."""
+        state = dict(state)
+        state["_ids"] = {id(obj): (obj, name) for obj, name in state["_ids"]}
+        self.__dict__.update(state)
 
     def row_ids(self) -> list[str | None]:
         """Return the id of every row of the latest ``Kinematics`` observation, ego first.
@@ -821,7 +833,7 @@ class StockScene:
 
 def wrap(
     env: gym.Env | str,
-    config: ShadowingConfig | None = None,
+    config: ShadowingConfig | Mapping[str, Any] | None = None,
     *,
     lane_changes: bool = True,
     ego_behaviour: BehaviourModel | Literal["auto"] | None = "auto",
@@ -873,7 +885,8 @@ def wrap(
 
     Raises:
         ValueError: If the observation is not a sorted ``Kinematics`` observation (see
-            :func:`check_observation`), or ``make_kwargs`` come with an instance.
+            :func:`check_observation`), ``make_kwargs`` or a dict ``config`` come with an
+            instance, ``env`` is neither an id nor an env, or ``config`` is of another type.
 
     Example:
         >>> import highway_env  # noqa: F401
@@ -883,10 +896,30 @@ def wrap(
         >>> info["agent_ids"][0], set(info["filtered"]) <= set(info["agent_ids"])
         ('ego', True)
     """
+    if isinstance(config, Mapping):  # highway-env's config dict, not the filter's settings
+        if not isinstance(env, str):
+            raise ValueError(
+                "wrap(env, config={...}): a dict config is highway-env's, for gym.make, but"
+                " env is an instance; configure the instance (env.unwrapped.configure(...),"
+                " then reset) or pass an env id. The filter's settings are a"
+                " rs_gym.ShadowingConfig"
+            )
+        make_kwargs["config"] = dict(config)
+        config = None
+    elif config is not None and not isinstance(config, ShadowingConfig):
+        raise ValueError(
+            f"wrap(config=...) must be a rs_gym.ShadowingConfig (the filter's settings), a dict"
+            f" (highway-env's config, with an env id) or None, got {type(config).__name__}"
+        )
     if isinstance(env, str):
         import highway_env  # noqa: F401  (registers the stock ids)
 
         env = gym.make(env, **make_kwargs)
+    elif not isinstance(env, gym.Env):
+        raise ValueError(
+            f"wrap(env) needs a stock highway-env env id or a gymnasium.Env, got"
+            f" {type(env).__name__} {env!r}"
+        )
     elif make_kwargs:
         raise ValueError(
             f"wrap() got gym.make arguments {sorted(make_kwargs)} with an env instance; pass"
@@ -919,6 +952,23 @@ def _ego_flag(name: str, value: Any, auto: bool, lane_changes: bool) -> bool:
             " rs_gym.multipath.risk_shadowing_hypotheses)"
         )
     return value
+
+
+class _ObserveHook:
+    """``obs_type.observe`` of a hooked observation type: records the rows, then observes.
+
+    A plain object (not a closure) so that a wrapped env pickles and deep-copies: the copy's
+    hook refers to the copy's scene and observation type.
+    """
+
+    def __init__(self, scene: StockScene, obs_type: KinematicObservation) -> None:
+        self.scene = scene
+        self.obs_type = obs_type
+
+    def __call__(self) -> np.ndarray:
+        """Record the rows of this observation and return it."""
+        self.scene.record(self.obs_type)
+        return type(self.obs_type).observe(self.obs_type)
 
 
 class StockShadowingObservation(RiskShadowingObservation):
@@ -965,6 +1015,16 @@ class StockShadowingObservation(RiskShadowingObservation):
         ego_lane_changes: bool | Literal["auto"] = "auto",
         ego_steering: bool | Literal["auto"] = "auto",
     ) -> None:
+        # the spec records these arguments (gym.make(env.spec) rebuilds the wrapper); the
+        # base class's own record is then skipped (RecordConstructorArgs keeps the first)
+        gym.utils.RecordConstructorArgs.__init__(
+            self,
+            config=config,
+            lane_changes=lane_changes,
+            ego_behaviour=ego_behaviour,
+            ego_lane_changes=ego_lane_changes,
+            ego_steering=ego_steering,
+        )
         check_observation(env)
         if isinstance(ego_behaviour, str) and ego_behaviour == "auto":
             ego_behaviour = ego_speed_model(env) if lane_changes else None
