@@ -78,9 +78,9 @@ def test_a_dict_config_is_highway_envs() -> None:
     assert isinstance(env.config, rs_gym.ShadowingConfig)
     with pytest.raises(ValueError, match="dict config is highway-env's"):
         wrap(gym.make("highway-v0"), config={"duration": 7})
-    with pytest.raises(ValueError, match="must be a rs_gym.ShadowingConfig"):
+    with pytest.raises(ValueError, match=r"must be a rs_gym\.ShadowingConfig"):
         wrap("highway-v0", config=7)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="env id or a gymnasium.Env, got int 123"):
+    with pytest.raises(ValueError, match=r"env id or a gymnasium\.Env, got int 123"):
         wrap(123)  # type: ignore[arg-type]
 
 
