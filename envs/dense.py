@@ -40,7 +40,7 @@ __all__ = [
     "DenseIntersectionEnvV1",
     "background_road",
     "flow_spec",
-    "warm_states",
+    "warm_state",
 ]
 
 #: Arrival rates per approach [vehicles/h] of the named densities (``config["flow_rate"]``).
@@ -93,7 +93,7 @@ _KEYS = (
     "observation_frame",
     "observation_ego_features",
     "warmup_pool",
-    "warmup_pool_spacing",
+    "warmup_pool_jitter",
     "warmup_pool_seed",
 )
 
@@ -247,38 +247,41 @@ def background_road(
 
 
 @lru_cache(maxsize=8)
-def warm_states(
-    flow: FlowSpec, dt: float, lead_in: float, spacing: float, size: int, seed: int
-) -> tuple[FlowRoad, ...]:
-    """Return a pool of warmed-up background traffic states (built once per process).
+def _pool(flow: FlowSpec, dt: float, lead_in: float, seed: int) -> dict[int, FlowRoad]:
+    """The warmed-up states of one pool built so far, by index (filled by :func:`warm_state`)."""
+    return {}
 
-    One run of the background alone (:func:`background_road`'s road, its own generator
-    seeded with ``seed``): ``lead_in`` seconds from an empty map, then a copy of the road
-    every ``spacing`` seconds, ``size`` copies. The states are never modified (an episode
-    deep-copies one, :meth:`DenseIntersectionEnv._reset`).
+
+def warm_state(flow: FlowSpec, dt: float, lead_in: float, seed: int, index: int) -> FlowRoad:
+    """Return state ``index`` of a pool of warmed-up background traffic states.
+
+    State ``index`` is the background alone (:func:`background_road`'s road) after
+    ``lead_in`` seconds from an empty map, its arrivals drawn from
+    ``np.random.default_rng([seed, index])``: a pure function of the arguments, built on its
+    first request and kept for the process (the states of up to 8 pools), so an episode that
+    starts from it is reproducible whatever was built before. The state is never modified
+    (an episode deep-copies it, :meth:`DenseIntersectionEnv._reset`).
 
     Args:
         flow: The demand.
         dt: Time step [s].
-        lead_in: Traffic simulated before the first state [s].
-        spacing: Traffic simulated between two states [s].
-        size: Number of states.
-        seed: Seed of the run's arrivals.
+        lead_in: Traffic simulated from an empty map [s].
+        seed: Seed of the pool.
+        index: Index of the state (>= 0).
 
     Returns:
-        The states, in time order.
+        The state.
     """
-    tables = flow_tables()
-    road = FlowRoad(tables.network, tables, flow, dt, np.random.default_rng(seed))
-    states = []
-    frames = round(lead_in / dt)
-    for _ in range(size):
-        for _ in range(frames):
+    states = _pool(flow, dt, lead_in, seed)
+    if index not in states:
+        tables = flow_tables()
+        rng = np.random.default_rng([seed, index])
+        road = FlowRoad(tables.network, tables, flow, dt, rng)
+        for _ in range(round(lead_in / dt)):
             road.act()
             road.step(dt)
-        states.append(copy.deepcopy(road, _shared_memo(road)))
-        frames = round(spacing / dt)
-    return tuple(states)
+        states[index] = road
+    return states[index]
 
 
 def _shared_memo(road: FlowRoad) -> dict[int, Any]:
@@ -405,14 +408,17 @@ class DenseIntersectionEnv(RouteEnv):
       (a cost per second with a negative weight: standing is not free).
     - ``timeout_reward`` = 0: weight of ``timeout_reward``, 1 at the step where the episode
       is truncated at ``duration`` (neither goal nor collision).
-    - ``warmup_pool`` = 0: with N > 0 the warm-up is not simulated at every reset; the episode
-      starts from one of N warmed-up traffic states (:func:`warm_states`, one background run
-      per process: ``warmup`` seconds from an empty map, then a state every
-      ``warmup_pool_spacing`` seconds), drawn from ``np_random``, run on for a random whole
-      number of frames in ``[0, warmup_pool_spacing)``, with the later arrivals drawn from
-      ``np_random``. ``warmup_pool_seed`` = 0 seeds the pool's run (use another seed for
-      held-out evaluation episodes: their starting states are then disjoint from training's).
-    - ``warmup_pool_spacing`` = 5 [s], ``warmup_pool_seed`` = 0: see ``warmup_pool``.
+    - ``warmup_pool`` = 0: with N > 0 the warm-up is not simulated at every reset: the
+      episode starts from one of N warmed-up traffic states (:func:`warm_state`: the traffic
+      after ``warmup - warmup_pool_jitter / 2`` seconds from an empty map, each state from
+      its own seed, built the first time it is drawn and kept for the process), drawn from
+      ``np_random`` and run on for a random whole number of frames in ``[0,
+      warmup_pool_jitter)`` with arrivals from ``np_random``: the ego enters after
+      ``warmup`` seconds of traffic on average, as without a pool, at the cost of a copy and
+      ``warmup_pool_jitter / 2`` seconds of traffic per reset.
+    - ``warmup_pool_jitter`` = 5 [s]: see ``warmup_pool`` (at most ``2 * warmup``).
+    - ``warmup_pool_seed`` = 0: seeds the pool's states; another seed gives disjoint
+      starting states (e.g. for held-out evaluation episodes).
 
     ``info`` at every step: the keys of :class:`envs.intersection.IntersectionEnv` plus
     ``agents_present`` (other agents on the map) and ``background_collisions`` (pairs of
@@ -453,7 +459,7 @@ class DenseIntersectionEnv(RouteEnv):
                 "time_reward": 0.0,  # per second of the step
                 "timeout_reward": 0.0,  # once, when the episode is truncated at duration
                 "warmup_pool": 0,  # warmed-up states to start from (0: warm up every reset)
-                "warmup_pool_spacing": 5.0,  # [s] traffic simulated between two pool states
+                "warmup_pool_jitter": 5.0,  # [s] random extra traffic after a pooled state
                 "warmup_pool_seed": 0,  # seed of the pool's traffic run
             }
         )
@@ -526,10 +532,15 @@ class DenseIntersectionEnv(RouteEnv):
             if not integer or isinstance(value, bool) or value < 0 or value > (high or value):
                 bound = f"in [0, {high}]" if high is not None else ">= 0"
                 raise ValueError(f"{name}: {key} must be an integer {bound}, got {value!r}")
-        spacing = config["warmup_pool_spacing"]
-        if not (_number(spacing) and 0.0 < spacing <= 600.0):
+        jitter = config["warmup_pool_jitter"]
+        if not (_number(jitter) and 0.0 <= jitter <= 600.0):
             raise ValueError(
-                f"{name}: warmup_pool_spacing must be a number in (0, 600] [s], got {spacing!r}"
+                f"{name}: warmup_pool_jitter must be a number in [0, 600] [s], got {jitter!r}"
+            )
+        if pool and _number(config["warmup"]) and jitter > 2 * config["warmup"]:
+            raise ValueError(
+                f"{name}: warmup_pool_jitter ({jitter} s) must be at most 2 * warmup"
+                f" ({config['warmup']} s): the pooled states run warmup - jitter / 2 seconds"
             )
 
     def _min_policy_frequency(self, config: Mapping[str, Any]) -> int:
@@ -631,24 +642,25 @@ class DenseIntersectionEnv(RouteEnv):
             self.viewer.overlay = type(self.viewer.overlay)()
 
     def _pooled_road(self, fresh: FlowRoad) -> FlowRoad:
-        """Return a copy of a pooled warm state, run on for a random part of the spacing.
+        """Return a copy of a pooled warm state, run on for a random part of the jitter.
 
-        The state (:func:`warm_states`) and the extra time (a whole number of frames,
-        uniform in ``[0, warmup_pool_spacing)``) are drawn from ``np_random``; the copy
-        draws its later arrivals from ``np_random`` too and takes ``fresh``'s switches.
+        The state (:func:`warm_state`, index uniform in ``[0, warmup_pool)``) and the extra
+        time (a whole number of frames, uniform in ``[0, warmup_pool_jitter)``) are drawn
+        from ``np_random``; the copy draws its later arrivals from ``np_random`` too and
+        takes ``fresh``'s switches and road network.
         """
         config = self.config
         dt = fresh.dt
-        pool = warm_states(
+        jitter = float(config["warmup_pool_jitter"])
+        index = int(self.np_random.integers(int(config["warmup_pool"])))
+        extra = int(self.np_random.integers(max(round(jitter / dt), 1)))
+        state = warm_state(
             fresh.flow,
             dt,
-            float(config["warmup"]),
-            float(config["warmup_pool_spacing"]),
-            int(config["warmup_pool"]),
+            float(config["warmup"]) - jitter / 2,
             int(config["warmup_pool_seed"]),
+            index,
         )
-        state = pool[int(self.np_random.integers(len(pool)))]
-        extra = int(self.np_random.integers(max(round(config["warmup_pool_spacing"] / dt), 1)))
         memo = _shared_memo(state)
         memo[id(state.network)] = fresh.network
         memo[id(state.np_random)] = self.np_random
@@ -800,15 +812,16 @@ class DenseIntersectionEnvV1(DenseIntersectionEnv):
     ## Starting State
 
     As v0 (the ego 45 m before the stop line at 8 m/s, with ``randomize`` shifted by up to
-    5 m and 1 m/s), the traffic from a pool of 128 warmed-up states (``warmup_pool``): one
-    background run per process and flow, 120 s (``warmup``) from an empty map, then a state
-    every 5 s (``warmup_pool_spacing``); each reset copies one drawn from ``np_random`` and
-    runs it on for a random 0-5 s (whole frames) with arrivals from ``np_random``, so
-    ``reset(seed=...)`` reproduces an episode exactly. The pool is built on the first reset
-    of a process (about 15,000 frames of traffic, a few seconds), and its states are
-    stationary traffic (v0's 40 s from an empty map are not quite: fewer vehicles and
-    shorter queues than the long-run mean). ``warmup_pool_seed`` (0) gives another pool,
-    e.g. for held-out evaluation.
+    5 m and 1 m/s; the traffic after 40 s from an empty map, on average), but the traffic
+    comes from a pool of 256 warmed-up states (``warmup_pool``): state k is 39 s of traffic
+    from an empty map with its own seed (``warmup_pool_seed``, k), built the first time it
+    is drawn; each reset copies one drawn from ``np_random`` and runs it on for a random
+    0-2 s (``warmup_pool_jitter``, whole frames) with arrivals from ``np_random``, so the ego
+    enters after 40 s on average, and ``reset(seed=...)`` reproduces an episode exactly. A
+    reset then costs a copy and 1 s of traffic on average instead of 40 s; the vehicles
+    present and the queues at the ego's entry match v0's (measured over 100 seeds).
+    ``warmup_pool_seed`` = 1 (or any other) gives disjoint starting states, e.g. for
+    held-out evaluation.
 
     ## Episode End
 
@@ -818,7 +831,7 @@ class DenseIntersectionEnvV1(DenseIntersectionEnv):
 
     Every key of :class:`DenseIntersectionEnv`; v1's defaults differ in ``action_type``,
     ``policy_frequency``, ``observation_frame``, ``observation_ego_features``,
-    ``comfort_reward``, ``time_reward``, ``warmup``, ``warmup_pool``.
+    ``comfort_reward``, ``time_reward`` and ``warmup_pool``.
 
     ## Version History
 
@@ -839,9 +852,8 @@ class DenseIntersectionEnvV1(DenseIntersectionEnv):
                 "comfort_reward": 0.0,  # reported in info["rewards"], not rewarded
                 "time_reward": -0.05,  # per second: standing costs
                 "timeout_reward": 0.0,
-                "warmup": 120.0,  # [s] the pool's run before its first state
-                "warmup_pool": 128,  # warmed-up states
-                "warmup_pool_spacing": 5.0,  # [s]
+                "warmup_pool": 256,  # warmed-up states (built when first drawn)
+                "warmup_pool_jitter": 2.0,  # [s]
             }
         )
         return config

@@ -27,11 +27,12 @@ import numpy as np
 import torch
 import yaml
 from gymnasium.envs.registration import load_env_creator
-from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3 import DQN, PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.noise import NormalActionNoise
 
 import rs_gym  # noqa: F401  (registers the environments)
+from policies.sb3.attention import EgoAttentionExtractor
 from rs_gym.config import ShadowingConfig
 from rs_gym.registration import ENV_IDS, SHORT_NAMES, scenario_key
 from rs_gym.wrappers import BLANK_MODES
@@ -46,6 +47,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ALGOS",
+    "EXTRACTORS",
     "SHORT_NAMES",
     "STOCK_ENV_IDS",
     "TrainArgs",
@@ -66,7 +68,10 @@ __all__ = [
     "yaml_load",
 ]
 
-ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3}
+ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3, "dqn": DQN}
+#: ``--extractor``: SB3's default (``mlp``: the flattened rows) or the ego-attention over the
+#: rows (:class:`policies.sb3.attention.EgoAttentionExtractor`, on 2-D observations).
+EXTRACTORS = ("mlp", "attention")
 # Stock highway-env ids that train.py takes (`--env intersection-v0`): the single-agent envs
 # with a Kinematics observation that envs.stock wraps (README "Using risk shadowing with
 # highway-env"); they have no scenarios and no `randomize` (their traffic is drawn from the
@@ -84,8 +89,10 @@ STOCK_ENV_IDS = (
 _RUN_SET = {"self", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model"}
 # Constructor arguments that take classes or objects (not plain YAML values).
 _NOT_PLAIN = {"rollout_buffer_class", "replay_buffer_class", "action_noise"}
-# Plain stand-ins: ``action_noise_std: 0.1`` -> NormalActionNoise(0, 0.1) (off-policy only).
+# Plain stand-ins: ``action_noise_std: 0.1`` -> NormalActionNoise(0, 0.1) (SAC and TD3: the
+# continuous off-policy algorithms; DQN explores with epsilon-greedy instead).
 _EXTRA_OFF_POLICY = {"action_noise_std"}
+_ACTION_NOISE_ALGOS = ("sac", "td3")
 _ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
     "tanh": torch.nn.Tanh,
     "relu": torch.nn.ReLU,
@@ -218,7 +225,13 @@ class TrainArgs:
     a ``list`` takes one or more values, a ``dict`` one or more ``KEY=VALUE``.
 
     Attributes:
-        algo: Algorithm: ``ppo``, ``sac`` or ``td3``.
+        algo: Algorithm: ``ppo``, ``sac``, ``td3`` or ``dqn`` (a discrete action space:
+            ``rs_gym/intersection-dense-v1``, ``dense-v1``, or a stock highway-env env).
+        extractor: Features extractor of the policy: ``mlp`` (SB3's default, the rows
+            flattened) or ``attention`` (:class:`policies.sb3.attention.EgoAttentionExtractor`:
+            ego-attention over the rows, rows with presence 0 masked; the env's observation
+            stays 2-D, ``observation_flatten=False``; its settings via ``--hp
+            "policy_kwargs={features_extractor_kwargs: {embed_dim: 64, heads: 2}}"``).
         env: Short env name (``intersection``, ``following``, ``dense``), an rs-gym id, or
             a stock highway-env id (``intersection-v0``, ...: :data:`STOCK_ENV_IDS`, with
             the env's own default config; no ``--scenario`` or ``--randomize``;
@@ -252,6 +265,7 @@ class TrainArgs:
     """
 
     algo: str = field(default="ppo", metadata={"choices": tuple(ALGOS)})
+    extractor: str = field(default="mlp", metadata={"choices": EXTRACTORS})
     env: str = "intersection"
     scenarios: list[str] = field(default_factory=list, metadata={"flag": "--scenario"})
     randomize: bool = False
@@ -276,6 +290,10 @@ class TrainArgs:
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ValueError(f"unknown algo {self.algo!r}; valid: {', '.join(ALGOS)}")
+        if self.extractor not in EXTRACTORS:
+            raise ValueError(
+                f"unknown extractor {self.extractor!r}; valid: {', '.join(EXTRACTORS)}"
+            )
         for name in ("timesteps", "n_envs", "eval_episodes", "torch_threads"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
@@ -461,7 +479,7 @@ def hyperparams_keys(algo: str) -> list[str]:
     """Return the hyperparameter keys valid for ``algo`` (its constructor's, plain ones)."""
     cls = ALGOS[algo]
     names = set(inspect.signature(cls.__init__).parameters) - _RUN_SET - _NOT_PLAIN
-    if algo != "ppo":
+    if algo in _ACTION_NOISE_ALGOS:
         names |= _EXTRA_OFF_POLICY
     return sorted(names)
 
@@ -632,6 +650,9 @@ _RULES: dict[str, Callable[[Any], Any]] = {
     "target_policy_noise": _number(0),
     "target_noise_clip": _number(0),
     "action_noise_std": _optional(_number(0)),
+    "exploration_fraction": _number(0, 1),
+    "exploration_initial_eps": _number(0, 1),
+    "exploration_final_eps": _number(0, 1),
     "policy_kwargs": _mapping,
     "rollout_buffer_kwargs": _mapping,
     "replay_buffer_kwargs": _mapping,
@@ -650,6 +671,7 @@ _POLICY_KWARGS_RULES: dict[str, Callable[[Any], Any]] = {
     "normalize_images": _boolean,
     "clip_mean": _number(0, open_low=True),
     "n_critics": _integer(1),
+    "features_extractor_kwargs": _mapping,
 }
 
 
@@ -717,7 +739,7 @@ def load_hyperparams(
     """Return the resolved hyperparameters of ``algo`` on ``env_id``.
 
     Args:
-        algo: ``ppo``, ``sac`` or ``td3``.
+        algo: ``ppo``, ``sac``, ``td3`` or ``dqn``.
         env_id: Gymnasium id; its section (if any) updates the ``default`` section.
         path: YAML file (default :func:`default_hyperparams_file`, the shipped one).
         overrides: Values that update the file's (e.g. from ``--hp``; messages call them
@@ -789,18 +811,27 @@ def parse_assignments(items: Iterable[str], what: str = "--hp") -> dict[str, Any
     return result
 
 
-def algorithm_kwargs(algo: str, params: Mapping[str, Any], action_dim: int) -> dict[str, Any]:
+def algorithm_kwargs(
+    algo: str, params: Mapping[str, Any], action_dim: int, extractor: str = "mlp"
+) -> dict[str, Any]:
     """Turn resolved plain hyperparameters into constructor keyword arguments.
 
     ``policy_kwargs.activation_fn`` names a torch activation (``tanh``, ``relu``, ``elu``,
     ``leaky_relu``); ``train_freq: [4, episode]`` becomes a tuple; ``action_noise_std``
-    becomes a :class:`~stable_baselines3.common.noise.NormalActionNoise`.
+    becomes a :class:`~stable_baselines3.common.noise.NormalActionNoise`; ``extractor``
+    ``attention`` sets ``policy_kwargs.features_extractor_class`` to
+    :class:`policies.sb3.attention.EgoAttentionExtractor` (its arguments:
+    ``policy_kwargs.features_extractor_kwargs``).
 
     Raises:
-        ValueError: On an unknown activation name.
+        ValueError: On an unknown activation name or extractor.
     """
     kwargs = dict(params)
     policy_kwargs = dict(kwargs.get("policy_kwargs") or {})
+    if extractor == "attention":
+        policy_kwargs["features_extractor_class"] = EgoAttentionExtractor
+    elif extractor != "mlp":
+        raise ValueError(f"unknown extractor {extractor!r}; valid: {', '.join(EXTRACTORS)}")
     if "activation_fn" in policy_kwargs:
         name = policy_kwargs["activation_fn"]
         if name not in _ACTIVATIONS:

@@ -32,6 +32,7 @@ from rs_gym.registration import make
 from rs_gym.wrappers import BlankMode, RiskShadowingObservation, sound_config
 
 __all__ = [
+    "ATTENTION_OBSERVATION_CONFIG",
     "MONITOR_KEYWORDS",
     "OBSERVATION_CONFIG",
     "ScenarioMixture",
@@ -45,6 +46,8 @@ __all__ = [
 
 # Env config that a policy's observations depend on: training and evaluation must agree.
 OBSERVATION_CONFIG: dict[str, Any] = {"observation_flatten": True}
+# ... with the ego-attention extractor, which reads the (rows, features) array.
+ATTENTION_OBSERVATION_CONFIG: dict[str, Any] = {"observation_flatten": False}
 # A stock highway-env env keeps its own config (highway-env's baseline configuration).
 STOCK_OBSERVATION_CONFIG: dict[str, Any] = {}
 # info keys written to the Monitor CSVs at the end of every episode.
@@ -142,14 +145,18 @@ class SuccessInfo(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return obs, reward, terminated, truncated, {**info, "is_success": success}
 
 
-def observation_config_of(env_id: str) -> dict[str, Any]:
+def observation_config_of(env_id: str, extractor: str = "mlp") -> dict[str, Any]:
     """Return the env config of a new run's envs: :data:`OBSERVATION_CONFIG` for rs-gym envs.
 
     A stock highway-env env (:func:`policies.sb3.config.is_stock_env`) keeps its default
     config, highway-env's own (:data:`STOCK_OBSERVATION_CONFIG`, empty): its ``Kinematics``
     observation is a ``(vehicles_count, features)`` Box that SB3's MLP policies flatten.
+    With ``extractor="attention"`` (:class:`policies.sb3.attention.EgoAttentionExtractor`)
+    the rs-gym envs keep their 2-D rows (:data:`ATTENTION_OBSERVATION_CONFIG`).
     """
-    return dict(STOCK_OBSERVATION_CONFIG if is_stock_env(env_id) else OBSERVATION_CONFIG)
+    if is_stock_env(env_id):
+        return dict(STOCK_OBSERVATION_CONFIG)
+    return dict(ATTENTION_OBSERVATION_CONFIG if extractor == "attention" else OBSERVATION_CONFIG)
 
 
 class StockInfo(gym.Wrapper, gym.utils.RecordConstructorArgs):

@@ -332,8 +332,9 @@ def _build_model(args: TrainArgs, hyperparams: dict[str, Any], vec_env: VecEnv) 
             PPO's ``batch_size > 1``), with SB3's message on one line.
     """
     try:
-        shape = cast("tuple[int, ...]", vec_env.action_space.shape)  # the envs' Box actions
-        kwargs = algorithm_kwargs(args.algo, hyperparams, int(np.prod(shape)))
+        # () for a Discrete action (DQN): action_dim 1, unused without action noise
+        shape = cast("tuple[int, ...]", vec_env.action_space.shape)
+        kwargs = algorithm_kwargs(args.algo, hyperparams, int(np.prod(shape)), args.extractor)
         return ALGOS[args.algo](
             env=vec_env, seed=args.seed, device=args.device, verbose=args.verbose, **kwargs
         )
@@ -399,7 +400,7 @@ def train(args: TrainArgs, stop: StopRequest | None = None) -> Path:
         args.shadowing_config = vars(ShadowingConfig(**args.shadowing_config))
     check_device(args.device)
     hyperparams = load_hyperparams(args.algo, args.env, args.hyperparams_file, args.hp)
-    env_config = observation_config_of(args.env)
+    env_config = observation_config_of(args.env, args.extractor)
     # in-process envs without Monitor files: nothing is written before the model validates
     check_env = _vec_env(args, env_config, n_envs=args.n_envs, seed=args.seed, subprocesses=False)
     model = _build_model(args, hyperparams, check_env)
