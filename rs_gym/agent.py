@@ -9,7 +9,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rs_gym._validation import check_finite, check_non_negative, check_positive
+from rs_gym._validation import (
+    MAX_ARC_LENGTH,
+    MAX_SIZE,
+    MAX_SPEED,
+    check_at_most,
+    check_finite,
+    check_non_negative,
+    check_positive,
+)
 from rs_gym.path import Path
 
 __all__ = ["CAR_LENGTH", "CAR_WIDTH", "TRUCK_LENGTH", "TRUCK_WIDTH", "Agent", "check_agents"]
@@ -30,18 +38,23 @@ class Agent:
     Attributes:
         id: Unique name of the agent (e.g. ``"ego"``, ``"car"``, ``"truck"``).
         path: The agent's driving path.
-        s: Arc length of the vehicle's centre along ``path`` [m].
-        speed: Speed along the path [m/s], >= 0.
-        length: Vehicle length [m], > 0.
-        width: Vehicle width [m], > 0.
+        s: Arc length of the vehicle's centre along ``path`` [m], ``|s| <= MAX_ARC_LENGTH``
+            (1e7 m).
+        speed: Speed along the path [m/s], ``0 <= speed <= MAX_SPEED`` (150 m/s).
+        length: Vehicle length [m], ``0 < length <= MAX_SIZE`` (100 m).
+        width: Vehicle width [m], ``0 < width <= MAX_SIZE`` (100 m).
         kind: Free-form vehicle class, e.g. ``"car"`` or ``"truck"``.
         acceleration: Current acceleration along the path [m/s^2] (0: unknown or steady).
             Only a behaviour model with ``keep_acceleration`` uses it
             (:class:`rs_gym.behaviour.BehaviourModel`); the paper's prediction ignores it.
 
+    The bounds (:mod:`rs_gym._validation`) are generous for any real vehicle and keep every
+    intermediate of the filter representable.
+
     Raises:
-        ValueError: If a field is NaN/inf, ``speed`` is negative, ``length``/``width`` is not
-            positive, ``id`` is empty or ``path`` is not a :class:`Path`.
+        ValueError: If a field is NaN/inf, ``speed`` is negative or above ``MAX_SPEED``,
+            ``length``/``width`` is not positive or above ``MAX_SIZE``, ``|s|`` is above
+            ``MAX_ARC_LENGTH``, ``id`` is empty or ``path`` is not a :class:`Path`.
 
     Example:
         >>> road = Path([[0.0, 0.0], [100.0, 0.0]])
@@ -76,9 +89,10 @@ class Agent:
             and type(width) is float
             and type(accel) is float
             and math.isfinite(s + speed + length + width + accel)
-            and speed >= 0.0
-            and length > 0.0
-            and width > 0.0
+            and 0.0 <= speed <= MAX_SPEED
+            and 0.0 < length <= MAX_SIZE
+            and 0.0 < width <= MAX_SIZE
+            and -MAX_ARC_LENGTH <= s <= MAX_ARC_LENGTH
             and type(self.id) is str
             and self.id
             and type(self.path) is Path
@@ -93,10 +107,21 @@ class Agent:
                 " (wrap the points: Path(points))"
             )
         where = f"Agent {self.id!r}"
-        object.__setattr__(self, "s", check_finite(f"{where}: s", self.s))
-        object.__setattr__(self, "speed", check_non_negative(f"{where}: speed", self.speed))
-        object.__setattr__(self, "length", check_positive(f"{where}: length", self.length))
-        object.__setattr__(self, "width", check_positive(f"{where}: width", self.width))
+        s = check_finite(f"{where}: s", self.s)
+        check_at_most(f"{where}: |s|", abs(s), MAX_ARC_LENGTH, "m", "MAX_ARC_LENGTH")
+        speed = check_non_negative(f"{where}: speed", self.speed)
+        length = check_positive(f"{where}: length", self.length)
+        width = check_positive(f"{where}: width", self.width)
+        object.__setattr__(self, "s", s)
+        object.__setattr__(
+            self, "speed", check_at_most(f"{where}: speed", speed, MAX_SPEED, "m/s", "MAX_SPEED")
+        )
+        object.__setattr__(
+            self, "length", check_at_most(f"{where}: length", length, MAX_SIZE, "m", "MAX_SIZE")
+        )
+        object.__setattr__(
+            self, "width", check_at_most(f"{where}: width", width, MAX_SIZE, "m", "MAX_SIZE")
+        )
         acceleration = check_finite(f"{where}: acceleration", self.acceleration)
         object.__setattr__(self, "acceleration", acceleration)
         if not isinstance(self.kind, str):

@@ -11,6 +11,8 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
+from rs_gym._validation import MAX_ARC_LENGTH, MAX_COORDINATE, check_at_most
+
 __all__ = ["Path"]
 
 _DUPLICATE_TOL = 1e-9  # [m] consecutive points closer than this are merged
@@ -30,11 +32,14 @@ class Path:
     point), an array input gives an array of matching shape.
 
     Args:
-        points: ``(N, 2)`` array-like of x, y in metres, N >= 2 distinct points, all finite.
+        points: ``(N, 2)`` array-like of x, y in metres, N >= 2 distinct points, all finite,
+            with ``|x|, |y| <= MAX_COORDINATE`` (1e6 m) and a total length of at most
+            ``MAX_ARC_LENGTH`` (1e7 m) (:mod:`rs_gym._validation`: the bounds that keep every
+            intermediate of the filter representable).
 
     Raises:
-        ValueError: If ``points`` is not ``(N, 2)``, holds NaN/inf, or has fewer than two
-            distinct points.
+        ValueError: If ``points`` is not ``(N, 2)``, holds NaN/inf, has fewer than two
+            distinct points, or exceeds the coordinate or length bound.
 
     Example:
         >>> p = Path([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]])
@@ -58,6 +63,13 @@ class Path:
             raise ValueError(f"Path.points must have shape (N, 2), got {pts.shape}")
         if not np.all(np.isfinite(pts)):
             raise ValueError("Path.points must be finite (found NaN or inf)")
+        largest = float(np.abs(pts).max()) if pts.size else 0.0
+        if largest > MAX_COORDINATE:
+            raise ValueError(
+                f"Path.points: every |x|, |y| must be <= {MAX_COORDINATE:g} m"
+                f" (rs_gym._validation.MAX_COORDINATE), got {largest:g}: shift the scene's"
+                " origin near the agents"
+            )
         if len(pts) >= 2:
             step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
             pts = np.concatenate([pts[:1], pts[1:][step > _DUPLICATE_TOL]])
@@ -70,6 +82,7 @@ class Path:
         self._seg_len = seg_len
         self._dirs: NDArray[np.float64] = delta / seg_len[:, None]
         self._stations = np.concatenate([[0.0], np.cumsum(seg_len)])
+        check_at_most("Path.length", self.length, MAX_ARC_LENGTH, "m", "MAX_ARC_LENGTH")
 
     def __repr__(self) -> str:
         return f"Path(n_points={len(self._points)}, length={self.length:.2f})"
