@@ -7,15 +7,65 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rs_gym._validation import check_non_negative, check_positive
+from rs_gym._validation import (
+    MAX_HORIZON,
+    MAX_MARGIN,
+    MAX_TIME_STEPS,
+    check_at_most,
+    check_non_negative,
+    check_positive,
+)
 from rs_gym.behaviour import BehaviourModel
 from rs_gym.prediction import time_grid
 
-__all__ = ["REAR_END_RULES", "ShadowingConfig"]
+__all__ = ["MAX_ARRAY_BYTES", "REAR_END_RULES", "ShadowingConfig", "check_scene_arrays"]
 
 REAR_END_RULES = ("follower", "both")  # values of ShadowingConfig.rear_end
-MAX_ARRAY_BYTES = 1e9  # [bytes] largest arrays a config may imply (a three-agent scene)
-_SCENE_ARRAYS = 24  # floats per time step of a three-agent scene: poses, pair distances
+MAX_ARRAY_BYTES = 1e9  # [bytes] largest arrays one filter call may allocate
+# Peak bytes per time step of a filter call, measured (ru_maxrss) on scenes up to 60 agents:
+ROW_STEP_BYTES = 96  # per agent (or hypothesis row): poses, their views and copies (40-81 seen)
+PAIR_STEP_BYTES = 192  # per candidate pair: its entries and d(t) (186 seen, every pair near)
+
+
+def scene_array_bytes(rows: int, pairs: int, steps: int) -> int:
+    """Return the bytes a filter call's arrays take at most: ``rows`` agents, ``pairs`` pairs.
+
+    Args:
+        rows: Predicted agents (or behaviour hypothesis rows) of the call.
+        pairs: Pairs of rows whose encounters are measured (0: before they are known).
+        steps: Time steps of the prediction (``horizon / dt + 1``).
+
+    Returns:
+        The estimate [bytes] (:data:`ROW_STEP_BYTES`, :data:`PAIR_STEP_BYTES`).
+    """
+    return steps * (ROW_STEP_BYTES * rows + PAIR_STEP_BYTES * pairs)
+
+
+def check_scene_arrays(where: str, rows: int, pairs: int, steps: int) -> None:
+    """Refuse a filter call whose arrays would take more than :data:`MAX_ARRAY_BYTES`.
+
+    The memory guard that counts the real scene: called before the poses (``pairs`` 0) and
+    again once the candidate pairs are known, before their entries are allocated. It counts
+    the worst case, every candidate pair near at every step (a packed queue): a scene
+    whose pairs are mostly culled takes less.
+
+    Args:
+        where: The caller, for the message.
+        rows: Predicted agents (or behaviour hypothesis rows) of the call.
+        pairs: Candidate pairs of rows (0: before they are known).
+        steps: Time steps of the prediction.
+
+    Raises:
+        ValueError: If :func:`scene_array_bytes` exceeds :data:`MAX_ARRAY_BYTES`.
+    """
+    size = scene_array_bytes(rows, pairs, steps)
+    if size > MAX_ARRAY_BYTES:
+        counted = f"{rows} agents (or hypothesis rows)" + (f", {pairs} pairs" if pairs else "")
+        raise ValueError(
+            f"{where}: {counted} x {steps} time steps need about {size / 1e9:.1f} GB of arrays"
+            f" (limit {MAX_ARRAY_BYTES / 1e9:g} GB, rs_gym.config.MAX_ARRAY_BYTES): raise"
+            " ShadowingConfig.dt, shorten its horizon, or filter fewer agents"
+        )
 
 
 @dataclass(frozen=True)
@@ -23,12 +73,15 @@ class ShadowingConfig:
     """Settings of :func:`rs_gym.risk_shadowing` (the paper's section II).
 
     Attributes:
-        horizon: Prediction horizon of the closest encounter model [s]; a multiple of ``dt``.
+        horizon: Prediction horizon of the closest encounter model [s]; a multiple of ``dt``,
+            at most ``MAX_HORIZON`` (600 s), with ``horizon / dt`` at most ``MAX_TIME_STEPS``
+            (100,000).
         dt: Prediction time step [s].
-        d_thr: Collision threshold [m]: a pair whose footprints come closer than this has a
-            collision point; two reachability areas closer than this overlap.
+        d_thr: Collision threshold [m], at most ``MAX_MARGIN`` (50 m): a pair whose
+            footprints come closer than this has a collision point; two reachability areas
+            closer than this overlap.
         margin: Extra safety margin [m] added around every reachability area (the paper's
-            discussion); larger margins filter fewer agents.
+            discussion), at most ``MAX_MARGIN`` (50 m); larger margins filter fewer agents.
         rear_end: Who gets the collision point of a rear-end encounter (one agent would run
             into the back of the other, :attr:`rs_gym.Encounter.follower`): ``"follower"``
             (default) only the follower, whose area ends there; the leader does not stop for
@@ -51,9 +104,11 @@ class ShadowingConfig:
             take still leaves it); :func:`rs_gym.risk_shadowing` refuses that combination.
 
     Raises:
-        ValueError: If a value is NaN/inf, not positive (``margin``: negative), or ``horizon``
-            is not a multiple of ``dt``, ``rear_end`` is not a known rule, or the time grid is
-            so fine that a three-agent scene would need more than about 1 GB of arrays.
+        ValueError: If a value is NaN/inf, not positive (``margin``: negative), above its
+            bound (:mod:`rs_gym._validation`), or ``horizon`` is not a multiple of ``dt``,
+            ``rear_end`` is not a known rule, or the time grid is so fine that a three-agent
+            scene would need more than about 1 GB of arrays. The filter call checks the same
+            for its real number of agents (:func:`check_scene_arrays`).
     """
 
     horizon: float = 8.0
@@ -67,10 +122,12 @@ class ShadowingConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "horizon", check_positive("ShadowingConfig.horizon", self.horizon))
         object.__setattr__(self, "dt", check_positive("ShadowingConfig.dt", self.dt))
-        object.__setattr__(self, "d_thr", check_positive("ShadowingConfig.d_thr", self.d_thr))
-        object.__setattr__(
-            self, "margin", check_non_negative("ShadowingConfig.margin", self.margin)
-        )
+        d_thr = check_positive("ShadowingConfig.d_thr", self.d_thr)
+        margin = check_non_negative("ShadowingConfig.margin", self.margin)
+        check_at_most("ShadowingConfig.d_thr", d_thr, MAX_MARGIN, "m", "MAX_MARGIN")
+        check_at_most("ShadowingConfig.margin", margin, MAX_MARGIN, "m", "MAX_MARGIN")
+        object.__setattr__(self, "d_thr", d_thr)
+        object.__setattr__(self, "margin", margin)
         if self.rear_end not in REAR_END_RULES:
             raise ValueError(
                 f"ShadowingConfig.rear_end must be one of {', '.join(map(repr, REAR_END_RULES))},"
@@ -87,12 +144,19 @@ class ShadowingConfig:
                 f" {type(self.behaviour).__name__}"
             )
         steps = round(self.horizon / self.dt) + 1  # before time_grid allocates them
-        size = _SCENE_ARRAYS * 8 * steps
+        size = scene_array_bytes(3, 3, steps)
         if size > MAX_ARRAY_BYTES:
             raise ValueError(
                 f"ShadowingConfig: {steps} time steps need about {size / 1e9:.1f} GB of arrays"
                 f" for a three-agent scene (limit {MAX_ARRAY_BYTES / 1e9:g} GB): raise dt or"
                 " shorten the horizon"
+            )
+        check_at_most("ShadowingConfig.horizon", self.horizon, MAX_HORIZON, "s", "MAX_HORIZON")
+        if steps - 1 > MAX_TIME_STEPS:
+            raise ValueError(
+                f"ShadowingConfig: horizon / dt = {steps - 1} time steps, more than"
+                f" {MAX_TIME_STEPS} (rs_gym._validation.MAX_TIME_STEPS): raise dt or shorten"
+                " the horizon"
             )
         time_grid(self.horizon, self.dt, owner="ShadowingConfig")
 

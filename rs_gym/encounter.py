@@ -35,7 +35,13 @@ from numpy.typing import NDArray
 
 from rs_gym import _kernels
 from rs_gym.agent import Agent
-from rs_gym.config import ShadowingConfig
+from rs_gym.config import (
+    MAX_ARRAY_BYTES,
+    ROW_STEP_BYTES,
+    ShadowingConfig,
+    check_scene_arrays,
+    scene_array_bytes,
+)
 from rs_gym.footprint import (
     corner_polygons,
     footprint_corners,
@@ -734,6 +740,11 @@ def collision_encounters(
 
     Returns:
         The colliding pairs' encounters, ordered by (i, j).
+
+    Raises:
+        ValueError: If the arrays would take more than about 1 GB
+            (:func:`rs_gym.config.check_scene_arrays`, counted on the agents or rows given and
+            then on the candidate pairs, before either is allocated).
     """
     return _collide(agents, config, arclength=arclength, groups=groups).encounters()
 
@@ -749,6 +760,8 @@ def _collide(
     if len(agents) < 2:
         return _none(agents)
     times = _times(config)
+    if len(times) * len(agents) * ROW_STEP_BYTES > MAX_ARRAY_BYTES:  # before the poses
+        check_scene_arrays("risk shadowing's encounters", len(agents), 0, len(times))
     d_thr = config.d_thr
     reach = d_thr + TCE_TOLERANCE  # culled entries are at least this far: never the TCE
     largest = None
@@ -768,6 +781,8 @@ def _collide(
         pi, pj = pi[other], pj[other]
     if len(pi) == 0:
         return _none(agents)
+    if scene_array_bytes(len(agents), len(pi), len(times)) > MAX_ARRAY_BYTES:
+        check_scene_arrays("risk shadowing's encounters", len(agents), len(pi), len(times))
     if largest is not None:  # compiled: one pass
         return _collide_compiled(
             agents, pi, pj, times, arclength, xy, direction, size, largest, d_thr
