@@ -23,6 +23,11 @@ holds it back is the agent it waits for, so it is shadowed). Where neither area 
 third agent the areas are the same as in the scene, so no geometry is built; otherwise the two
 alone areas are measured once.
 
+Fail closed: a NaN/inf or unrepresentable intermediate never filters an agent. Agents
+outside the bounds of :mod:`rs_gym._validation` are kept and left out of the others' areas;
+a non-finite reachability interval or area distance keeps its agent (:func:`_areas_near`);
+a warning names them (:func:`risk_shadowing`).
+
 Speed (what a call pays for): the overlap check decides in closed form where it can
 (:func:`_areas_near`: boxes, then rectangle bounds from :func:`rs_gym.footprint.area_rectangles`)
 and measures the exact shapely areas only where the bounds cannot decide; the results are the
@@ -35,7 +40,9 @@ scenes with many colliding pairs, the collision point objects. A filter call tha
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterator, Mapping, Sequence
+import math
+import warnings
+from collections.abc import Callable, ItemsView, Iterator, KeysView, Mapping, Sequence, ValuesView
 from dataclasses import dataclass, field
 from functools import cache, cached_property
 from typing import Any, TypeVar
@@ -45,9 +52,10 @@ import shapely
 from numpy.typing import NDArray
 
 from rs_gym import _kernels
+from rs_gym._validation import MAX_ARC_LENGTH, MAX_SIZE, MAX_SPEED, unrepresentable
 from rs_gym.agent import Agent, check_agents
 from rs_gym.behaviour import HypothesisRows
-from rs_gym.config import ShadowingConfig
+from rs_gym.config import ShadowingConfig, check_scene_arrays
 from rs_gym.encounter import CollisionPoint, Encounter, _collide, collision_encounters
 from rs_gym.footprint import (
     BUFFER_SLACK,
@@ -78,49 +86,93 @@ _FEW_ENCOUNTERS = 4  # up to this many colliding pairs, build the points (cheape
 _V = TypeVar("_V")
 
 
-class _Lazy(Mapping[str, _V]):
-    """A read-only mapping built on first use (a field of :class:`ShadowingResult`).
+class _Lazy(dict[str, _V]):
+    """A read-only dict built on first use (a field of :class:`ShadowingResult`).
 
-    Reads, ``len``, iteration, ``==`` (with any mapping) and ``repr`` behave as the dict it
-    builds; a copy or a pickle is that plain dict.
+    A real ``dict`` (``isinstance(x, dict)``, ``json.dumps``, ``dict(x)``, ``{**x}``): every
+    read builds it first, then reads the dict itself. Until then the dict holds the ``keys``
+    it will have (values None), so code that reads a dict's size or keys directly in C (e.g.
+    ``json``'s check for an empty dict) sees the built one's. Writes raise
+    :class:`TypeError`; a copy or a pickle is the plain dict.
     """
 
-    __slots__ = ("_build", "_data")
+    __slots__ = ("_build",)
 
-    def __init__(self, build: Callable[[], dict[str, _V]]) -> None:
+    def __init__(self, build: Callable[[], dict[str, _V]], keys: dict[str, None]) -> None:
+        """Keep ``build`` for the first read; ``keys``: the built dict's keys, values None."""
+        dict.update(self, keys)
         self._build: Callable[[], dict[str, _V]] | None = build
-        self._data: dict[str, _V] | None = None
 
     def _get(self) -> dict[str, _V]:
-        if self._data is None:
-            assert self._build is not None
-            self._data, self._build = self._build(), None
-        return self._data
+        build = self._build
+        if build is not None:
+            data = build()
+            dict.clear(self)
+            dict.update(self, data)
+            self._build = None
+        return self
 
     def __getitem__(self, key: str) -> _V:
-        return self._get()[key]
+        if self._build is not None:
+            self._get()
+        return dict.__getitem__(self, key)
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self._get())
+        return dict.__iter__(self._get())
+
+    def __reversed__(self) -> Iterator[str]:
+        return dict.__reversed__(self._get())
 
     def __len__(self) -> int:
-        return len(self._get())
+        return dict.__len__(self._get())
 
     def __contains__(self, key: object) -> bool:
-        return key in self._get()
+        return dict.__contains__(self._get(), key)
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return dict.get(self._get(), key, default)
+
+    def keys(self) -> KeysView[str]:  # type: ignore[override]
+        return dict.keys(self._get())
+
+    def values(self) -> ValuesView[_V]:  # type: ignore[override]
+        return dict.values(self._get())
+
+    def items(self) -> ItemsView[str, _V]:  # type: ignore[override]
+        return dict.items(self._get())
+
+    def copy(self) -> dict[str, _V]:
+        return dict(dict.items(self._get()))
+
+    def __or__(self, other: Any) -> Any:
+        return dict.__or__(self.copy(), other)
+
+    def __ror__(self, other: Any) -> Any:
+        return dict.__ror__(self.copy(), other)
 
     def __eq__(self, other: object) -> bool:
         if isinstance(other, _Lazy):
-            other = other._get()
-        return self._get() == other if isinstance(other, Mapping) else NotImplemented
+            other._get()
+        return dict.__eq__(self._get(), other)
 
-    __hash__ = None  # type: ignore[assignment]  # a mapping, like dict
+    def __ne__(self, other: object) -> bool:
+        if isinstance(other, _Lazy):
+            other._get()
+        return dict.__ne__(self._get(), other)
+
+    __hash__ = None  # a mapping, like dict
 
     def __repr__(self) -> str:
-        return repr(self._get())
+        return dict.__repr__(self._get())
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return dict, (self._get(),)
+        return dict, (self.copy(),)
+
+    def _read_only(self, *args: Any, **kwargs: Any) -> Any:
+        raise TypeError("a ShadowingResult's mappings are read-only: copy it with dict(...)")
+
+    __setitem__ = __delitem__ = __ior__ = _read_only
+    clear = pop = popitem = setdefault = update = _read_only
 
 
 @dataclass(frozen=True)
@@ -156,9 +208,9 @@ class ShadowingResult:
             filter call that only needs ``filtered`` does not pay for it).
 
     ``distances``, ``area_parts``, ``reason`` and (with many colliding pairs)
-    ``collision_points`` are read-only mappings that behave as dicts (reads, iteration,
-    ``==``, ``repr``; a copy or pickle is a plain dict); ``==`` and ``repr`` of the result
-    build them.
+    ``collision_points`` are read-only dicts built on first read (``isinstance(x, dict)``,
+    ``json.dumps(result.reason)``; writes raise :class:`TypeError`; a copy or pickle is a
+    plain dict); ``==`` and ``repr`` of the result build them.
     """
 
     ego: str
@@ -193,9 +245,27 @@ class ShadowingResult:
         return {key: shapely.union_all(parts) for key, parts in self.area_parts.items()}
 
     def select(self, others: Sequence[Agent]) -> list[Agent]:
-        """Return the relevant agents among ``others`` (the planner's input), in their order."""
+        """Return the relevant agents among ``others`` (the planner's input), in their order.
+
+        Raises:
+            ValueError: If ``others`` is not a sequence of :class:`rs_gym.Agent`.
+        """
         keep = set(self.relevant)
-        return [a for a in others if a.id in keep]
+        try:
+            return [a for a in others if a.id in keep]
+        except (AttributeError, TypeError):
+            pass  # say what is wrong (the common case pays nothing for the checks)
+        if isinstance(others, (str, bytes, Agent)) or not isinstance(others, Sequence):
+            raise ValueError(
+                f"select: others must be a sequence of rs_gym.Agent, got {type(others).__name__}"
+                " (pass the list given to the filter)"
+            )
+        for k, agent in enumerate(others):
+            if not isinstance(agent, Agent):
+                raise ValueError(
+                    f"select: others[{k}] must be an rs_gym.Agent, got {type(agent).__name__}"
+                )
+        raise ValueError("select: others must be a sequence of rs_gym.Agent")  # pragma: no cover
 
     def explain(self, agent_id: str) -> str:
         """Return one sentence saying why ``agent_id`` is filtered or kept.
@@ -255,8 +325,17 @@ def risk_shadowing(
         The :class:`ShadowingResult`: filtered and relevant ids with the collision points,
         reachability areas and distances that explain them.
 
+    Fails closed: an agent whose fields lie outside the representable bounds of
+    :mod:`rs_gym._validation` (only possible past :class:`Agent`'s checks, e.g. with
+    ``object.__setattr__``) is kept as relevant and left out of the others' areas; any NaN/inf
+    reachability interval or area distance keeps its agent. Each with a
+    :class:`RuntimeWarning` naming the agents; where the ego is concerned, every agent is kept.
+
     Raises:
-        ValueError: On invalid agents (see :func:`rs_gym.agent.check_agents`) or config.
+        ValueError: On invalid agents (see :func:`rs_gym.agent.check_agents`) or config, or a
+            scene whose arrays would take more than about 1 GB
+            (:func:`rs_gym.config.check_scene_arrays`: counted on its agents, hypothesis rows
+            and candidate pairs, before they are allocated).
 
     Example:
         >>> from rs_gym import Path
@@ -276,6 +355,23 @@ def risk_shadowing(
     _check_single_path(config, "risk_shadowing(config=...)")
     others = check_agents(ego, others)
     agents = (ego, *others)
+    for a in agents:  # Agent checks these when built: only a field set past that fails here
+        if not (
+            0.0 < a.length <= MAX_SIZE
+            and 0.0 < a.width <= MAX_SIZE
+            and 0.0 <= a.speed <= MAX_SPEED
+            and -MAX_ARC_LENGTH <= a.s <= MAX_ARC_LENGTH
+        ):
+            unsure = {b.id: why for b in agents if (why := unrepresentable(b)) is not None}
+            return _fail_closed(ego, others, config, unsure)
+    return _filter(agents, config)
+
+
+def _filter(agents: tuple[Agent, ...], config: ShadowingConfig) -> ShadowingResult:
+    """:func:`risk_shadowing` on checked, representable ``agents`` (the ego first)."""
+    ego = agents[0]
+    ids = [a.id for a in agents]
+    every = dict.fromkeys(ids)  # the keys of the lazy dicts (_Lazy)
     rows = None
     points: Mapping[str, tuple[CollisionPoint, ...]]
     if config.behaviour is None:
@@ -287,9 +383,13 @@ def risk_shadowing(
         else:  # the intervals from the arrays; the points only when asked for
             lo, hi, blocked_by = colliding.first_points(config.horizon, config.rear_end)
             cleared = {}
-            points = _Lazy(lambda: collision_points_by_agent(agents, encounters(), config.rear_end))
+            points = _Lazy(
+                lambda: collision_points_by_agent(agents, encounters(), config.rear_end), every
+            )
     else:
         rows = config.behaviour.rows(agents, fixed=1, d_thr=config.d_thr)
+        steps = round(config.horizon / config.dt) + 1
+        check_scene_arrays("risk_shadowing's behaviour hypotheses", len(rows.ids), 0, steps)
         row_agents = [
             dataclasses.replace(agents[k], id=key)
             for k, key in zip(rows.owner.tolist(), rows.ids, strict=True)
@@ -301,8 +401,8 @@ def risk_shadowing(
         lo, hi, blocked_by, cleared, points = _intervals(agents, found, config, rows)
     far = ~_areas_near(agents, lo, hi, config)
     geometry = _Geometry(agents, lo, hi, config)
-    ids = [a.id for a in agents]
     out = far.tolist()
+    others = dict.fromkeys(ids[1:])
     result = ShadowingResult(
         ego=ego.id,
         filtered=tuple(key for key, gone in zip(ids[1:], out, strict=True) if gone),
@@ -310,13 +410,76 @@ def risk_shadowing(
         reachability=dict(zip(ids, zip(lo.tolist(), hi.tolist(), strict=True), strict=True)),
         collision_points=points,
         blocked_by=dict(zip(ids, blocked_by, strict=True)),
-        distances=_Lazy(geometry.distances),
-        area_parts=_Lazy(geometry.parts_by_id),
+        distances=_Lazy(geometry.distances, others),
+        area_parts=_Lazy(geometry.parts_by_id, every),
         config=config,
         cleared=cleared,
-        reason=_Lazy(lambda: _reasons(agents, encounters(), hi, far, config, rows)),
+        reason=_Lazy(lambda: _reasons(agents, encounters(), hi, far, config, rows), others),
     )
     return result
+
+
+def _fail_closed(
+    ego: Agent, others: tuple[Agent, ...], config: ShadowingConfig, unsure: dict[str, str]
+) -> ShadowingResult:
+    """:func:`risk_shadowing` of a scene with agents outside the representable bounds.
+
+    The filter fails closed: every agent in ``unsure`` (id: why) is kept as relevant, with a
+    :class:`RuntimeWarning` naming it, and left out of the scene the others are filtered in
+    (its collision points cut no area, so every other area can only get longer, and no
+    agent is filtered that would be kept with it). Where the ego is among them, every agent
+    is kept. An unsure agent's area ends at the horizon (``blocked_by`` None, no collision
+    points, no area pieces) and its distance is NaN.
+    """
+    names = "; ".join(f"{key!r}: {why}" for key, why in unsure.items())
+    keep_all = ego.id in unsure
+    warnings.warn(
+        f"risk_shadowing: agents outside the representable bounds of rs_gym._validation"
+        f" ({names}): "
+        + (
+            "the ego is among them, so every agent is kept as relevant"
+            if keep_all
+            else "kept as relevant, the others filtered without them"
+        )
+        + " (the filter fails closed)",
+        RuntimeWarning,
+        stacklevel=3,
+    )
+    agents = (ego, *others)
+    base = None if keep_all else _filter(tuple(a for a in agents if a.id not in unsure), config)
+    done = () if base is None else base.filtered
+
+    def free(agent: Agent) -> tuple[float, float]:
+        return (agent.s, agent.s + agent.speed * config.horizon)
+
+    def merged(field: str, fill: Any, among: Sequence[Agent]) -> Callable[[], dict[str, Any]]:
+        def build() -> dict[str, Any]:
+            if base is None:
+                return {a.id: fill for a in among}
+            known: Mapping[str, Any] = getattr(base, field)
+            return {a.id: known[a.id] if a.id not in unsure else fill for a in among}
+
+        return build
+
+    every, rest = dict.fromkeys(a.id for a in agents), dict.fromkeys(a.id for a in others)
+    return ShadowingResult(
+        ego=ego.id,
+        filtered=done,
+        relevant=tuple(a.id for a in others if a.id not in done),
+        reachability={
+            a.id: free(a) if base is None or a.id in unsure else base.reachability[a.id]
+            for a in agents
+        },
+        collision_points=_Lazy(merged("collision_points", (), agents), every),
+        blocked_by={
+            a.id: None if base is None or a.id in unsure else base.blocked_by[a.id] for a in agents
+        },
+        distances=_Lazy(merged("distances", math.nan, others), rest),
+        area_parts=_Lazy(merged("area_parts", (), agents), every),
+        config=config,
+        cleared={} if base is None else dict(base.cleared),
+        reason=_Lazy(merged("reason", "relevant", others), rest),
+    )
 
 
 class _Geometry:
@@ -454,6 +617,8 @@ def _areas_near(
     n = len(agents)
     if n < 2:
         return np.zeros(0, dtype=bool)
+    if not math.isfinite(sum(hi.tolist()) - sum(lo.tolist())):  # NaN/inf: fail closed
+        return _near_unsure(agents, lo, hi, config)
     d_thr = config.d_thr
     if _kernels.ENABLED:  # the same scans and rounds, compiled
         table, band = band_table(agents, lo, hi)
@@ -469,8 +634,8 @@ def _areas_near(
         x0, y0, x1, y1 = scan.box
         gx, gy = max(0.0, x0 - ex1, ex0 - x1), max(0.0, y0 - ey1, ey0 - y1)
         scale = max(scale, abs(x0), abs(y0), abs(x1), abs(y1))
-        if gx * gx + gy * gy < (d_thr + _SLACK * (1.0 + scale)) ** 2:  # else: boxes apart
-            ask.append(k)
+        if not gx * gx + gy * gy >= (d_thr + _SLACK * (1.0 + scale)) ** 2:  # else: apart
+            ask.append(k)  # (a NaN is never proven apart: it goes on, and fails closed)
     near = np.zeros(n - 1, dtype=bool)
     if not ask:
         return near
@@ -521,7 +686,7 @@ def _rectangles_near(
         meet = gap < -slack
         np.minimum.at(upper, owner[meet], shrink[p[meet]] + shrink[q[meet]])
         near = upper < d_thr - slack
-        undecided = ~near & (lower < d_thr + slack)
+        undecided = ~near & ~(lower >= d_thr + slack)  # NaN: undecided, measured below
         if undecided.any():  # round 3: the exact rectangle distances of the agents still open
             again = undecided[owner]
             dist = rectangle_gaps(*(piece[again] for piece in pieces))
@@ -530,7 +695,7 @@ def _rectangles_near(
             np.minimum.at(lower, owner, dist - grow[again])
             np.minimum.at(upper, owner, dist + shrink[p] + shrink[q])
             near = upper < d_thr - slack
-            undecided &= ~near & (lower < d_thr + slack)
+            undecided &= ~near & ~(lower >= d_thr + slack)
         open_ |= undecided
     return _measure_open(agents, lo, hi, config, near, open_)
 
@@ -543,14 +708,60 @@ def _measure_open(
     near: np.ndarray,
     open_: np.ndarray,
 ) -> np.ndarray:
-    """Return ``near`` with the ``open_`` agents measured on their shapely areas."""
+    """Return ``near`` with the ``open_`` agents measured on their shapely areas.
+
+    A NaN distance keeps its agent (near), with a :class:`RuntimeWarning`: the filter fails
+    closed.
+    """
     if open_.any():
         ask = open_.nonzero()[0]
         scene = [agents[0], *(agents[k + 1] for k in ask.tolist())]
         pick = np.concatenate([[0], ask + 1])
         parts = _area_parts(scene, lo[pick], hi[pick], config.margin)
-        near[ask] = _area_gaps(scene, parts, config) < config.d_thr
+        gaps = _area_gaps(scene, parts, config)
+        near[ask] = ~(gaps >= config.d_thr)
+        if np.isnan(gaps).any():
+            _warn_unsure(
+                [a.id for a, gap in zip(scene[1:], gaps.tolist(), strict=True) if gap != gap],
+                "a NaN distance between its reachability area and the ego's",
+                ego=False,
+            )
     return near
+
+
+def _near_unsure(
+    agents: Sequence[Agent], lo: np.ndarray, hi: np.ndarray, config: ShadowingConfig
+) -> np.ndarray:
+    """:func:`_areas_near` where an interval holds NaN/inf: those agents fail closed.
+
+    Every agent whose interval is not finite is near (kept), with a :class:`RuntimeWarning`
+    naming it; the others are decided as usual. Where it is the ego's, every agent is near.
+    """
+    bad = ~np.isfinite(hi - lo)  # NaN or inf at either end (or an overflowing difference)
+    _warn_unsure(
+        [a.id for a, b in zip(agents, bad.tolist(), strict=True) if b],
+        "a reachability interval that is not finite",
+        ego=bool(bad[0]),
+    )
+    near = np.ones(len(agents) - 1, dtype=bool)
+    if bad[0]:
+        return near
+    good = (~bad[1:]).nonzero()[0] + 1
+    if len(good):
+        pick = np.concatenate([[0], good])
+        near[good - 1] = _areas_near([agents[k] for k in pick.tolist()], lo[pick], hi[pick], config)
+    return near
+
+
+def _warn_unsure(ids: Sequence[str], what: str, *, ego: bool) -> None:
+    """Warn that the agents ``ids`` are kept because of a non-finite ``what`` (fail closed)."""
+    kept = "every agent is kept (the ego is among them)" if ego else "kept as relevant"
+    warnings.warn(
+        f"risk shadowing: {', '.join(map(repr, ids))} with {what}: {kept} (the filter fails"
+        " closed)",
+        RuntimeWarning,
+        stacklevel=4,
+    )
 
 
 @cache
@@ -569,6 +780,7 @@ def _check_single_path(config: ShadowingConfig, where: str) -> None:
         )
 
 
+@cache
 def _default_config() -> ShadowingConfig:
     """Return ``ShadowingConfig()``, built (and validated) once: it is frozen, so it is shared."""
     return ShadowingConfig()
