@@ -19,6 +19,7 @@ Run: ``python scripts/wrapper_audit.py --episodes 100 --out docs/rl/wrapper_audi
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 import warnings
@@ -33,7 +34,7 @@ import shapely
 import rs_gym
 from envs.dense import EGO_ROUTES
 from rs_gym import ShadowingConfig
-from rs_gym.wrappers import RiskShadowingObservation
+from rs_gym.wrappers import RiskShadowingObservation, sound_config
 
 POLICIES = ("random", "wait_then_go", "keep_speed")
 VARIANTS = ("sound", "constant_speed")
@@ -72,10 +73,22 @@ def polygon(vehicle: Any) -> shapely.Polygon:
     return shapely.Polygon(vehicle.polygon()[:4])
 
 
-def run(episodes: int, seed: int) -> dict[str, Any]:
-    """Return the totals per (policy, variant)."""
+def run(
+    episodes: int, seed: int, policies: tuple[str, ...] = POLICIES, **sound: float
+) -> dict[str, Any]:
+    """Return the totals per (policy, variant).
+
+    ``sound`` overrides fields of the sound default's config (``margin``) or of its
+    behaviour model (``pull_away_speed``), for experiments.
+    """
+    config = sound_config()
+    if "margin" in sound:
+        config = dataclasses.replace(config, margin=sound["margin"])
+    if "pull_away_speed" in sound and config.behaviour is not None:
+        behaviour = dataclasses.replace(config.behaviour, pull_away_speed=sound["pull_away_speed"])
+        config = dataclasses.replace(config, behaviour=behaviour)
     totals: dict[str, dict[str, Any]] = {}
-    for policy_name in POLICIES:
+    for policy_name in policies:
         stats: dict[str, dict[str, float]] = {v: defaultdict(float) for v in VARIANTS}
         for k in range(episodes):
             route = list(EGO_ROUTES)[k % len(EGO_ROUTES)]
@@ -86,7 +99,7 @@ def run(episodes: int, seed: int) -> dict[str, Any]:
                     "rs_gym/intersection-dense-v0",
                     config={"ego_route": route, "randomize": True},
                 )
-            env = RiskShadowingObservation(base)
+            env = RiskShadowingObservation(base, config)
             paper_config = ShadowingConfig()
             policy = Policy(policy_name, np.random.default_rng(episode_seed))
             _, info = env.reset(seed=episode_seed)
@@ -188,9 +201,19 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100, help="episodes per policy")
     parser.add_argument("--seed", type=int, default=3000, help="first episode seed")
     parser.add_argument("--out", type=FilePath, default=None, help="JSON file for the totals")
+    parser.add_argument("--policies", nargs="+", default=list(POLICIES), choices=POLICIES)
+    parser.add_argument("--margin", type=float, default=None, help="experiment: sound margin")
+    parser.add_argument(
+        "--pull-away-speed", type=float, default=None, help="experiment: sound pull-away cap"
+    )
     args = parser.parse_args()
     start = time.perf_counter()
-    totals = run(args.episodes, args.seed)
+    overrides = {
+        key: value
+        for key, value in (("margin", args.margin), ("pull_away_speed", args.pull_away_speed))
+        if value is not None
+    }
+    totals = run(args.episodes, args.seed, tuple(args.policies), **overrides)
     print(table(totals))
     print(f"{time.perf_counter() - start:.0f} s")
     if args.out is not None:
