@@ -386,6 +386,8 @@ def test_dqn_hyperparameters() -> None:
         load_hyperparams("dqn", V1, overrides={"exploration_final_eps": 2.0})
     with pytest.raises(ValueError, match="unknown extractor"):
         TrainArgs(extractor="cnn")
+    with pytest.raises(ValueError, match="ego_route with --scenario"):
+        TrainArgs(env_options={"ego_route": "left"})
 
 
 def test_dqn_with_attention_trains_256_steps_and_reloads(
@@ -399,14 +401,14 @@ def test_dqn_with_attention_trains_256_steps_and_reloads(
         *("--algo", "dqn", "--env", "dense-v1", "--extractor", "attention"),
         *("--scenario", "left", "--randomize", "--timesteps", "256", "--seed", "3"),
         *("--runs-dir", str(tmp_path), "--eval-freq", "256", "--eval-episodes", "1"),
-        *("--checkpoint-freq", "0", "--no-progress-bar"),
+        *("--checkpoint-freq", "0", "--no-progress-bar", "--env-options", "flow_rate=light"),
         *("--hp", "policy_kwargs={net_arch: [16], features_extractor_kwargs: {embed_dim: 8}}"),
     ]
     assert module.main(argv) == 0
     run_dir = Path(capsys.readouterr().out.strip().splitlines()[-1])
     assert (run_dir / "model.zip").is_file() and (run_dir / "replay_buffer.pkl").is_file()
     config = observation_config(str(run_dir))
-    assert config == {"observation_flatten": False}
+    assert config == {"observation_flatten": False, "flow_rate": "light"}  # what evaluation uses
     env = make(**config, ego_route="left")
     model = load_policy(str(run_dir), env)
     assert isinstance(model.policy.q_net.features_extractor, EgoAttentionExtractor)

@@ -474,7 +474,7 @@ def test_check_run_names_what_is_missing(tmp_path: Path) -> None:
     (tmp_path / "args.yml").write_bytes(b"algo: [ppo\n")
     with pytest.raises(ValueError, match=r"args.yml: the run's arguments file is not valid YAML"):
         check_run(tmp_path)
-    (tmp_path / "args.yml").write_text("algo: dqn\n")
+    (tmp_path / "args.yml").write_text("algo: a2c\n")  # not an algorithm of train.py
     with pytest.raises(ValueError, match=r"not the arguments of a train\.py run"):
         check_run(tmp_path)
 
@@ -521,12 +521,14 @@ def test_options_are_generated_from_train_args() -> None:
     flags = {flag for action in actions for flag in action.option_strings}
     assert flags - {"-h", "--help"} == {
         "--algo",
+        "--extractor",
         "--env",
         "--scenario",
         "--randomize",
         "--shadowing",
         "--blank",
         "--shadowing-config",
+        "--env-options",
         "--no-ego-hypotheses",
         "--timesteps",
         "--seed",

@@ -244,6 +244,10 @@ class TrainArgs:
             drops) or ``out_of_reach`` (a reach-only filter: shadowed agents stay visible).
         shadowing_config: Overrides of :class:`rs_gym.ShadowingConfig` fields (with
             ``shadowing``); the run folder stores the complete config.
+        env_options: Env config keys of the run's envs, e.g. ``flow_rate=light`` on the dense
+            envs (not the scenario key nor ``randomize``: use ``--scenario``, ``--randomize``);
+            stored with the observation settings in ``args.yml``'s ``env_config``, which the
+            evaluation applies too (the run is evaluated on the env it trained on).
         ego_hypotheses: With ``shadowing`` on a stock env: the ego's own speed and
             lane-change hypotheses (:func:`envs.stock.wrap`'s defaults, for a policy the
             filter cannot predict); off: the ego at constant speed on its path, as runs saved
@@ -272,6 +276,7 @@ class TrainArgs:
     shadowing: bool = False
     blank: str = field(default="filtered", metadata={"choices": BLANK_MODES})
     shadowing_config: dict[str, Any] = field(default_factory=dict)
+    env_options: dict[str, Any] = field(default_factory=dict)
     ego_hypotheses: bool = True
     timesteps: int = 100_000
     seed: int = 0
@@ -311,6 +316,10 @@ class TrainArgs:
                     f"unknown ShadowingConfig field {key!r}; valid: {', '.join(fields)}"
                 )
         ShadowingConfig(**self.shadowing_config)  # raises on bad values
+        for key in ("scenario", "ego_route", "randomize"):
+            if key in self.env_options:
+                flag = "--randomize" if key == "randomize" else "--scenario"
+                raise ValueError(f"--env-options: set {key} with {flag}, not as an env option")
         check_device(self.device)
 
     def as_dict(self) -> dict[str, Any]:

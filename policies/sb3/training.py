@@ -400,7 +400,7 @@ def train(args: TrainArgs, stop: StopRequest | None = None) -> Path:
         args.shadowing_config = vars(ShadowingConfig(**args.shadowing_config))
     check_device(args.device)
     hyperparams = load_hyperparams(args.algo, args.env, args.hyperparams_file, args.hp)
-    env_config = observation_config_of(args.env, args.extractor)
+    env_config = {**observation_config_of(args.env, args.extractor), **args.env_options}
     # in-process envs without Monitor files: nothing is written before the model validates
     check_env = _vec_env(args, env_config, n_envs=args.n_envs, seed=args.seed, subprocesses=False)
     model = _build_model(args, hyperparams, check_env)
