@@ -46,7 +46,9 @@ def step_times(env: gym.Env, steps: int, *, reset: bool = True) -> list[float]:
 
     ``reset=False`` goes on from where the env is (the next round of the same run).
     """
-    action = np.zeros(1, dtype=np.float32)
+    space = env.action_space
+    # a constant action: keep the speed, or on v1's target speeds drive on at 9 m/s
+    action = space.n // 2 + 1 if isinstance(space, gym.spaces.Discrete) else np.zeros(1, np.float32)
     if reset:
         env.reset(seed=0)
     times = []
