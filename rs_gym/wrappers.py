@@ -49,7 +49,7 @@ __all__ = [
 ]
 
 #: Which agents' rows the wrapper blanks (its ``blank`` argument).
-BlankMode = Literal["filtered", "out_of_reach"]
+BlankMode = Literal["filtered", "out_of_reach", "random"]
 BLANK_MODES: tuple[str, ...] = get_args(BlankMode)
 #: ``ego_behaviour`` of the paper's ego: constant speed along its path (a planner that follows
 #: its own plan; not a learned policy, see :class:`RiskShadowingObservation`).
@@ -132,12 +132,20 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
     ``last_blanked`` holds the ids whose rows were blanked at the last ``reset``/``step``,
     i.e. what the policy did not see.
 
+    With ``blank="random"`` (the matched random mask, a control for RL comparisons) the
+    wrapper blanks as many observed rows as ``"filtered"`` would, but chosen uniformly at
+    random among the observed other agents: the same amount of hidden information, without
+    the filter's choice. The draws come from the wrapper's own generator, seeded by
+    ``reset(seed=...)`` (the env's own random stream is not touched, so the traffic is the
+    same as in the other modes).
+
     Args:
         env: The environment to wrap.
         config: Settings of the filter; defaults to :func:`sound_config` (and to
             ``ShadowingConfig()`` with ``ego_behaviour="constant_speed"``).
-        blank: Which rows to blank: ``"filtered"`` (default, every filtered agent) or
-            ``"out_of_reach"`` (only the agents out of reach even alone with the ego).
+        blank: Which rows to blank: ``"filtered"`` (default, every filtered agent),
+            ``"out_of_reach"`` (only the agents out of reach even alone with the ego) or
+            ``"random"`` (as many observed rows as ``"filtered"``, at random).
         ego_behaviour: What the ego may do: ``"auto"`` (default: the bounds of the env's
             action space, read once here from ``env.unwrapped.ego_speed_model``), a
             :class:`rs_gym.behaviour.BehaviourModel`, or ``"constant_speed"`` (the paper's).
@@ -246,6 +254,7 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         self.last_result: ShadowingResult | HypothesesResult | None = None
         self.last_blanked: tuple[str, ...] = ()
         self._row_ids: list[str | None] = []
+        self._mask_rng = np.random.default_rng()
 
     @staticmethod
     def _resolve_ego(env: gym.Env, ego_behaviour: Any, config: ShadowingConfig) -> BehaviourModel:
@@ -290,6 +299,8 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset the environment, filter, and return the blanked observation."""
         obs, info = self.env.reset(seed=seed, options=options)
+        if seed is not None:
+            self._mask_rng = np.random.default_rng(seed)
         return self.observation(self._filter(obs, info)), self._annotate(info)
 
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
@@ -318,16 +329,32 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
                 ego, others, self.config, ego_behaviour=self.ego_behaviour, ego_stops=False
             )
         self.last_result = result
+        if self.blank == "random":
+            self.last_blanked = self._random_rows(set(result.filtered))
+            return obs
         hidden = set(self.hidden(result))
         self.last_blanked = tuple(key for key in self._row_ids if key is not None and key in hidden)
         return obs
+
+    def _random_rows(self, filtered: set[str]) -> tuple[str, ...]:
+        """As many observed other rows as the filter blanks, drawn at random (row order)."""
+        observed = [key for key in self._row_ids[1:] if key is not None]
+        count = sum(key in filtered for key in observed)
+        if not count:
+            return ()
+        picked = set(self._mask_rng.choice(len(observed), size=count, replace=False).tolist())
+        return tuple(key for k, key in enumerate(observed) if k in picked)
 
     def hidden(self, result: ShadowingResult | HypothesesResult) -> tuple[str, ...]:
         """Return the ids of ``result``'s agents this wrapper hides, in ``result.filtered`` order.
 
         Every filtered agent, or with ``blank="out_of_reach"`` only those out of reach; observed
-        or not (:attr:`last_blanked` keeps the observed ones).
+        or not (:attr:`last_blanked` keeps the observed ones). With ``blank="random"`` the
+        rows are a random draw, not a function of ``result``: the latest draw
+        (:attr:`last_blanked`).
         """
+        if self.blank == "random":
+            return self.last_blanked
         if self.blank == "filtered" or not result.filtered:
             return result.filtered
         out_of_reach = set(result.out_of_reach)  # the reasons are computed lazily: only here

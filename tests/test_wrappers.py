@@ -207,3 +207,30 @@ def test_blank_mode_is_checked_and_recorded() -> None:
     assert set(env.last_blanked) <= set(info["filtered"])
     assert env.spec is not None  # RecordConstructorArgs: the mode is in the env's spec
     assert env.spec.additional_wrappers[-1].kwargs["blank"] == "out_of_reach"
+
+
+def test_the_random_mask_blanks_as_many_rows_as_the_filter() -> None:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date.*")
+        make_dense = lambda: gym.make("rs_gym/intersection-dense-v0", config={"ego_route": "left"})  # noqa: E731
+    filtered = RiskShadowingObservation(make_dense())
+    random_mask = RiskShadowingObservation(make_dense(), blank="random")
+    again = RiskShadowingObservation(make_dense(), blank="random")
+    _, info_f = filtered.reset(seed=4)
+    obs_r, info_r = random_mask.reset(seed=4)
+    again.reset(seed=4)
+    differs = False
+    for _ in range(30):
+        assert info_r["filtered"] == info_f["filtered"]  # the filter's verdict, the same traffic
+        assert len(random_mask.last_blanked) == len(filtered.last_blanked)
+        assert random_mask.last_blanked == again.last_blanked  # seeded by reset
+        assert "ego" not in random_mask.last_blanked
+        differs |= random_mask.last_blanked != filtered.last_blanked
+        for row, key in enumerate(info_r["agent_ids"]):
+            blank = key is None or key in random_mask.last_blanked  # None: an empty row
+            assert blank == (not obs_r[row].any())
+        action = np.zeros(1, dtype=np.float32)
+        _, *_, info_f = filtered.step(action)
+        obs_r, *_, info_r = random_mask.step(action)
+        again.step(action)
+    assert differs
