@@ -420,6 +420,9 @@ class DenseIntersectionEnv(RouteEnv):
     - ``warmup_pool_seed`` = 0: seeds the pool's states; another seed gives disjoint
       starting states (e.g. for held-out evaluation episodes).
 
+    The action, observation and pool keys take effect at the next ``reset()`` (they define
+    the spaces and the start), the reward weights at once, as in v0.
+
     ``info`` at every step: the keys of :class:`envs.intersection.IntersectionEnv` plus
     ``agents_present`` (other agents on the map) and ``background_collisions`` (pairs of
     background vehicles that collided since reset, warm-up included: always 0).
