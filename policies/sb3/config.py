@@ -241,7 +241,8 @@ class TrainArgs:
         randomize: Perturb the scenario's starts and speeds every episode.
         shadowing: Wrap the env with :class:`rs_gym.wrappers.RiskShadowingObservation`.
         blank: With ``shadowing``, the rows it blanks: ``filtered`` (every agent the filter
-            drops) or ``out_of_reach`` (a reach-only filter: shadowed agents stay visible).
+            drops), ``out_of_reach`` (a reach-only filter: shadowed agents stay visible) or
+            ``random`` (the matched random mask: as many rows, drawn at random).
         shadowing_config: Overrides of :class:`rs_gym.ShadowingConfig` fields (with
             ``shadowing``); the run folder stores the complete config.
         env_options: Env config keys of the run's envs, e.g. ``flow_rate=light`` on the dense

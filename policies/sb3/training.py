@@ -122,16 +122,18 @@ def _vec_env(
 
 
 def run_kind(args: TrainArgs | Mapping[str, Any]) -> str:
-    """Return what a run's policy observes: ``plain``, ``shadowing`` or ``reach``.
+    """Return what a run's policy observes: ``plain``, ``shadowing``, ``reach`` or ``mask``.
 
     ``reach`` is a run with ``--shadowing --blank out_of_reach`` (only the out-of-reach
-    agents blanked). Takes the arguments or a run's ``args.yml`` content (:func:`read_args`;
-    a run from before the ``blank`` option blanked every filtered agent).
+    agents blanked), ``mask`` one with ``--blank random`` (the matched random mask). Takes
+    the arguments or a run's ``args.yml`` content (:func:`read_args`; a run from before the
+    ``blank`` option blanked every filtered agent).
     """
     values = args.as_dict() if isinstance(args, TrainArgs) else args
     if not values.get("shadowing"):
         return "plain"
-    return "reach" if values.get("blank", "filtered") == "out_of_reach" else "shadowing"
+    blank = values.get("blank", "filtered")
+    return {"out_of_reach": "reach", "random": "mask"}.get(blank, "shadowing")
 
 
 def run_name(args: TrainArgs, now: datetime | None = None) -> str:
