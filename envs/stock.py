@@ -1065,11 +1065,6 @@ class StockShadowingObservation(RiskShadowingObservation):
             row_ids=self.scene.row_ids,
         )
 
-    def _check_config(self, config: ShadowingConfig) -> None:
-        """With ``lane_changes`` the filter is the hypotheses filter, which takes any config."""
-        if not self.lane_changes:
-            super()._check_config(config)
-
     @property
     def filtered_ids(self) -> tuple[str, ...]:
         """The ids filtered at the latest reset or step (input order; empty before any)."""

@@ -38,7 +38,7 @@ from rs_gym.behaviour import BehaviourModel
 from rs_gym.config import ShadowingConfig
 from rs_gym.multipath import HypothesesResult, risk_shadowing_hypotheses
 from rs_gym.pipeline import PipelineConfig
-from rs_gym.shadowing import ShadowingResult, _check_single_path, risk_shadowing
+from rs_gym.shadowing import ShadowingResult, risk_shadowing
 
 __all__ = [
     "BLANK_MODES",
@@ -118,7 +118,9 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
     **The paper's ego (``ego_behaviour="constant_speed"``,** :data:`CONSTANT_SPEED_EGO`): the
     ego at its current speed and its area cut at its first collision point, every other
     agent at constant speed (``ShadowingConfig()`` unless ``config`` says otherwise),
-    :func:`rs_gym.risk_shadowing`. That is the paper's filter, meant for a planner that
+    :func:`rs_gym.risk_shadowing` (with a config that combines a behaviour model with
+    expiring shadows, which that function does not lift, the hypotheses filter with the ego
+    at constant speed). That is the paper's filter, meant for a planner that
     follows its own plan (the hand-written agent re-runs it at its plan's top speed). It is
     NOT sound for a learned policy: measured on the dense intersection, a policy that stands
     at its stop line saw 99 % of the crossing and oncoming vehicles near the junction
@@ -249,7 +251,6 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         self.ego_behaviour: BehaviourModel | None = (
             None if constant else self._resolve_ego(env, ego_behaviour, config)
         )
-        self._check_config(self.config)
         self.blank: BlankMode = blank
         self.last_result: ShadowingResult | HypothesesResult | None = None
         self.last_blanked: tuple[str, ...] = ()
@@ -284,16 +285,6 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
             )
         return result
 
-    def _check_config(self, config: ShadowingConfig) -> None:
-        """Refuse, at construction, a config that this wrapper's filter cannot run.
-
-        :func:`rs_gym.risk_shadowing` (the constant-speed ego) does not combine ``behaviour``
-        with ``expiring_shadows``; the hypotheses filter (every other ego) takes any config.
-        A subclass with another filter overrides this.
-        """
-        if self.ego_behaviour is None:
-            _check_single_path(config, "RiskShadowingObservation(config=...)")
-
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -322,11 +313,16 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
             self._row_ids = list(ids)
         ego, others = self._agents() if self._agents_fn is None else self._agents_fn()
         result: ShadowingResult | HypothesesResult
-        if self.ego_behaviour is None:
-            result = risk_shadowing(ego, others, self.config)
-        else:
+        config = self.config
+        if self.ego_behaviour is None and not (config.behaviour and config.expiring_shadows):
+            result = risk_shadowing(ego, others, config)
+        else:  # the ego's hypotheses, or lifted stops under a behaviour model
             result = risk_shadowing_hypotheses(
-                ego, others, self.config, ego_behaviour=self.ego_behaviour, ego_stops=False
+                ego,
+                others,
+                config,
+                ego_behaviour=self.ego_behaviour,
+                ego_stops=self.ego_behaviour is None,
             )
         self.last_result = result
         if self.blank == "random":

@@ -546,8 +546,10 @@ def test_expiring_shadows_need_the_hypotheses_filter() -> None:
     obs, info = env.reset(seed=0)
     check_step(env, obs, info)
     assert env.last_hypotheses is not None and env.last_hypotheses.config.expiring_shadows
-    with pytest.raises(ValueError, match="expiring_shadows cannot be combined"):
-        wrap("intersection-v0", STOCK_CONFIG, lane_changes=False, ego_behaviour=None)
+    # one path per vehicle with expiring shadows: the base wrapper runs the hypotheses filter
+    single = wrap("intersection-v0", STOCK_CONFIG, lane_changes=False, ego_behaviour=None)
+    single.reset(seed=0)
+    assert single.last_result is not None and single.last_result.config.expiring_shadows
 
 
 def test_ego_speed_hypotheses_keep_what_a_pulling_away_ego_meets() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import importlib.util
 import os
 import subprocess
@@ -14,6 +15,7 @@ import pytest
 import yaml
 from stable_baselines3.common.env_util import is_wrapped, unwrap_wrapper
 
+import rs_gym
 from policies.evaluation.rollout import EpisodeSpec, make_env, make_policy, run_episode
 from policies.sb3 import (
     ScenarioMixture,
@@ -34,7 +36,7 @@ from policies.sb3.config import (
 )
 from policies.sb3.stopping import StopRequest, TrainingInterrupted
 from policies.sb3.training import latest_model, run_kind, saved_timesteps
-from rs_gym.wrappers import RiskShadowingObservation
+from rs_gym.wrappers import RiskShadowingObservation, sound_config
 
 ROOT = Path(__file__).resolve().parents[1]
 INTERSECTION = "rs_gym/intersection-v0"
@@ -338,11 +340,6 @@ MORE_BAD_INPUTS: dict[str, BadInput] = {
         {},
         "margin",
     ),
-    "ego_hypotheses_on_an_rs_gym_env": (
-        ["--shadowing", "--no-ego-hypotheses"],
-        {},
-        "--no-ego-hypotheses: only a stock highway-env env's filter",
-    ),
 }
 
 
@@ -571,6 +568,30 @@ def test_runs_from_before_the_blank_option_load_as_filtered(
     assert resume(run_dir, timesteps=128, progress_bar=False) == run_dir
     assert read_args(run_dir)["blank"] == "filtered"
     assert saved_timesteps(run_dir / "model.zip") == 128
+
+
+@pytest.mark.parametrize("ego_flags", [(), ("--no-ego-hypotheses",)], ids=["sound", "paper"])
+def test_a_shadowing_run_rebuilds_its_wrappers_ego(
+    tmp_path: Path, capsys: pytest.CaptureFixture, ego_flags: tuple[str, ...]
+) -> None:
+    # new runs store the complete filter config (its behaviour model as plain values) and
+    # train and evaluate with the sound ego unless --no-ego-hypotheses; a run saved before the
+    # sound default (behaviour: null) is rebuilt with the constant-speed ego it trained with
+    run_dir = train_main(
+        tmp_path, capsys, "--timesteps", "64", "--hp", *TINY, "--shadowing", *ego_flags
+    )
+    args = read_args(run_dir)
+    assert isinstance(args["shadowing_config"]["behaviour"], dict)
+    assert args["shadowing_config"]["expiring_shadows"] is True  # sound_config()
+    spec = EpisodeSpec("intersection", "truck_obstruction", f"sb3:{run_dir}", 0)
+    env = make_env(spec)
+    assert isinstance(env, RiskShadowingObservation)
+    assert (env.ego_behaviour is None) == bool(ego_flags)
+    assert env.config == sound_config()
+    old = dict(args, shadowing_config=dataclasses.asdict(rs_gym.ShadowingConfig()))
+    (run_dir / "args.yml").write_text(yaml.safe_dump(old))
+    env = make_env(spec)
+    assert env.ego_behaviour is None and env.config == rs_gym.ShadowingConfig()
 
 
 # -- stock highway-env envs (--env intersection-v0) -----------------------------------------

@@ -108,7 +108,9 @@ def test_rejects_an_env_without_agents() -> None:
         RiskShadowingObservation(gym.make("CartPole-v1"))
 
 
-def test_refuses_behaviour_with_expiring_shadows_at_construction() -> None:
+def test_behaviour_with_expiring_shadows_runs_the_hypotheses_filter() -> None:
+    # rs_gym.risk_shadowing refuses the pair; the wrapper then filters with the hypotheses
+    # filter (the ego at constant speed, its area cut as the paper's), for both egos
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*out of date.*")
         env = gym.make("rs_gym/intersection-v0", config={"scenario": "truck_obstruction"})
@@ -116,8 +118,11 @@ def test_refuses_behaviour_with_expiring_shadows_at_construction() -> None:
         behaviour=rs_gym.behaviour.BehaviourModel(brake=4.0), expiring_shadows=True
     )
     with pytest.raises(ValueError, match=r"cannot be combined with rs_gym\.risk_shadowing"):
-        RiskShadowingObservation(env, config, ego_behaviour="constant_speed")
-    # the sound default filters with the hypotheses filter, which takes the pair
+        rs_gym.risk_shadowing(*env.unwrapped.agents(), config)
+    paper = RiskShadowingObservation(env, config, ego_behaviour="constant_speed")
+    _, info = paper.reset(seed=0)
+    expected = risk_shadowing_hypotheses(*env.unwrapped.agents(), config)
+    assert info["filtered"] == [k for k in info["agent_ids"] if k in expected.filtered]
     assert RiskShadowingObservation(env, config).config.expiring_shadows
 
 

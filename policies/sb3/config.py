@@ -33,9 +33,10 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 import rs_gym  # noqa: F401  (registers the environments)
 from policies.sb3.attention import EgoAttentionExtractor
+from rs_gym.behaviour import BehaviourModel
 from rs_gym.config import ShadowingConfig
 from rs_gym.registration import ENV_IDS, SHORT_NAMES, scenario_key
-from rs_gym.wrappers import BLANK_MODES
+from rs_gym.wrappers import BLANK_MODES, sound_config
 
 if TYPE_CHECKING:
     if sys.version_info >= (3, 11):
@@ -56,6 +57,7 @@ __all__ = [
     "check_stock_options",
     "default_hyperparams_file",
     "env_class",
+    "filter_config",
     "hyperparams_keys",
     "is_stock_env",
     "load_hyperparams",
@@ -249,10 +251,13 @@ class TrainArgs:
             envs (not the scenario key nor ``randomize``: use ``--scenario``, ``--randomize``);
             stored with the observation settings in ``args.yml``'s ``env_config``, which the
             evaluation applies too (the run is evaluated on the env it trained on).
-        ego_hypotheses: With ``shadowing`` on a stock env: the ego's own speed and
-            lane-change hypotheses (:func:`envs.stock.wrap`'s defaults, for a policy the
-            filter cannot predict); off: the ego at constant speed on its path, as runs saved
-            before this option (their ``args.yml`` has no such key).
+        ego_hypotheses: With ``shadowing``: the ego's own hypotheses, for a policy the
+            filter cannot predict: on an rs-gym env the wrapper's sound default
+            (``ego_behaviour="auto"``: the bounds of the env's action space), on a stock env
+            :func:`envs.stock.wrap`'s speed and lane-change hypotheses; off: the ego at
+            constant speed on its path (the paper's ego), as runs saved before this option
+            (stock runs whose ``args.yml`` has no such key; rs-gym runs whose stored filter
+            config has no behaviour model, :func:`filter_config`).
         timesteps: Total environment steps of the run (on resume: the new total).
         seed: Seed of the model, the training envs (``seed + rank``) and nothing else.
         n_envs: Parallel training envs (``SubprocVecEnv`` when > 1).
@@ -316,7 +321,7 @@ class TrainArgs:
                 raise ValueError(
                     f"unknown ShadowingConfig field {key!r}; valid: {', '.join(fields)}"
                 )
-        ShadowingConfig(**self.shadowing_config)  # raises on bad values
+        filter_config(self.shadowing_config)  # raises on bad values
         for key in ("scenario", "ego_route", "randomize"):
             if key in self.env_options:
                 flag = "--randomize" if key == "randomize" else "--scenario"
@@ -332,6 +337,30 @@ class TrainArgs:
         """Rebuild the arguments from :meth:`as_dict` (other keys are ignored)."""
         names = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: v for k, v in values.items() if k in names})
+
+
+def filter_config(fields: Mapping[str, Any] | None = None) -> ShadowingConfig:
+    """Return the wrapper's filter settings of an rs-gym run from its plain fields.
+
+    ``fields`` override :func:`rs_gym.wrappers.sound_config` (the wrapper's sound default);
+    a ``behaviour`` given as a mapping (how ``args.yml`` stores the resolved config, with
+    ``dataclasses.asdict``) is rebuilt as a :class:`rs_gym.behaviour.BehaviourModel`.
+
+    Raises:
+        ValueError: On an unknown field or a bad value (naming it).
+    """
+    values = dict(fields or {})
+    known = {f.name for f in dataclasses.fields(ShadowingConfig)}
+    if unknown := sorted(set(values) - known):
+        raise ValueError(
+            f"unknown ShadowingConfig field {unknown[0]!r}; valid: {', '.join(sorted(known))}"
+        )
+    if isinstance(values.get("behaviour"), Mapping):
+        try:
+            values["behaviour"] = BehaviourModel(**values["behaviour"])
+        except TypeError as exc:
+            raise ValueError(f"shadowing_config.behaviour: {exc}") from None
+    return dataclasses.replace(sound_config(), **values)
 
 
 def is_stock_env(env_id: str) -> bool:
@@ -409,15 +438,9 @@ def check_stock_options(args: TrainArgs) -> None:
 
     Raises:
         ValueError: On ``--scenario``, ``--randomize`` or ``--blank out_of_reach`` with a
-            stock env, bad ``--shadowing-config`` fields (:func:`stock_shadowing_config`), or
-            ``--no-ego-hypotheses`` with an rs-gym env (it has no such option).
+            stock env, or bad ``--shadowing-config`` fields (:func:`stock_shadowing_config`).
     """
     if not is_stock_env(args.env):
-        if not args.ego_hypotheses:
-            raise ValueError(
-                f"--no-ego-hypotheses: only a stock highway-env env's filter has the ego's"
-                f" hypotheses; {args.env} filters with rs_gym.risk_shadowing (leave it out)"
-            )
         return
     if args.scenarios:
         raise ValueError(

@@ -8,12 +8,11 @@ marks the episode's success for SB3 (:class:`SuccessInfo`).
 
 from __future__ import annotations
 
-import dataclasses
 import signal
 from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -23,13 +22,14 @@ from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv
 import rs_gym  # noqa: F401  (registers the environments)
 from envs.stock import applied_acceleration, wrap
 from policies.sb3.config import (
+    filter_config,
     is_stock_env,
     scenario_key,
     stock_ego_options,
     stock_shadowing_config,
 )
 from rs_gym.registration import make
-from rs_gym.wrappers import BlankMode, RiskShadowingObservation, sound_config
+from rs_gym.wrappers import BlankMode, RiskShadowingObservation
 
 __all__ = [
     "ATTENTION_OBSERVATION_CONFIG",
@@ -289,9 +289,11 @@ def make_run_env(
     if len(scenarios) > 1:
         env = ScenarioMixture(env, scenarios, seed=seed)
     if shadowing:
-        # the wrapper's sound default (any policy), with the run's overrides on top
-        filter_config = dataclasses.replace(sound_config(), **(shadowing_config or {}))
-        env = RiskShadowingObservation(env, filter_config, blank=blank)
+        # the wrapper's sound default (any policy), with the run's fields on top
+        ego: Literal["auto", "constant_speed"] = "auto" if ego_hypotheses else "constant_speed"
+        env = RiskShadowingObservation(
+            env, filter_config(shadowing_config), blank=blank, ego_behaviour=ego
+        )
     return env
 
 

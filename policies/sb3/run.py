@@ -12,12 +12,18 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, Literal, cast
 
 import gymnasium as gym
 
 from envs.stock import wrap
-from policies.sb3.config import ALGOS, is_stock_env, stock_ego_options, stock_shadowing_config
+from policies.sb3.config import (
+    ALGOS,
+    filter_config,
+    is_stock_env,
+    stock_ego_options,
+    stock_shadowing_config,
+)
 from policies.sb3.env import OBSERVATION_CONFIG
 from policies.sb3.training import latest_model, read_args, saved_timesteps
 from rs_gym.config import ShadowingConfig
@@ -43,7 +49,9 @@ def wrap_for_run(env: gym.Env, run_dir: str) -> gym.Env:
 
     A run trained with ``--shadowing`` gets :class:`rs_gym.wrappers.RiskShadowingObservation`
     with the run's saved :class:`rs_gym.ShadowingConfig` and ``blank`` mode (``filtered``
-    where ``args.yml`` has none: runs from before the option); the scenario mixture is not
+    where ``args.yml`` has none: runs from before the option) and its ego: the sound default
+    (``ego_hypotheses``), or the constant-speed ego it trained with where the saved config
+    has no behaviour model (runs saved before the sound default); the scenario mixture is not
     applied (the evaluation chooses the scenario). A stock highway-env run
     (:func:`policies.sb3.config.is_stock_env`) gets :func:`envs.stock.wrap` with the run's
     filter fields (:func:`policies.sb3.config.stock_shadowing_config`) and ego hypotheses
@@ -65,8 +73,16 @@ def wrap_for_run(env: gym.Env, run_dir: str) -> gym.Env:
                 f"{run_dir}: unknown blank mode {blank!r} in args.yml;"
                 f" valid: {', '.join(BLANK_MODES)}"
             )
-        config = ShadowingConfig(**args.get("shadowing_config", {}))
-        env = RiskShadowingObservation(env, config, blank=cast("BlankMode", blank))
+        fields = dict(args.get("shadowing_config", {}))
+        if fields.get("behaviour") is None:  # saved before the sound default: the paper's ego
+            config = ShadowingConfig(**fields)
+            ego: Literal["auto", "constant_speed"] = "constant_speed"
+        else:
+            config = filter_config(fields)
+            ego = "auto" if args.get("ego_hypotheses", True) else "constant_speed"
+        env = RiskShadowingObservation(
+            env, config, blank=cast("BlankMode", blank), ego_behaviour=ego
+        )
     return env
 
 

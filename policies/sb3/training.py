@@ -36,6 +36,7 @@ the model) and raises :class:`~policies.sb3.stopping.TrainingInterrupted`.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.metadata
 import importlib.util
 import json
@@ -70,6 +71,7 @@ from policies.sb3.config import (
     algorithm_kwargs,
     check_device,
     check_stock_options,
+    filter_config,
     is_stock_env,
     load_hyperparams,
     read_yaml,
@@ -79,7 +81,6 @@ from policies.sb3.config import (
 )
 from policies.sb3.env import OBSERVATION_CONFIG, make_run_vec_env, observation_config_of
 from policies.sb3.stopping import StopRequest, TrainingInterrupted
-from rs_gym.config import ShadowingConfig
 from rs_gym.wrappers import BlankMode
 
 __all__ = [
@@ -398,8 +399,8 @@ def train(args: TrainArgs, stop: StopRequest | None = None) -> Path:
     if is_stock_env(args.env):  # envs.stock.STOCK_CONFIG: its behaviour model is no plain value
         config = vars(stock_shadowing_config(args.shadowing_config))
         args.shadowing_config = {k: v for k, v in config.items() if k != "behaviour"}
-    else:
-        args.shadowing_config = vars(ShadowingConfig(**args.shadowing_config))
+    else:  # the complete config, its behaviour model as plain values
+        args.shadowing_config = dataclasses.asdict(filter_config(args.shadowing_config))
     check_device(args.device)
     hyperparams = load_hyperparams(args.algo, args.env, args.hyperparams_file, args.hp)
     env_config = {**observation_config_of(args.env, args.extractor), **args.env_options}
