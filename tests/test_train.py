@@ -750,3 +750,17 @@ def test_every_stock_id_builds_with_the_filter(env_id: str) -> None:
     assert obs in env.observation_space and info["agent_ids"][0] == "ego"
     _, _, _, _, info = env.step(env.action_space.sample())
     assert {"time", "acceleration", "jerk", "goal_reached", "is_success", "filtered"} <= set(info)
+
+
+def test_resume_picks_the_model_with_most_steps_not_the_newest_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    # a copied or checked-out run folder has arbitrary mtimes (issue 32, D4)
+    run_dir = train_main(
+        tmp_path, capsys, "--timesteps", "128", "--checkpoint-freq", "64", "--hp", *TINY
+    )
+    final = run_dir / "model.zip"
+    checkpoint = max((run_dir / "checkpoints").glob("model_*_steps.zip"), key=saved_timesteps)
+    os.utime(final, (1, 1))  # the final model looks oldest
+    assert saved_timesteps(checkpoint) <= saved_timesteps(final)
+    assert latest_model(run_dir)[0] == final

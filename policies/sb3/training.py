@@ -199,8 +199,9 @@ def _checkpoint_steps(path: Path) -> int:
 def latest_model(run_dir: str | Path) -> tuple[Path, Path | None]:
     """Return the newest model of a run and its replay buffer (SAC/TD3; None if not saved).
 
-    The newest of ``model.zip`` and the last checkpoint: a run stopped before its end has
-    a checkpoint newer than ``model.zip``. A checkpoint's replay buffer is
+    The one with the most steps of ``model.zip`` and the last checkpoint (by the step count
+    saved in the file, not its mtime, which a copy or a checkout resets): a run stopped
+    before its end has a checkpoint beyond ``model.zip``. A checkpoint's replay buffer is
     ``checkpoints/model_replay_buffer_<steps>_steps.pkl``, that of ``model.zip``
     ``replay_buffer.pkl``.
 
@@ -216,7 +217,9 @@ def latest_model(run_dir: str | Path) -> tuple[Path, Path | None]:
             f"{run_dir}: no model.zip and no checkpoint: the run saved nothing to resume;"
             " train it again"
         )
-    model = max(candidates, key=lambda p: p.stat().st_mtime)
+    # by the steps saved in the file, not by mtime: a copy or a git checkout resets mtimes
+    # (issue 32, D4); on a tie the final model wins
+    model = max(candidates, key=lambda p: (saved_timesteps(p), p == final))
     if model == final:
         replay = run_dir / "replay_buffer.pkl"
     else:
