@@ -787,6 +787,24 @@ class RouteEnv(AbstractEnv):
         state["_record_video_wrapper"] = None
         return state
 
+    def change_vehicles(self, vehicle_class_path: str) -> RouteEnv:
+        """Not supported: the other agents are scripted along their routes.
+
+        highway-env's ``change_vehicles`` replaces every other vehicle by
+        ``vehicle_class.create_from(v)`` (e.g. an ``IDMVehicle``), which drops the route
+        (``track``), the scripted behaviour of :class:`envs.traffic.TrafficRoad` and the agent
+        ids the filter and the observation rows rely on.
+
+        Raises:
+            NotImplementedError: Always, naming what to do instead.
+        """
+        raise NotImplementedError(
+            f"{type(self).__name__}.change_vehicles({vehicle_class_path!r}) is not supported:"
+            " the other agents are scripted vehicles on their routes (envs.vehicles.ScriptedCar,"
+            " driven by envs.traffic.TrafficRoad); change their behaviour through the scenario"
+            " (config['scenario'] / ScenarioSpec) or the traffic config instead"
+        )
+
     def simplify(self) -> RouteEnv:
         """Return a copy of the environment (highway-env's ``simplify``, keeping every agent).
 

@@ -336,3 +336,12 @@ def test_shadowing_wrapper_on_a_stock_env_names_the_rs_gym_ids() -> None:
 
     with pytest.raises(ValueError, match=r"highway_env\.envs.*'rs_gym/intersection-v0'"):
         RiskShadowingObservation(make("intersection-v0"))
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_change_vehicles_is_refused_clearly(env_id: str) -> None:
+    """Documented difference: the scripted agents cannot be swapped for highway-env's."""
+    env = make(env_id).unwrapped
+    env.reset(seed=0)
+    with pytest.raises(NotImplementedError, match="scripted vehicles on their routes"):
+        env.change_vehicles("highway_env.vehicle.behavior.IDMVehicle")
