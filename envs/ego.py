@@ -93,7 +93,7 @@ def ego_speed_model(
     Raises:
         ValueError: If the action type is unknown and no ``fallback`` is given.
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import rs_gym
         >>> model = ego_speed_model(gym.make("rs_gym/intersection-v0"))
@@ -161,7 +161,7 @@ def speed_model(
     ``top`` None: no top speed; the speed-up may gain ``up * horizon`` (all it can within the
     horizon).
 
-    Example:
+    Examples:
         >>> model = speed_model(3.0, 6.0, None, horizon=8.0)
         >>> model.speed_gain, model.top_speed
         (24.0, None)

@@ -232,7 +232,7 @@ def scenario_from_mapping(data: Mapping[str, Any]) -> ScenarioSpec:
     Raises:
         ValueError: If a field is unknown or missing, or a value is invalid.
 
-    Example:
+    Examples:
         >>> spec = scenario_from_mapping({
         ...     "name": "solo", "goal": 300.0,
         ...     "ego": {"id": "ego", "route": ["a", "b"], "start": 50.0, "speed": 10.0},

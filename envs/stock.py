@@ -315,7 +315,7 @@ def applied_acceleration(vehicle: Any) -> float:
     there); 0 when the vehicle has no ``action`` mapping, the key is missing, or the value is
     not a finite number.
 
-    Example:
+    Examples:
         >>> from highway_env.vehicle.kinematics import Vehicle
         >>> vehicle = Vehicle(None, [0.0, 0.0], speed=5.0)
         >>> applied_acceleration(vehicle)
@@ -426,7 +426,7 @@ def steering_arc(
     with highway-env's own integration at 15 Hz). The arcs are the kinematic model's; the
     dynamic model's would need its lateral state integrated per arc.
 
-    Example:
+    Examples:
         >>> arc = steering_arc([0.0, 0.0], 0.0, 0.0, 50.0, vehicle_length=5.0)
         >>> arc.position(50.0).round(6).tolist()
         [50.0, 0.0]
@@ -462,7 +462,7 @@ class StockScene:
         env: A highway-env environment (wrapped or not) with a ``road`` and a controlled
             vehicle.
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import highway_env  # noqa: F401
         >>> from envs.stock import StockScene
@@ -888,7 +888,7 @@ def wrap(
             :func:`check_observation`), ``make_kwargs`` or a dict ``config`` come with an
             instance, ``env`` is neither an id nor an env, or ``config`` is of another type.
 
-    Example:
+    Examples:
         >>> import highway_env  # noqa: F401
         >>> from envs.stock import wrap
         >>> env = wrap("roundabout-v0")

@@ -30,7 +30,7 @@ class Track:
             ``(lane_index, lane, start)`` with ``start`` the arc length along ``path`` where the
             lane begins (the first at 0). Empty: :meth:`lane_at` returns ``(None, None)``.
 
-    Example:
+    Examples:
         >>> track = Track(Path([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]))
         >>> track.pose(15.0)
         (10.0, 5.0, 1.5707963267948966)

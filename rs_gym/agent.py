@@ -56,7 +56,7 @@ class Agent:
             ``length``/``width`` is not positive or above ``MAX_SIZE``, ``|s|`` is above
             ``MAX_ARC_LENGTH``, ``id`` is empty or ``path`` is not a :class:`Path`.
 
-    Example:
+    Examples:
         >>> road = Path([[0.0, 0.0], [100.0, 0.0]])
         >>> truck = Agent("truck", road, s=20.0, speed=5.0, length=12.0, width=2.5, kind="truck")
         >>> truck.position.tolist()

@@ -47,7 +47,7 @@ the planner waits for it). A car standing at the same line (acceleration 0) keep
 constant-speed hypothesis: it stays out of reach, and the ego is not made to wait for every
 car that might start.
 
-Example:
+Examples:
     >>> from rs_gym.examples import straight_path
     >>> from rs_gym.agent import Agent
     >>> model = BehaviourModel(pull_away=2.0, pull_away_speed=3.0, brake=4.0)

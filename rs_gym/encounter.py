@@ -211,7 +211,7 @@ def closest_encounter(a: Agent, b: Agent, config: ShadowingConfig | None = None)
         ValueError: If an argument is not an :class:`Agent` or both have the same id, or
             ``config`` is not a :class:`rs_gym.ShadowingConfig`.
 
-    Example:
+    Examples:
         >>> from rs_gym import Path
         >>> ew = Agent("ew", Path([[-50.0, 0.0], [50.0, 0.0]]), s=30.0, speed=10.0)
         >>> ns = Agent("ns", Path([[0.0, -50.0], [0.0, 50.0]]), s=30.0, speed=10.0)

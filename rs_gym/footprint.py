@@ -180,7 +180,7 @@ def rectangle_distances(
     Returns:
         ``(m,)`` distances [m].
 
-    Example:
+    Examples:
         >>> east, north = np.array([[1.0, 0.0]]), np.array([[0.0, 1.0]])
         >>> half = np.array([[2.0, 1.0]])
         >>> rectangle_distances(np.zeros((1, 2)), east, half, np.array([[6.0, 0.0]]), north, half)

@@ -140,7 +140,7 @@ def risk_shadowing_multipath(
         ValueError: On invalid agents, hypotheses of one agent with different ids, or more
             joint hypotheses than ``max_combinations``.
 
-    Example:
+    Examples:
         >>> from rs_gym.examples import straight_path, truck_example
         >>> ego, (car, truck) = truck_example()
         >>> swerve = Agent("car", straight_path((-60.0, 0.0), (0.0, -16.0)), s=0.0, speed=16.0)
@@ -520,7 +520,7 @@ def risk_shadowing_hypotheses(
         ValueError: On invalid agents, hypotheses of one agent with different ids, or a
             config that is not a :class:`ShadowingConfig`.
 
-    Example:
+    Examples:
         >>> from rs_gym.examples import straight_path, truck_example
         >>> ego, (car, truck) = truck_example()
         >>> swerve = Agent("car", straight_path((-60.0, 0.0), (0.0, -16.0)), s=0.0, speed=16.0)

@@ -41,7 +41,7 @@ class Path:
         ValueError: If ``points`` is not ``(N, 2)``, holds NaN/inf, has fewer than two
             distinct points, or exceeds the coordinate or length bound.
 
-    Example:
+    Examples:
         >>> p = Path([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]])
         >>> p.length
         20.0

@@ -100,7 +100,7 @@ randomized episodes per scenario) identical outcomes, comfort and false filters;
 suites (100 each) the same collisions (0), goals and false filters (0), 0.2-0.5 more agents
 kept per decision.
 
-Example:
+Examples:
     >>> from rs_gym.examples import truck_example
     >>> ego, others = truck_example()
     >>> decision = ShadowedPlanner(PipelineConfig.paper()).decide(ego, others)

@@ -69,7 +69,7 @@ Everything is vectorised over candidates x agents x times with numpy. The same p
 same :class:`PlannerConfig` is the paper's "baseline" (fed every agent) and "risk shadowing"
 (fed the relevant agents only).
 
-Example:
+Examples:
     >>> from rs_gym.agent import Agent
     >>> from rs_gym.path import Path
     >>> road = Path([[0.0, 0.0], [500.0, 0.0]])
@@ -428,7 +428,7 @@ class RiskMapsPlanner:
     Raises:
         ValueError: If ``config`` is not a :class:`PlannerConfig`.
 
-    Example:
+    Examples:
         >>> from rs_gym.agent import Agent
         >>> from rs_gym.path import Path
         >>> road = Path([[0.0, 0.0], [500.0, 0.0]])

@@ -59,7 +59,7 @@ def scenario_key(env_id: str) -> str:
     class is loaded from its entry point on the call, as ``gym.make`` would (this module
     imports no environment).
 
-    Example:
+    Examples:
         >>> scenario_key("rs_gym/intersection-dense-v0"), scenario_key("rs_gym/following-v0")
         ('ego_route', 'scenario')
     """

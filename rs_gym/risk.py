@@ -88,7 +88,7 @@ def rectangle_gap(
     Returns:
         The gaps [m], the broadcast shape of the inputs without the trailing 2.
 
-    Example:
+    Examples:
         >>> float(rectangle_gap([0, 0], [1, 0], 4.0, 2.0, [10, 0], [0, 1], 4.0, 2.0))
         7.0
     """

@@ -337,7 +337,7 @@ def risk_shadowing(
             (:func:`rs_gym.config.check_scene_arrays`: counted on its agents, hypothesis rows
             and candidate pairs, before they are allocated).
 
-    Example:
+    Examples:
         >>> from rs_gym import Path
         >>> road = Path([[0.0, 0.0], [200.0, 0.0]])
         >>> ego = Agent("ego", road, s=10.0, speed=10.0)

@@ -170,7 +170,7 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
             ``ego_behaviour="auto"`` on an env that does not bound its ego
             (no ``ego_speed_model``).
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import rs_gym
         >>> from rs_gym.wrappers import RiskShadowingObservation

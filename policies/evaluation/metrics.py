@@ -84,7 +84,7 @@ class EpisodeMetrics:
 def sign_changes(values: ArrayLike, deadband: float = ACCEL_DEADBAND) -> int:
     """Count sign switches of ``values``, ignoring entries with ``|value| <= deadband``.
 
-    Example:
+    Examples:
         >>> sign_changes([0.5, 0.05, -0.5, -0.05, 0.5, 0.2])
         2
     """

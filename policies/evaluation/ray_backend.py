@@ -60,7 +60,7 @@ def check_address(address: str, timeout: float = 5.0) -> None:
         ValueError: If it is not ``HOST:PORT`` or nothing answers there, naming
             ``--ray-address``.
 
-    Example:
+    Examples:
         >>> check_address("auto")
         >>> check_address("no-port")
         Traceback (most recent call last):

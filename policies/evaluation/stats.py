@@ -30,7 +30,7 @@ def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float
     Raises:
         ValueError: If the counts are inconsistent.
 
-    Example:
+    Examples:
         >>> low, high = wilson_interval(0, 100)
         >>> low, round(high, 3)
         (0.0, 0.037)

@@ -50,7 +50,7 @@ class EgoAttentionExtractor(BaseFeaturesExtractor):
             ``embed_dim`` is not a positive multiple of ``heads``, or ``presence_index`` is
             not a column.
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> space = gym.spaces.Box(-1.0, 1.0, (4, 7), np.float32)
         >>> extractor = EgoAttentionExtractor(space, embed_dim=16, heads=2)

@@ -124,7 +124,7 @@ _Loader.add_implicit_resolver(
 def yaml_load(text: str) -> Any:
     """Parse YAML text into plain Python values (``1e-4`` is a float).
 
-    Example:
+    Examples:
         >>> yaml_load("learning_rate: 1e-4")
         {'learning_rate': 0.0001}
     """
@@ -146,7 +146,7 @@ def _yaml_problem(exc: yaml.YAMLError) -> str:
 def default_hyperparams_file(algo: str) -> Traversable:
     """Return the shipped hyperparameters file of ``algo`` (package data, also in a wheel).
 
-    Example:
+    Examples:
         >>> default_hyperparams_file("ppo").name
         'ppo.yml'
     """
@@ -366,7 +366,7 @@ def filter_config(fields: Mapping[str, Any] | None = None) -> ShadowingConfig:
 def is_stock_env(env_id: str) -> bool:
     """Whether ``env_id`` is a stock highway-env id that train.py takes (:data:`STOCK_ENV_IDS`).
 
-    Example:
+    Examples:
         >>> is_stock_env("intersection-v0"), is_stock_env("rs_gym/intersection-v0")
         (True, False)
     """
@@ -424,7 +424,7 @@ def stock_ego_options(ego_hypotheses: bool) -> dict[str, Any]:
     On: none (``wrap``'s defaults, the ego's speed, lane-change and steering hypotheses); off:
     the ego at constant speed on its one path.
 
-    Example:
+    Examples:
         >>> stock_ego_options(False)
         {'ego_behaviour': None, 'ego_lane_changes': False, 'ego_steering': False}
     """
@@ -822,7 +822,7 @@ def load_hyperparams(
 def parse_assignments(items: Iterable[str], what: str = "--hp") -> dict[str, Any]:
     """Parse ``key=value`` strings, each value a plain YAML scalar or flow collection.
 
-    Example:
+    Examples:
         >>> parse_assignments(["learning_rate=1e-4", "policy_kwargs={net_arch: [32]}"])
         {'learning_rate': 0.0001, 'policy_kwargs': {'net_arch': [32]}}
 

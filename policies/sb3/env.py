@@ -75,7 +75,7 @@ class ScenarioMixture(gym.Wrapper, gym.utils.RecordConstructorArgs):
     Raises:
         ValueError: If ``scenarios`` is empty.
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import rs_gym
         >>> env = ScenarioMixture(gym.make("rs_gym/intersection-v0"), ["crossing", "turning"])
@@ -118,7 +118,7 @@ class SuccessInfo(gym.Wrapper, gym.utils.RecordConstructorArgs):
     stable-baselines3's :class:`~stable_baselines3.common.callbacks.EvalCallback` logs
     ``eval/success_rate`` from ``info["is_success"]`` at the end of each episode.
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import rs_gym
         >>> env = SuccessInfo(gym.make("rs_gym/intersection-v0"))
@@ -175,7 +175,7 @@ class StockInfo(gym.Wrapper, gym.utils.RecordConstructorArgs):
       (``intersection-v*``: 25 m into its exit lane, the ``arrived_reward`` term), False for
       envs without one (``highway-v0``, ``merge-v0``, ``roundabout-v0``).
 
-    Example:
+    Examples:
         >>> import highway_env  # noqa: F401
         >>> from rs_gym.registration import make
         >>> env = StockInfo(make("intersection-v0"))

@@ -36,7 +36,7 @@ class StopRequest:
     :func:`stop_on_signals` sets it from SIGINT/SIGTERM handlers; anything else may call
     :meth:`set`. :class:`StopCallback` ends ``learn`` when it is set.
 
-    Example:
+    Examples:
         >>> stop = StopRequest()
         >>> stop.requested
         False

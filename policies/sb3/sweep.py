@@ -177,7 +177,7 @@ def _is_grid(value: Any) -> bool:
 def expand_grid(space: Mapping[str, Any]) -> tuple[list[dict[str, Any]], list[str]]:
     """Resolve every ``{"grid_search": [...]}`` of a param space into its combinations.
 
-    Example:
+    Examples:
         >>> variants, keys = expand_grid({"seed": {"grid_search": [0, 1]}, "hp": {"gamma": 0.9}})
         >>> variants, keys
         ([{'seed': 0, 'hp': {'gamma': 0.9}}, {'seed': 1, 'hp': {'gamma': 0.9}}], ['seed'])
