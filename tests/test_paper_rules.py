@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -318,7 +319,16 @@ def test_turning_example_shadows_the_oncoming_car_behind_the_waiting_truck() -> 
 def test_demo_prints_the_reasons(capsys: pytest.CaptureFixture[str]) -> None:
     from rs_gym.demo import main
 
-    main()
+    main([])
     out = capsys.readouterr().out
     assert "== intro (filter example)\n   shadowed: car\n" in out
     assert "out of reach (even alone with the ego)" in out
+
+
+def test_demo_draws_the_fig7_examples(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from rs_gym.demo import main
+
+    figure = tmp_path / "fig7.png"
+    main(["--plot", str(figure)])
+    assert f"wrote {figure}" in capsys.readouterr().out
+    assert figure.stat().st_size > 10_000
