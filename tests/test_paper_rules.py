@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
+import pathlib
 
 import numpy as np
 import pytest
@@ -325,7 +325,9 @@ def test_demo_prints_the_reasons(capsys: pytest.CaptureFixture[str]) -> None:
     assert "out of reach (even alone with the ego)" in out
 
 
-def test_demo_draws_the_fig7_examples(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_demo_draws_the_fig7_examples(
+    tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from rs_gym.demo import main
 
     figure = tmp_path / "fig7.png"
