@@ -198,7 +198,8 @@ def test_a_signal_stops_a_ray_run_and_keeps_the_finished_episodes(
     )
     try:
         deadline = time.monotonic() + 300
-        while not (out / "episodes.csv").exists() or len(_read(out / "episodes.csv")) < 2:
+        partial = out / "episodes.partial.csv"  # the rows so far (episodes.csv at the end)
+        while not partial.exists() or len(_read(partial)) < 2:
             assert process.poll() is None, process.communicate()
             assert time.monotonic() < deadline, "no episode finished in time"
             time.sleep(0.2)

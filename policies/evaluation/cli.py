@@ -44,7 +44,7 @@ import sys
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import IO, Any, TextIO
 
 from tqdm import tqdm
 
@@ -54,9 +54,15 @@ from envs.intersection import IntersectionEnv
 from policies.evaluation.audit import false_filters
 from policies.evaluation.records import EpisodeRecord
 from policies.evaluation.report import (
+    PARTIAL_EPISODES,
+    OutputLocked,
+    atomic_write,
     check_out,
+    clear_outputs,
     format_audit,
     format_table,
+    lock_out,
+    output_files,
     summary_rows,
     write_outputs,
 )
@@ -100,9 +106,12 @@ DEFAULT_POLICIES = ("risk-maps", "risk-maps-shadowing")
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """Parse and check the command line; exit with status 2 and a message when it is bad.
 
-    Besides the syntax it checks, before any episode runs, that ``--out`` is writable
+    Besides the syntax it checks, before any episode runs, that ``--out`` is writable, empty
+    (unless ``--overwrite``) and not locked by another evaluation
     (:func:`policies.evaluation.report.check_out`), that every ``sb3:RUN_DIR`` holds a
-    finished run (:func:`policies.sb3.check_run`) and that every policy and scenario exists.
+    finished run (:func:`policies.sb3.check_run`) whose ``model.zip`` loads without running
+    pickled code (or ``--trust-run``, :func:`policies.sb3.check_model_file`) and that every
+    policy and scenario exists.
 
     Args:
         argv: The arguments (default: ``sys.argv[1:]``).
@@ -146,7 +155,25 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         action="store_true",
         help="scripted agents react to the ego too (default: they ignore it)",
     )
-    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results"),
+        help="output folder; it must be empty (or new) unless --overwrite is given",
+    )
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the results in a non-empty --out: the new files are written first, then"
+        " the old outputs that the new run did not rewrite (stale figures, videos) are removed;"
+        " other files there are left alone",
+    )
+    parser.add_argument(
+        "--trust-run",
+        action="store_true",
+        help="trust the sb3:RUN_DIR folders: load pickled content of their model.zip that"
+        " cannot be rebuilt from the run's settings (it runs as code; default: refused)",
+    )
     parser.add_argument("--video", action="store_true", help="write a GIF per episode")
     parser.add_argument(
         "--workers",
@@ -198,15 +225,15 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     if args.seed < 0:
         parser.error(f"--seed must be >= 0 (a reset seed), got {args.seed}")
     try:
-        check_out(args.out)
+        check_out(args.out, overwrite=args.overwrite)
     except ValueError as exc:
         parser.error(str(exc))
     for name in args.policies:
         if name.startswith(SB3_PREFIX):
-            from policies.sb3 import check_run
+            from policies.sb3.run import check_model_file, check_run
 
             try:
-                check_run(Path(name[len(SB3_PREFIX) :]))
+                check_model_file(check_run(Path(name[len(SB3_PREFIX) :])), trust=args.trust_run)
             except (FileNotFoundError, ValueError) as exc:
                 parser.error(f"{name}: {exc}")
         elif name not in POLICIES:
@@ -249,10 +276,12 @@ BACKENDS = ("local", "ray")
 Outcome = tuple[dict, EpisodeRecord | None, list[dict]]
 
 
-def _outcome(spec: EpisodeSpec, keep: bool, video: bool) -> tuple[Outcome, list | None]:
+def _outcome(
+    spec: EpisodeSpec, keep: bool, video: bool, trust_run: bool = False
+) -> tuple[Outcome, list | None]:
     """Run one episode: its metrics row, its record (if ``keep``), its false filters, frames."""
     frames: list | None = [] if video else None
-    record = run_episode(spec, frames=frames)
+    record = run_episode(spec, frames=frames, trust_run=trust_run)
     row = {
         "env": spec.env,
         "scenario": spec.scenario,
@@ -276,22 +305,33 @@ def _gif_name(spec: EpisodeSpec) -> str:
     return f"{spec.env}__{spec.scenario}__{policy}__{spec.seed}.gif"
 
 
-def _run(job: tuple[EpisodeSpec, bool, Path | None]) -> Outcome:
+Job = tuple[EpisodeSpec, bool, Path | None, bool]  # spec, keep its record, video dir, trust
+
+
+def _write_gif(path: Path, data: bytes) -> None:
+    def write(handle: IO[Any]) -> None:
+        handle.write(data)
+
+    atomic_write(path, write, binary=True)
+
+
+def _run(job: Job) -> Outcome:
     """One episode of ``--backend local`` (in a worker process): the GIF is written there."""
-    spec, keep, video_dir = job
-    outcome, frames = _outcome(spec, keep, video_dir is not None)
+    spec, keep, video_dir, trust_run = job
+    outcome, frames = _outcome(spec, keep, video_dir is not None, trust_run)
     if frames and video_dir is not None:  # frames is None without a video_dir
-        (video_dir / _gif_name(spec)).write_bytes(_gif_bytes(frames))
+        _write_gif(video_dir / _gif_name(spec), _gif_bytes(frames))
     return outcome
 
 
-def _run_ray(job: tuple[EpisodeSpec, bool, bool]) -> tuple[Outcome, bytes | None]:
+def _run_ray(job: tuple[EpisodeSpec, bool, bool, bool]) -> tuple[Outcome, bytes | None]:
     """One episode of ``--backend ray`` (a Ray task): the GIF comes back to the driver.
 
-    The task may run on another node of a cluster, so it writes nothing itself.
+    The task may run on another node of a cluster, so it writes nothing itself (so it can be
+    retried: an episode is a pure function of its spec).
     """
-    spec, keep, video = job
-    outcome, frames = _outcome(spec, keep, video)
+    spec, keep, video, trust_run = job
+    outcome, frames = _outcome(spec, keep, video, trust_run)
     return outcome, _gif_bytes(frames) if frames else None
 
 
@@ -342,6 +382,7 @@ class RunResult:
             :data:`policies.evaluation.report.AUDIT_FIELDS`.
         planned: The number of episodes the run was to have.
         interrupted: The signal that stopped the run early, or None.
+        videos: The GIFs written (``--video``).
     """
 
     rows: list[dict] = field(default_factory=list)
@@ -349,22 +390,35 @@ class RunResult:
     audit: list[dict] = field(default_factory=list)
     planned: int = 0
     interrupted: int | None = None
+    videos: list[Path] = field(default_factory=list)
 
 
 class _Writer:
-    """Appends finished episodes to ``episodes.csv`` and to a :class:`RunResult`."""
+    """Appends finished episodes to ``episodes.partial.csv`` and to a :class:`RunResult`.
 
-    def __init__(self, handle: TextIO, result: RunResult, specs: Sequence[EpisodeSpec]) -> None:
-        self.handle = handle
+    The file is opened with the first finished episode: a run stopped before leaves the
+    folder as it was (an old ``episodes.csv`` is never touched here; :func:`main` replaces
+    it through a temporary file at the end).
+    """
+
+    def __init__(self, path: Path, result: RunResult, specs: Sequence[EpisodeSpec]) -> None:
+        self.path = path
+        self.handle: TextIO | None = None
         self.result = result
         self.specs = specs
         self.writer: csv.DictWriter | None = None
 
+    def close(self) -> None:
+        """Close the file (if an episode opened it)."""
+        if self.handle is not None:
+            self.handle.close()
+
     def add(self, index: int, outcome: Outcome) -> None:
-        """Write the outcome of job ``index`` (a row of episodes.csv, flushed at once)."""
+        """Write the outcome of job ``index`` (a row of the partial file, flushed at once)."""
         row, record, found = outcome
         spec = self.specs[index]
-        if self.writer is None:
+        if self.writer is None or self.handle is None:
+            self.handle = open(self.path, "w", newline="")
             self.writer = csv.DictWriter(self.handle, fieldnames=list(row))
             self.writer.writeheader()
         self.writer.writerow(row)
@@ -377,7 +431,7 @@ class _Writer:
 
 def _run_on_ray(
     args: argparse.Namespace,
-    jobs: Sequence[tuple[EpisodeSpec, bool, Path | None]],
+    jobs: Sequence[Job],
     writer: _Writer,
     bar: tqdm,
 ) -> None:
@@ -399,7 +453,8 @@ def _run_on_ray(
             outcome, gif = finished.pop(k)
             video_dir = jobs[k][2]
             if gif is not None and video_dir is not None:
-                (video_dir / _gif_name(jobs[k][0])).write_bytes(gif)
+                _write_gif(video_dir / _gif_name(jobs[k][0]), gif)
+                writer.result.videos.append(video_dir / _gif_name(jobs[k][0]))
             writer.add(k, outcome)
             written = k + 1
 
@@ -412,7 +467,7 @@ def _run_on_ray(
 
     for sig in INTERRUPTS:
         signal.signal(sig, record)
-    ray_jobs = [(spec, keep, video_dir is not None) for spec, keep, video_dir in jobs]
+    ray_jobs = [(spec, keep, video_dir is not None, trust) for spec, keep, video_dir, trust in jobs]
     try:
         with ray_backend.connect(getattr(args, "ray_address", None)) as resources:
             for sig in INTERRUPTS:  # ray.init installs a SIGTERM handler of its own
@@ -434,10 +489,11 @@ def run(args: argparse.Namespace, specs: Sequence[EpisodeSpec] | None = None) ->
     """Run every episode (in parallel with ``--workers`` or ``--backend ray``).
 
     The results equal the serial run's. Each finished episode's row is appended to
-    ``<out>/episodes.csv`` at once (in job order), so an interrupted run keeps every episode
-    written. SIGINT (Ctrl-C) and SIGTERM stop the run within a few seconds (the workers are
-    terminated, the Ray tasks cancelled) and return what is done, with
-    :attr:`RunResult.interrupted` set.
+    ``<out>/episodes.partial.csv`` at once (in job order), so a killed run keeps every
+    episode finished; an old ``episodes.csv`` is left as it is (:func:`main` replaces it,
+    through a temporary file, and removes the partial file). SIGINT (Ctrl-C) and SIGTERM
+    stop the run within a few seconds (the workers are terminated, the Ray tasks
+    cancelled) and return what is done, with :attr:`RunResult.interrupted` set.
 
     Args:
         args: :func:`parse_args` output (``backend`` and ``ray_address`` may be missing:
@@ -451,31 +507,34 @@ def run(args: argparse.Namespace, specs: Sequence[EpisodeSpec] | None = None) ->
     video_dir = args.out / "videos" if args.video else None
     if video_dir is not None:
         video_dir.mkdir(parents=True, exist_ok=True)
-    jobs = [(spec, spec.seed == args.seed, video_dir) for spec in specs]
+    trust = bool(getattr(args, "trust_run", False))
+    jobs: list[Job] = [(spec, spec.seed == args.seed, video_dir, trust) for spec in specs]
     result = RunResult(planned=len(jobs))
     previous = {sig: signal.signal(sig, _raise_interrupted) for sig in INTERRUPTS}
     bar = tqdm(total=len(jobs), desc="episodes", unit="ep", file=sys.stderr)
     pool = None
+    writer = _Writer(args.out / PARTIAL_EPISODES, result, specs)
     try:
-        with open(args.out / "episodes.csv", "w", newline="") as handle:
-            writer = _Writer(handle, result, specs)
-            if getattr(args, "backend", "local") == "ray":
-                _run_on_ray(args, jobs, writer, bar)
-                return result
-            outcomes: Iterator[Outcome]
-            if args.workers == 1:
-                outcomes = map(_run, jobs)
-            else:
-                pool = multiprocessing.get_context("spawn").Pool(
-                    args.workers, initializer=_ignore_interrupts
-                )
-                outcomes = pool.imap(_run, jobs)
-            for k, outcome in enumerate(outcomes):
-                writer.add(k, outcome)
-                bar.update()
+        if getattr(args, "backend", "local") == "ray":
+            _run_on_ray(args, jobs, writer, bar)
+            return result
+        outcomes: Iterator[Outcome]
+        if args.workers == 1:
+            outcomes = map(_run, jobs)
+        else:
+            pool = multiprocessing.get_context("spawn").Pool(
+                args.workers, initializer=_ignore_interrupts
+            )
+            outcomes = pool.imap(_run, jobs)
+        for k, outcome in enumerate(outcomes):
+            writer.add(k, outcome)
+            if video_dir is not None:
+                result.videos.append(video_dir / _gif_name(specs[k]))
+            bar.update()
     except Interrupted as stop:
         result.interrupted = stop.signum
     finally:
+        writer.close()
         if pool is not None:
             if result.interrupted is None:
                 pool.close()
@@ -491,24 +550,61 @@ def run(args: argparse.Namespace, specs: Sequence[EpisodeSpec] | None = None) ->
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the evaluation and print the summary table (the ``rs-gym-evaluate`` entry point).
 
+    The output folder is locked for the whole run (:func:`policies.evaluation.report.lock_out`:
+    a second evaluation into it stops with an error). Nothing finished is lost: the outputs
+    are written through temporary files, an old result is replaced only with
+    ``--overwrite`` (and then only once the new files are complete), and a run stopped
+    before any episode finished leaves the folder as it was.
+
     Args:
         argv: The arguments (default: ``sys.argv[1:]``).
 
     Returns:
-        0, or 128 + the signal number when SIGINT (130) or SIGTERM (143) stopped the run;
-        the episodes finished by then are summarized and written all the same.
+        0; 2 on bad input, a locked ``--out``, no Ray cluster or a failed write; or 128 + the
+        signal number when SIGINT (130) or SIGTERM (143) stopped the run (the episodes
+        finished by then are summarized and written all the same).
     """
     args = parse_args(argv)
+    try:
+        with lock_out(args.out):
+            return _main_locked(args)
+    except OutputLocked as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main_locked(args: argparse.Namespace) -> int:
+    """:func:`main` once the output folder is locked."""
+    if not args.overwrite:
+        try:  # the folder may have filled since parse_args looked (another run, just ended)
+            check_out(args.out, overwrite=False, probe_lock=False)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     try:
         result = run(args)
     except ConnectionError as exc:  # --backend ray: no cluster at --ray-address (or auto)
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if not result.rows:
-        print(f"interrupted before any episode finished; nothing written to {args.out}")
+        old = " (its old results are unchanged)" if output_files(args.out) else ""
+        print(f"interrupted before any episode finished; nothing written to {args.out}{old}")
         return 128 + (result.interrupted or 0)
     entries = summary_rows(result.rows)
-    write_outputs(args.out, result.rows, entries, result.figures, result.audit)
+    try:
+        written = write_outputs(args.out, result.rows, entries, result.figures, result.audit)
+    except OSError as exc:
+        partial = args.out / PARTIAL_EPISODES
+        print(
+            f"error: --out {args.out}: cannot write the results ({exc.strerror or exc}); the"
+            f" {len(result.rows)} finished episodes are in {partial}, every file written"
+            " before is complete; free space and run again",
+            file=sys.stderr,
+        )
+        print(format_table(entries))
+        return 2
+    if args.overwrite:  # nothing stale is left: the old outputs this run did not rewrite
+        clear_outputs(args.out, keep=[*written, *result.videos])
     print(format_table(entries))
     print()
     print(format_audit(result.rows, result.audit))

@@ -24,12 +24,20 @@ the other two 0.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
+import fcntl
+import fnmatch
+import io
 import json
 import math
+import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from functools import partial
 from pathlib import Path
+from typing import IO, Any
 
 from policies.evaluation.records import EpisodeRecord
 from policies.evaluation.stats import summarize
@@ -37,10 +45,18 @@ from policies.evaluation.stats import summarize
 __all__ = [
     "AUDIT_FIELDS",
     "AUDIT_LISTED",
+    "LOCK_NAME",
+    "OUTPUT_PATTERNS",
+    "PARTIAL_EPISODES",
     "TABLE_COLUMNS",
+    "OutputLocked",
+    "atomic_write",
     "check_out",
+    "clear_outputs",
     "format_audit",
     "format_table",
+    "lock_out",
+    "output_files",
     "summary_rows",
     "write_outputs",
 ]
@@ -180,14 +196,90 @@ def format_table(entries: list[dict], *, markdown: bool = False) -> str:
     return "\n".join(text)
 
 
+#: The rows of the episodes finished so far, appended one by one while the run goes on
+#: (:func:`policies.evaluation.cli.run`); removed once ``episodes.csv`` is written.
+PARTIAL_EPISODES = "episodes.partial.csv"
+#: The lock file of an output folder (:func:`lock_out`), removed on release.
+LOCK_NAME = ".lock"
+#: What evaluate.py writes to ``--out`` (glob patterns, relative to it): the files
+#: ``--overwrite`` replaces and clears (nothing else in the folder is touched).
+OUTPUT_PATTERNS = (
+    "episodes.csv",
+    PARTIAL_EPISODES,
+    "summary.csv",
+    "summary.json",
+    "summary.md",
+    "false_filters.csv",
+    "*__*.png",
+    "videos/*.gif",
+)
+
+
+class OutputLocked(ValueError):
+    """Another process holds the lock of an output folder (:func:`lock_out`)."""
+
+
+def atomic_write(path: Path, write: Callable[[IO[Any]], None], *, binary: bool = False) -> None:
+    """Write ``path`` through a temporary file in its folder, then rename it into place.
+
+    A kill or a full disk while writing leaves the old file (or none) and never a truncated
+    one; the temporary file is removed on an error.
+
+    Args:
+        path: The file to write.
+        write: Writes the content to the open temporary file.
+        binary: Open it in binary mode (else text, ``newline=""`` as the csv module wants).
+
+    Raises:
+        OSError: If the file cannot be written (the old one is left as it was).
+    """
+    handle, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        f: IO[Any] = os.fdopen(handle, "wb") if binary else os.fdopen(handle, "w", newline="")
+        with f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _put(data: bytes | str, handle: IO[Any]) -> None:
+    """Write ``data`` to ``handle`` (an :func:`atomic_write` writer)."""
+    handle.write(data)
+
+
+def _write_csv(path: Path, fieldnames: Sequence[str], rows: Sequence[dict]) -> None:
+    def write(handle: IO[Any]) -> None:
+        writer = csv.DictWriter(handle, fieldnames=list(fieldnames))
+        writer.writeheader()
+        writer.writerows(rows)
+
+    atomic_write(path, write)
+
+
 def write_outputs(
     out: Path,
     rows: list[dict],
     entries: list[dict],
     figures: dict[tuple[str, str], dict[str, EpisodeRecord]],
     audit: Sequence[dict] = (),
-) -> None:
+) -> list[Path]:
     """Write episodes.csv, summary.csv/json/md, false_filters.csv and a figure per scenario.
+
+    Every file goes to a temporary file first and is renamed into place: an interruption or
+    a full disk never leaves a truncated file (the old one, if any, stays). Once
+    ``episodes.csv`` is written, :data:`PARTIAL_EPISODES` is removed.
 
     Args:
         out: The output folder (created if missing).
@@ -196,40 +288,165 @@ def write_outputs(
         figures: Per (env, scenario), the records to compare, by policy
             (``<env>__<scenario>.png``).
         audit: Every false filter, rows of :data:`AUDIT_FIELDS` (``false_filters.csv``).
+
+    Returns:
+        The files written.
+
+    Raises:
+        OSError: If a file cannot be written (e.g. a full disk); the files written before
+            it are complete.
     """
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "false_filters.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(AUDIT_FIELDS))
-        writer.writeheader()
-        writer.writerows(audit)
+    written = [out / name for name in ("false_filters.csv", "episodes.csv", "summary.csv")]
+    written += [out / "summary.json", out / "summary.md"]
+    _write_csv(out / "false_filters.csv", AUDIT_FIELDS, audit)
     for name, table in (("episodes.csv", rows), ("summary.csv", entries)):
-        with open(out / name, "w", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=list(table[0]))
-            writer.writeheader()
-            writer.writerows(table)
-    with open(out / "summary.json", "w") as handle:
-        json.dump(entries, handle, indent=2, allow_nan=True)
-    (out / "summary.md").write_text(format_table(entries, markdown=True) + "\n")
+        _write_csv(out / name, list(table[0]), table)
+    (out / PARTIAL_EPISODES).unlink(missing_ok=True)
+    atomic_write(
+        out / "summary.json", lambda handle: json.dump(entries, handle, indent=2, allow_nan=True)
+    )
+    markdown = format_table(entries, markdown=True) + "\n"
+    atomic_write(out / "summary.md", partial(_put, markdown))
     if figures:  # matplotlib is loaded only where figures are drawn
         from policies.evaluation.plotting import comparison_figure
     for (env, scenario), records in figures.items():
         # highway-env's y axis points down (screen coordinates): draw it as the env renders.
         fig = comparison_figure(records, title=f"{env}: {scenario}", y_down=True)
-        fig.savefig(out / f"{env}__{scenario}.png", dpi=90)
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=90)
+        atomic_write(out / f"{env}__{scenario}.png", partial(_put, buffer.getvalue()), binary=True)
+        written.append(out / f"{env}__{scenario}.png")
+    return written
 
 
-def check_out(out: Path) -> None:
+def output_files(out: Path) -> list[Path]:
+    """Return the files of ``out`` that evaluate.py writes (:data:`OUTPUT_PATTERNS`)."""
+    if not out.is_dir():
+        return []
+    found = []
+    for path in sorted(out.rglob("*")):
+        name = path.relative_to(out).as_posix()
+        if path.is_file() and any(fnmatch.fnmatchcase(name, p) for p in OUTPUT_PATTERNS):
+            found.append(path)
+    return found
+
+
+def clear_outputs(out: Path, keep: Sequence[Path] = ()) -> list[Path]:
+    """Remove evaluate.py's outputs from ``out`` (``--overwrite``), except ``keep``.
+
+    Only the files of :data:`OUTPUT_PATTERNS` are removed (an empty ``videos/`` too);
+    anything else in the folder is left alone.
+
+    Args:
+        out: The output folder.
+        keep: Files to leave (those the new run wrote).
+
+    Returns:
+        The files removed.
+    """
+    kept = {Path(p).resolve() for p in keep}
+    removed = []
+    for path in output_files(out):
+        if path.resolve() not in kept:
+            path.unlink(missing_ok=True)
+            removed.append(path)
+    videos = out / "videos"
+    if videos.is_dir() and not any(videos.iterdir()):
+        videos.rmdir()
+    return removed
+
+
+def _entries(out: Path) -> list[str]:
+    """The names in ``out`` other than its lock and write tests (what makes it non-empty)."""
+    if not out.is_dir():
+        return []
+    return sorted(
+        p.name
+        for p in out.iterdir()
+        if p.name != LOCK_NAME and not p.name.startswith(".write-test-")
+    )
+
+
+def check_out(out: Path, *, overwrite: bool = True, probe_lock: bool = True) -> None:
     """Make sure ``out`` is a writable folder before any episode runs.
 
     Args:
         out: The output folder (created if missing).
+        overwrite: Accept a folder that is not empty (``--overwrite``); otherwise a folder
+            with anything in it is refused, so that no result is replaced unasked.
+        probe_lock: Check that no other evaluation holds the folder's lock (False for the
+            holder of the lock itself).
 
     Raises:
-        ValueError: If it cannot be created or written, naming it and the reason.
+        ValueError: If it is empty (``--out ""``), cannot be created or written, is not
+            empty without ``overwrite``, or another evaluation holds its lock
+            (:class:`OutputLocked`), naming it and the reason.
     """
+    if not str(out).strip() or str(out) != str(out).strip():
+        raise ValueError(f"--out {str(out)!r}: an empty or blank folder name; give a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-"):
             pass
     except OSError as exc:
         raise ValueError(f"--out {out}: not a writable folder ({exc.strerror or exc})") from None
+    if probe_lock:
+        with lock_out(out):  # another evaluation writing there: say so, not "not empty"
+            pass
+    entries = _entries(out)
+    if entries and not overwrite:
+        shown = ", ".join(entries[:5]) + (", ..." if len(entries) > 5 else "")
+        raise ValueError(
+            f"--out {out}: the folder is not empty ({shown}); pass --overwrite to replace"
+            " evaluate.py's outputs there (nothing else is touched), or choose an empty or"
+            " new folder"
+        )
+
+
+@contextlib.contextmanager
+def lock_out(out: Path) -> Iterator[None]:
+    """Hold the lock of the output folder ``out`` (``out/.lock``, ``fcntl.flock``).
+
+    A second evaluation into the same folder fails at once instead of mixing its rows with
+    the first's. The lock file holds the owner's pid and is removed on release.
+
+    Raises:
+        OutputLocked: If another process holds it, naming the folder and that process.
+        ValueError: If the lock file cannot be created.
+    """
+    path = out / LOCK_NAME
+    while True:
+        try:
+            handle = open(path, "a+")
+        except OSError as exc:
+            raise ValueError(f"--out {out}: cannot create {path} ({exc.strerror or exc})") from None
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            handle.seek(0)
+            owner = handle.read().strip() or "unknown"
+            handle.close()
+            if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                raise ValueError(f"--out {out}: cannot lock {path} ({exc.strerror})") from None
+            raise OutputLocked(
+                f"--out {out}: another evaluation (pid {owner}) is writing to this folder"
+                f" ({path} is locked); wait for it to finish or choose another --out"
+            ) from None
+        try:  # the file may have been removed by its last owner between open and flock
+            same = os.fstat(handle.fileno()).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        handle.close()
+    try:
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{os.getpid()}\n")
+        handle.flush()
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            path.unlink()
+        handle.close()

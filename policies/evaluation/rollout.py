@@ -109,7 +109,7 @@ def make_env(spec: EpisodeSpec, render_mode: str | None = None) -> gym.Env:
     return env
 
 
-def make_policy(name: str, env: gym.Env) -> Predictor:
+def make_policy(name: str, env: gym.Env, *, trust_run: bool = False) -> Predictor:
     """Build the policy called ``name`` for ``env``: a key of :data:`POLICIES` or ``sb3:RUN``.
 
     Raises:
@@ -118,7 +118,7 @@ def make_policy(name: str, env: gym.Env) -> Predictor:
     if name.startswith(SB3_PREFIX):
         from policies import sb3
 
-        return sb3.load_policy(name[len(SB3_PREFIX) :], env)
+        return sb3.load_policy(name[len(SB3_PREFIX) :], env, trust=trust_run)
     if name not in POLICIES:
         raise ValueError(
             f"unknown policy {name!r}; valid: {', '.join(POLICIES)}, or {SB3_PREFIX}RUN_DIR"
@@ -132,6 +132,7 @@ def run_episode(
     policy: Predictor | None = None,
     env: gym.Env | None = None,
     frames: list[np.ndarray] | None = None,
+    trust_run: bool = False,
 ) -> EpisodeRecord:
     """Run one episode and record every decision step.
 
@@ -143,6 +144,9 @@ def run_episode(
         frames: If given, an ``rgb_array`` frame per step is appended, with the filter's
             reachability areas and filtered agents drawn when the policy keeps a
             ``last_result``.
+        trust_run: For an ``sb3:RUN_DIR`` policy: load pickled content of its model file
+            that cannot be rebuilt from the run's settings (``--trust-run``; default: such a
+            file is refused, see :func:`policies.sb3.load_policy`).
 
     Returns:
         The :class:`policies.evaluation.records.EpisodeRecord`: one step per decision,
@@ -150,7 +154,8 @@ def run_episode(
         filters), and how the episode ended.
     """
     env = env if env is not None else make_env(spec, "rgb_array" if frames is not None else None)
-    policy = policy if policy is not None else make_policy(spec.policy, env)
+    if policy is None:
+        policy = make_policy(spec.policy, env, trust_run=trust_run)
     record = EpisodeRecord(spec.policy, spec.scenario, spec.seed)
 
     def add(info: dict[str, Any], state: tuple[FilterResult | None, tuple[str, ...]]) -> None:
