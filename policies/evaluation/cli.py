@@ -383,6 +383,8 @@ class RunResult:
         planned: The number of episodes the run was to have.
         interrupted: The signal that stopped the run early, or None.
         videos: The GIFs written (``--video``).
+        lost: ``--backend ray``: why Ray stopped giving results (the cluster is gone), or
+            None; the episodes finished before are kept.
     """
 
     rows: list[dict] = field(default_factory=list)
@@ -391,6 +393,7 @@ class RunResult:
     planned: int = 0
     interrupted: int | None = None
     videos: list[Path] = field(default_factory=list)
+    lost: str | None = None
 
 
 class _Writer:
@@ -516,7 +519,12 @@ def run(args: argparse.Namespace, specs: Sequence[EpisodeSpec] | None = None) ->
     writer = _Writer(args.out / PARTIAL_EPISODES, result, specs)
     try:
         if getattr(args, "backend", "local") == "ray":
-            _run_on_ray(args, jobs, writer, bar)
+            from policies.evaluation.ray_backend import ClusterLost
+
+            try:
+                _run_on_ray(args, jobs, writer, bar)
+            except ClusterLost as exc:
+                result.lost = str(exc)
             return result
         outcomes: Iterator[Outcome]
         if args.workers == 1:
@@ -560,7 +568,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv: The arguments (default: ``sys.argv[1:]``).
 
     Returns:
-        0; 2 on bad input, a locked ``--out``, no Ray cluster or a failed write; or 128 + the
+        0; 1 when the Ray cluster was lost during the run (the finished episodes are
+        written); 2 on bad input, a locked ``--out``, no Ray cluster or a failed write; or 128 + the
         signal number when SIGINT (130) or SIGTERM (143) stopped the run (the episodes
         finished by then are summarized and written all the same).
     """
@@ -586,8 +595,16 @@ def _main_locked(args: argparse.Namespace) -> int:
     except ConnectionError as exc:  # --backend ray: no cluster at --ray-address (or auto)
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    lost = (
+        f"error: {result.lost}: stopped after {len(result.rows)} of {result.planned} episodes"
+        if result.lost is not None
+        else None
+    )
     if not result.rows:
         old = " (its old results are unchanged)" if output_files(args.out) else ""
+        if lost is not None:
+            print(f"{lost}; nothing written to {args.out}{old}", file=sys.stderr)
+            return 1
         print(f"interrupted before any episode finished; nothing written to {args.out}{old}")
         return 128 + (result.interrupted or 0)
     entries = summary_rows(result.rows)
@@ -612,6 +629,9 @@ def _main_locked(args: argparse.Namespace) -> int:
         f"\nwrote {args.out}/episodes.csv, summary.csv, summary.json, summary.md,"
         " false_filters.csv and figures"
     )
+    if lost is not None:
+        print(f"{lost}; the finished ones are summarized above and written", file=sys.stderr)
+        return 1
     if result.interrupted is not None:
         name = signal.Signals(result.interrupted).name
         print(

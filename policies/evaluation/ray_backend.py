@@ -22,7 +22,15 @@ import contextlib
 from collections.abc import Callable, Generator, Iterator, Sequence
 from typing import Any, TypeVar
 
-__all__ = ["RAY_MISSING", "as_completed", "check_address", "connect", "require_ray"]
+__all__ = [
+    "RAY_MISSING",
+    "TASK_RETRIES",
+    "ClusterLost",
+    "as_completed",
+    "check_address",
+    "connect",
+    "require_ray",
+]
 
 J = TypeVar("J")
 R = TypeVar("R")
@@ -32,6 +40,21 @@ RAY_MISSING = 'Ray is not installed; install the extra: pip install "rs-gym[ray]
 
 # Seconds between two checks for finished tasks: a signal is handled within this time.
 _POLL_S = 0.2
+#: Times Ray runs a task again whose worker or node died (an episode is a pure function of
+#: its spec and writes nothing on the node, so a retry gives the same result).
+TASK_RETRIES = 3
+
+
+class ClusterLost(ConnectionError):
+    """Ray lost the cluster (or a task, past its retries): no more results will come.
+
+    Attributes:
+        finished: How many results had been yielded before.
+    """
+
+    def __init__(self, message: str, finished: int) -> None:
+        super().__init__(message)
+        self.finished = finished
 
 
 def require_ray() -> None:
@@ -148,20 +171,46 @@ def as_completed(
     Yields:
         The job's index in ``jobs`` and ``fn``'s result.
 
+    A task whose worker or node dies is run again, up to :data:`TASK_RETRIES` times (an
+    exception raised by ``fn`` itself is not retried).
+
     Raises:
         Exception: The first exception raised by a task (Ray re-raises it here as an
             instance of the task's exception class), after cancelling the other tasks.
+        ClusterLost: If Ray lost the cluster (the driver's connection, the head node) or a
+            task past its retries; the results yielded before stay valid.
     """
     import ray
 
-    remote = ray.remote(num_cpus=num_cpus, max_retries=0)(fn)
-    index_of = {remote.remote(job): k for k, job in enumerate(jobs)}
+    remote = ray.remote(num_cpus=num_cpus, max_retries=TASK_RETRIES, retry_exceptions=False)(fn)
+    finished = 0
+    try:
+        index_of = {remote.remote(job): k for k, job in enumerate(jobs)}
+    except (ray.exceptions.RayError, ConnectionError) as exc:
+        raise _lost(exc, finished) from exc
     pending = list(index_of)
     try:
         while pending and not (stop is not None and stop()):
-            done, pending = ray.wait(pending, num_returns=len(pending), timeout=_POLL_S)
-            for ref in done:
-                yield index_of[ref], ray.get(ref)
+            try:
+                done, pending = ray.wait(pending, num_returns=len(pending), timeout=_POLL_S)
+                results = [(index_of[ref], ray.get(ref)) for ref in done]
+            except ray.exceptions.RayTaskError:
+                raise  # the task's own exception
+            except (ray.exceptions.RayError, ConnectionError) as exc:
+                raise _lost(exc, finished) from exc
+            for item in results:
+                finished += 1
+                yield item
     finally:
         for ref in pending:
-            ray.cancel(ref, force=True)
+            with contextlib.suppress(Exception):  # the cluster may be gone
+                ray.cancel(ref, force=True)
+
+
+def _lost(exc: BaseException, finished: int) -> ClusterLost:
+    """The :class:`ClusterLost` of a Ray system error."""
+    lines = str(exc).strip().splitlines()
+    reason = f"{type(exc).__name__}: {lines[0]}" if lines else type(exc).__name__
+    return ClusterLost(
+        f"Ray lost the cluster or a task past its {TASK_RETRIES} retries ({reason})", finished
+    )

@@ -158,6 +158,14 @@ def build_parser() -> argparse.ArgumentParser:
         " apply to every trial",
     )
     parser.add_argument(
+        "--trust-run",
+        action="store_true",
+        help="with --resume or --sweep: trust the run or sweep folder, i.e. load its pickles"
+        " (a replay buffer, pickled model fields, Ray Tune's tuner.pkl), which run code when"
+        " loaded; default: a replay buffer is left out (with a warning), and a pickled model"
+        " field or a sweep to restore is refused",
+    )
+    parser.add_argument(
         "--ray-address",
         metavar="ADDR",
         default=None,
@@ -198,12 +206,14 @@ class CommandLine:
         values: The :class:`TrainArgs` fields given (``KEY=VALUE`` lists parsed).
         sweep: The sweep file of ``--sweep`` (None: one run).
         ray_address: ``--ray-address`` (None: a local Ray instance).
+        trust_run: ``--trust-run``: the run or sweep folder's pickles may be loaded.
     """
 
     resume: str | None
     values: dict[str, Any]
     sweep: str | None = None
     ray_address: str | None = None
+    trust_run: bool = False
 
 
 def parse_command_line(argv: Sequence[str] | None = None) -> CommandLine:
@@ -220,6 +230,9 @@ def parse_command_line(argv: Sequence[str] | None = None) -> CommandLine:
     run = namespace.pop("resume")
     sweep = namespace.pop("sweep")
     ray_address = namespace.pop("ray_address")
+    trust_run = bool(namespace.pop("trust_run"))
+    if trust_run and run is None and sweep is None:
+        parser.error("--trust-run applies to --resume RUN and --sweep (a new run loads nothing)")
     if ray_address is not None and sweep is None:
         parser.error("--ray-address needs --sweep (one run trains on this machine)")
     if sweep is not None:
@@ -251,7 +264,9 @@ def parse_command_line(argv: Sequence[str] | None = None) -> CommandLine:
                 f"--resume continues with the run's saved settings, not {', '.join(extra)};"
                 f" only {_resume_flags()} apply (--timesteps: the new total)"
             )
-    return CommandLine(run, values, sweep, ray_address)
+    if values.get("seed", 0) < 0:
+        parser.error(f"--seed must be >= 0 (a reset seed), got {values['seed']}")
+    return CommandLine(run, values, sweep, ray_address, trust_run)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -269,7 +284,7 @@ def _main_sweep(command: CommandLine) -> int:
             from policies.evaluation.ray_backend import check_address
 
             check_address(command.ray_address)
-        result = run_sweep(sweep, command.ray_address)
+        result = run_sweep(sweep, command.ray_address, trust_run=command.trust_run)
     except (ValueError, FileNotFoundError, ConnectionError, ModuleNotFoundError) as exc:
         print(f"error: --sweep {command.sweep}: {_one_line(exc)}", file=sys.stderr)
         return 2
@@ -319,6 +334,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     device=values.get("device"),
                     progress_bar=values.get("progress_bar"),
                     stop=stop,
+                    trust_run=command.trust_run,
                 )
             else:
                 assert args is not None  # built above for a new run

@@ -5,12 +5,13 @@
 (the run's wrappers, e.g. risk shadowing with the run's :class:`rs_gym.ShadowingConfig`)
 and :func:`load_policy` (the model, with SB3's ``predict``); :func:`check_run` checks a run
 folder before the first episode (a finished model, readable settings), with a message that
-says what is missing.
+says what is missing, and :func:`check_model_file` that the model loads without running
+pickled code from the folder (:mod:`policies.sb3.trust`; ``--trust-run`` to accept it).
 """
 
 from __future__ import annotations
 
-import functools
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any, Literal, cast
 
@@ -18,7 +19,6 @@ import gymnasium as gym
 
 from envs.stock import wrap
 from policies.sb3.config import (
-    ALGOS,
     filter_config,
     is_stock_env,
     stock_ego_options,
@@ -26,10 +26,11 @@ from policies.sb3.config import (
 )
 from policies.sb3.env import OBSERVATION_CONFIG
 from policies.sb3.training import latest_model, read_args, saved_timesteps
+from policies.sb3.trust import check_model_file, load_model
 from rs_gym.config import ShadowingConfig
 from rs_gym.wrappers import BLANK_MODES, BlankMode, RiskShadowingObservation
 
-__all__ = ["check_run", "load_policy", "observation_config", "wrap_for_run"]
+__all__ = ["check_model_file", "check_run", "load_policy", "observation_config", "wrap_for_run"]
 
 # Models kept loaded per process (an evaluation worker runs many episodes of a few runs).
 MODEL_CACHE_SIZE = 4
@@ -135,13 +136,19 @@ def check_run(run_dir: str | Path) -> Path:
     return path
 
 
-def load_policy(run_dir: str, env: gym.Env) -> Any:
+def load_policy(run_dir: str, env: gym.Env, *, trust: bool = False) -> Any:
     """Load the run's final model for ``env`` (a predictor with SB3's ``predict``).
+
+    Nothing is unpickled from the run folder unless ``trust``: the serialized fields of
+    ``model.zip`` are rebuilt from the run's settings and the env
+    (:func:`policies.sb3.trust.load_model`), and a file with other pickled content is
+    refused.
 
     Args:
         run_dir: The run folder.
         env: The evaluation env, built with :func:`observation_config` and wrapped with
             :func:`wrap_for_run`.
+        trust: The run folder is trusted (``--trust-run``): SB3's plain ``load``.
 
     Returns:
         The PPO/SAC/TD3 model (on CPU); the :data:`MODEL_CACHE_SIZE` models used last are
@@ -149,13 +156,30 @@ def load_policy(run_dir: str, env: gym.Env) -> Any:
 
     Raises:
         FileNotFoundError: If the run has no ``model.zip`` (see :func:`check_run`).
-        ValueError: If the run folder is damaged or unfinished (see :func:`check_run`), or
-            the env's observation or action space differs from the model's.
+        ValueError: If the run folder is damaged or unfinished (see :func:`check_run`), the
+            env's observation or action space differs from the model's, or (not ``trust``)
+            ``model.zip`` holds pickled content that cannot be rebuilt
+            (:class:`policies.sb3.trust.UntrustedContent`, naming ``--trust-run``).
     """
     folder = Path(run_dir)
     path = check_run(folder)
     algo = read_args(folder)["algo"]
-    model = _load_model(algo, str(path.resolve()), path.stat().st_mtime_ns)
+    key = (algo, str(path.resolve()), path.stat().st_mtime_ns, trust)
+    model = _MODELS.get(key)
+    if model is None:
+        model = load_model(
+            algo,
+            path,
+            run_dir=folder,
+            observation_space=env.observation_space,
+            action_space=env.action_space,
+            trust=trust,
+            device="cpu",
+        )
+        _MODELS[key] = model
+        while len(_MODELS) > MODEL_CACHE_SIZE:
+            _MODELS.popitem(last=False)
+    _MODELS.move_to_end(key)
     for name in ("observation_space", "action_space"):
         if getattr(model, name) != getattr(env, name):
             raise ValueError(
@@ -165,7 +189,5 @@ def load_policy(run_dir: str, env: gym.Env) -> Any:
     return model
 
 
-@functools.lru_cache(maxsize=MODEL_CACHE_SIZE)
-def _load_model(algo: str, path: str, mtime_ns: int) -> Any:
-    """Load a model file (``mtime_ns`` is part of the cache key: a rewrite loads anew)."""
-    return ALGOS[algo].load(path, device="cpu")
+# The models loaded last, by (algo, path, mtime_ns, trust): a rewritten file loads anew.
+_MODELS: OrderedDict[tuple[str, str, int, bool], Any] = OrderedDict()

@@ -53,6 +53,13 @@ are started again, and a trial whose run folder exists continues it from its new
 or checkpoint (:func:`policies.sb3.training.resume`; ``checkpoint_freq`` sets how much a
 kill can lose), then the evaluation runs. A changed sweep file is refused for an existing
 sweep folder (another ``name`` starts a new sweep).
+
+Restoring is trusted: Tune's ``tuner.pkl`` and experiment state are pickles (code when
+loaded), so a rerun in an existing sweep folder needs ``--trust-run``
+(``run_sweep(..., trust_run=True)``), as for a folder from someone else. A sweep whose state
+cannot be restored (a damaged or missing ``experiment_state-*.json``, results but no state)
+stops with an error instead of starting again, and the results are written only when every
+trial of the grid is there (``results.csv``/``results.md`` through temporary files).
 """
 
 from __future__ import annotations
@@ -62,6 +69,7 @@ import contextlib
 import csv
 import dataclasses
 import itertools
+import json
 import shutil
 import signal
 import sys
@@ -69,7 +77,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import IO, Any
 
 import yaml
 
@@ -84,6 +92,7 @@ from policies.sb3.config import (
 )
 from policies.sb3.stopping import StopRequest
 from policies.sb3.training import latest_model, resume, train
+from policies.sb3.trust import TRUST_FLAG, UntrustedContent
 
 __all__ = [
     "EVALUATE_KEYS",
@@ -235,6 +244,8 @@ def _train_args(values: Mapping[str, Any], runs_dir: str | None = None) -> Train
         values["scenarios"] = [values["scenarios"]]
     if runs_dir is not None:
         values["runs_dir"] = runs_dir
+    if int(values.get("seed", 0)) < 0:
+        raise ValueError(f"seed must be >= 0 (a reset seed), got {values['seed']}")
     return TrainArgs(**values)
 
 
@@ -455,7 +466,7 @@ def _last_evaluation(run_dir: Path) -> dict[str, float]:
     return result
 
 
-def train_trial(config: Mapping[str, Any], runs_dir: Path) -> Path:
+def train_trial(config: Mapping[str, Any], runs_dir: Path, trust_run: bool = False) -> Path:
     """Train a trial's run in ``runs_dir``, or continue the run already there.
 
     A run folder under ``runs_dir`` (a restored trial's) that holds a model or checkpoint
@@ -465,6 +476,8 @@ def train_trial(config: Mapping[str, Any], runs_dir: Path) -> Path:
     Args:
         config: The trial's TrainArgs values.
         runs_dir: The trial's folder of runs (one run folder in it).
+        trust_run: The sweep folder is trusted (a restored sweep): a continued run loads its
+            replay buffer (see :func:`policies.sb3.training.resume`).
 
     Returns:
         The run folder.
@@ -478,11 +491,11 @@ def train_trial(config: Mapping[str, Any], runs_dir: Path) -> Path:
         except FileNotFoundError:
             shutil.rmtree(run_dir)
         else:
-            return resume(run_dir, stop=stop)
+            return resume(run_dir, stop=stop, trust_run=trust_run)
     return train(_train_args(config, str(runs_dir)), stop=stop)
 
 
-def trial(config: dict[str, Any], runs_root: str) -> None:
+def trial(config: dict[str, Any], runs_root: str, trust_run: bool = False) -> None:
     """One Ray Tune trial: :func:`train_trial`, then report the run folder and metrics.
 
     The run folder is ``<runs_root>/<trial id>/<run name>``; the report holds ``run_dir``
@@ -491,10 +504,12 @@ def trial(config: dict[str, Any], runs_root: str) -> None:
     Args:
         config: The trial's TrainArgs values (Tune's resolved param space).
         runs_root: The sweep's ``runs`` folder (absolute).
+        trust_run: The sweep folder is trusted (see :func:`train_trial`).
     """
     from ray import tune
 
-    run_dir = train_trial(config, Path(runs_root) / tune.get_context().get_trial_id())
+    folder = Path(runs_root) / tune.get_context().get_trial_id()
+    run_dir = train_trial(config, folder, trust_run)
     tune.report({"run_dir": str(run_dir), **_last_evaluation(run_dir)})
 
 
@@ -557,18 +572,85 @@ def _check_folder(sweep: Sweep) -> None:
         ) from None
 
 
-def run_sweep(sweep: Sweep, ray_address: str | None = None) -> SweepResult:
+_TUNER_STATE = "tuner.pkl"
+_EXPERIMENT_STATE = "experiment_state-*.json"
+
+
+def _check_restore(sweep: Sweep, trust_run: bool) -> bool:
+    """Whether the sweep folder holds a Tune experiment to restore; refuse what is unsafe.
+
+    Nothing is unpickled here: the state files are checked as plain JSON.
+
+    Returns:
+        True for a sweep to restore, False for a new one.
+
+    Raises:
+        UntrustedContent: If there is a state to restore and ``trust_run`` is False.
+        ValueError: If the state cannot be restored (``tuner.pkl`` without a readable
+            newest ``experiment_state-*.json``, or results without any state): starting
+            again would drop the finished trials.
+    """
+    folder = sweep.folder
+    tuner = folder / _TUNER_STATE
+    states = sorted(folder.glob(_EXPERIMENT_STATE))
+    keep = (
+        f"the finished trials' run folders are kept in {folder / 'runs'}; move the sweep"
+        " folder away (or give the sweep another name) to start it anew"
+    )
+    if not tuner.is_file() and not states:
+        done = [p.name for p in (folder / "results.csv", folder / "runs") if p.exists()]
+        if done:
+            raise ValueError(
+                f"{folder}: holds an earlier sweep's {' and '.join(done)} but no Ray Tune state"
+                f" ({_TUNER_STATE}, {_EXPERIMENT_STATE}) to restore it from; not starting it"
+                f" again over them: {keep}"
+            )
+        return False
+    if not trust_run:
+        raise UntrustedContent(
+            f"{folder}: restoring this sweep loads Ray Tune's {_TUNER_STATE} and experiment"
+            f" state, which are pickles (they run code when loaded); rerun with {TRUST_FLAG}"
+            " if this sweep folder is yours or comes from someone you trust"
+        )
+    if not tuner.is_file():
+        raise ValueError(f"{folder}: Ray Tune's {_TUNER_STATE} is missing; cannot restore: {keep}")
+    if not states:
+        raise ValueError(
+            f"{folder}: no Ray Tune experiment state ({_EXPERIMENT_STATE}); cannot restore: {keep}"
+        )
+    newest = states[-1]  # Tune restores the newest (its name holds the time)
+    try:
+        state = json.loads(newest.read_text())
+        if not isinstance(state, dict) or not isinstance(state.get("trial_data"), list):
+            raise ValueError("no trial_data list")
+        if "runner_data" not in state:
+            raise ValueError("no runner_data")
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ValueError(
+            f"{newest}: Ray Tune's experiment state is damaged ({_one_line(exc)}); the sweep"
+            f" cannot be restored, and starting it again would drop its finished trials: {keep}"
+        ) from None
+    return True
+
+
+def run_sweep(
+    sweep: Sweep, ray_address: str | None = None, *, trust_run: bool = False
+) -> SweepResult:
     """Run (or resume) the sweep's trials on Ray Tune, then evaluate every trial.
 
     Args:
         sweep: :func:`load_sweep` output.
         ray_address: The Ray cluster (None: a local instance, or ``RAY_ADDRESS``).
+        trust_run: The sweep folder is trusted (``--trust-run``): an existing sweep may be
+            restored from Tune's pickled state.
 
     Returns:
         The trials, errors, the interrupting signal and the results table.
 
     Raises:
-        ValueError: If the sweep folder holds another sweep.
+        UntrustedContent: If there is a sweep to restore and ``trust_run`` is False.
+        ValueError: If the sweep folder holds another sweep, its state cannot be restored
+            (:func:`_check_restore`), or Tune restored fewer trials than the grid has.
         ConnectionError: If Ray cannot be reached at ``ray_address``.
         ModuleNotFoundError: If Ray is not installed.
     """
@@ -576,15 +658,16 @@ def run_sweep(sweep: Sweep, ray_address: str | None = None) -> SweepResult:
 
     require_ray()
     _check_folder(sweep)
+    restore = _check_restore(sweep, trust_run)
     from ray import tune
 
     result = SweepResult(sweep.folder)
     trainable = tune.with_resources(
-        tune.with_parameters(trial, runs_root=str(sweep.folder / "runs")),
+        tune.with_parameters(trial, runs_root=str(sweep.folder / "runs"), trust_run=restore),
         sweep.resources_per_trial,
     )
     with connect(ray_address), _sigterm_as_sigint() as seen:
-        if tune.Tuner.can_restore(sweep.folder):
+        if restore:
             print(f"resuming the sweep in {sweep.folder}", file=sys.stderr)
             tuner = tune.Tuner.restore(
                 str(sweep.folder), trainable, resume_unfinished=True, resume_errored=True
@@ -604,6 +687,12 @@ def run_sweep(sweep: Sweep, ray_address: str | None = None) -> SweepResult:
                 ),
             )
         grid = tuner.fit()
+        if len(grid) != len(sweep.variants):
+            raise ValueError(
+                f"{sweep.folder}: Ray Tune ran {len(grid)} trial(s), the sweep has"
+                f" {len(sweep.variants)}; its state was not restored in full, so the results"
+                " are not written (the old results.csv/results.md are kept)"
+            )
         unfinished = 0
         entries = [grid[k] for k in range(len(grid))]
         for entry in sorted(entries, key=lambda r: str((r.metrics or {}).get("trial_id", r.path))):
@@ -635,7 +724,14 @@ def run_sweep(sweep: Sweep, ray_address: str | None = None) -> SweepResult:
 def _evaluate(sweep: Sweep, result: SweepResult, ray_address: str | None) -> None:
     """Evaluate every finished trial (and the references) on the same episodes, as Ray tasks."""
     from policies.evaluation.cli import run
-    from policies.evaluation.report import TABLE_COLUMNS, format_table, summary_rows, write_outputs
+    from policies.evaluation.report import (
+        TABLE_COLUMNS,
+        atomic_write,
+        format_table,
+        lock_out,
+        summary_rows,
+        write_outputs,
+    )
     from policies.evaluation.rollout import SB3_PREFIX, EpisodeSpec
     from rs_gym.registration import SHORT_NAMES
 
@@ -688,12 +784,19 @@ def _evaluate(sweep: Sweep, result: SweepResult, ray_address: str | None) -> Non
         ray_address=ray_address,
     )
     print(f"evaluating {len(result.trials)} trial(s): {len(specs)} episodes", file=sys.stderr)
-    done = run(args, specs)
+    with lock_out(out):
+        done = run(args, specs)
+        if done.interrupted is None:
+            write_outputs(out, done.rows, summary_rows(done.rows), {}, done.audit)
+    if done.lost is not None:
+        raise ConnectionError(
+            f"the evaluation stopped: {done.lost}; its {len(done.rows)} finished episodes are"
+            f" in {out}; run the same command again (with {TRUST_FLAG}) to redo it"
+        )
     if done.interrupted is not None:
         result.interrupted = done.interrupted
         return
     entries = summary_rows(done.rows)
-    write_outputs(out, done.rows, entries, {}, done.audit)
     table_rows = []
     shown = []
     for entry in entries:
@@ -710,9 +813,13 @@ def _evaluate(sweep: Sweep, result: SweepResult, ray_address: str | None) -> Non
         row["run_dir"] = label["run_dir"]
         table_rows.append(row)
     columns = list(dict.fromkeys(key for row in table_rows for key in row))
-    with open(sweep.folder / "results.csv", "w", newline="") as handle:
+
+    def write_csv(handle: IO[Any]) -> None:
         writer = csv.DictWriter(handle, fieldnames=columns, restval="")
         writer.writeheader()
         writer.writerows(table_rows)
+
+    atomic_write(sweep.folder / "results.csv", write_csv)
     result.table = format_table(shown)
-    (sweep.folder / "results.md").write_text(format_table(shown, markdown=True) + "\n")
+    markdown = format_table(shown, markdown=True) + "\n"
+    atomic_write(sweep.folder / "results.md", lambda handle: handle.write(markdown))

@@ -21,7 +21,14 @@ A run folder ``runs/<env>__<algo>__<plain|shadowing|reach>__<seed>__<time>/`` ho
     evaluations.csv     one row per periodic evaluation (the eval/* scalars)
 
 A segment is one ``learn`` call: 0 for the first, 1, 2, ... for each resume, so nothing
-written before is overwritten.
+written before is overwritten. A finished ``model.zip`` is kept until a resume with a larger
+total has its new one complete; then the old one is kept as
+``checkpoints/model_<steps>_steps.zip`` (and its replay buffer), never lost.
+
+Trust: ``--resume`` loads the model without unpickling anything from the folder
+(:func:`policies.sb3.trust.load_model`) and does not load a replay buffer (a pickle) unless
+the folder is trusted (``trust_run``, ``--trust-run``): a run folder from someone else is
+code otherwise.
 
 The folder is created only once the arguments, hyperparameters and model validate (a bad
 value leaves nothing behind). ``model.zip`` exists only for a run that reached its
@@ -81,6 +88,7 @@ from policies.sb3.config import (
 )
 from policies.sb3.env import OBSERVATION_CONFIG, make_run_vec_env, observation_config_of
 from policies.sb3.stopping import StopRequest, TrainingInterrupted
+from policies.sb3.trust import TRUST_FLAG, check_model_file, load_model
 from rs_gym.wrappers import BlankMode
 
 __all__ = [
@@ -234,6 +242,27 @@ def _replace(save: Callable[[Path], None], path: Path) -> None:
     os.replace(tmp, path)
 
 
+def _keep_finished(run_dir: Path) -> None:
+    """Copy a ``model.zip`` about to be replaced into ``checkpoints/`` (with its steps).
+
+    So that a finished model is never lost when a resume writes a newer one; its replay
+    buffer goes along. A checkpoint of the same steps already there is left as it is.
+    """
+    final = run_dir / "model.zip"
+    if not final.is_file():
+        return
+    steps = saved_timesteps(final)
+    folder = run_dir / "checkpoints"
+    folder.mkdir(exist_ok=True)
+    target = folder / f"model_{steps}_steps.zip"
+    if not target.exists():
+        _replace(partial(shutil.copyfile, final), target)
+    replay = run_dir / "replay_buffer.pkl"
+    replay_target = folder / f"model_replay_buffer_{steps}_steps.pkl"
+    if replay.is_file() and not replay_target.exists():
+        _replace(partial(shutil.copyfile, replay), replay_target)
+
+
 def _save(model: BaseAlgorithm, model_path: Path, replay_path: Path) -> None:
     _replace(model.save, model_path)
     if isinstance(model, OffPolicyAlgorithm):
@@ -323,6 +352,7 @@ def _learn(
     if stop.requested and model.num_timesteps < args.timesteps:
         path = _save_checkpoint(model, run_dir)
         raise TrainingInterrupted(stop, run_dir, path, model.num_timesteps, args.timesteps)
+    _keep_finished(run_dir)  # a resumed finished run: its old model.zip stays a checkpoint
     _save(model, run_dir / "model.zip", run_dir / "replay_buffer.pkl")
 
 
@@ -395,6 +425,8 @@ def train(args: TrainArgs, stop: StopRequest | None = None) -> Path:
         TrainingInterrupted: If ``stop`` was set (a checkpoint holds the model).
     """
     stop = stop or StopRequest()
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0 (a reset seed), got {args.seed}")
     torch.set_num_threads(args.torch_threads)
     args.env = resolve_env_id(args.env)
     check_stock_options(args)
@@ -441,13 +473,21 @@ def resume(
     device: str | None = None,
     progress_bar: bool | None = None,
     stop: StopRequest | None = None,
+    trust_run: bool = False,
 ) -> Path:
     """Continue a run in its folder, from its newest model (``model.zip`` or checkpoint).
 
     The run's saved arguments and hyperparameters are used; new log, Monitor and segment
     files are added next to the old ones (see the module docstring). A run already at its
     (new) total only gets its ``model.zip`` written from the newest checkpoint, if that is
-    newer (so a run stopped at its last step can be evaluated).
+    newer (so a run stopped at its last step can be evaluated; an old ``model.zip`` is kept
+    as a checkpoint). ``args.yml`` is rewritten only when a value changes, and a new total
+    below the steps already saved is refused (nothing is written).
+
+    Without ``trust_run`` nothing is unpickled from the folder: the model's serialized
+    fields are rebuilt (:func:`policies.sb3.trust.load_model`; a model file with other
+    pickled content is refused) and a replay buffer is not loaded (a warning says so; an
+    off-policy run then continues with an empty buffer).
 
     Args:
         run_dir: The run folder.
@@ -456,13 +496,18 @@ def resume(
         device: Torch device (default: the run's).
         progress_bar: Show a progress bar (default: the run's setting).
         stop: Stop early when set (see :func:`policies.sb3.stopping.stop_on_signals`).
+        trust_run: The folder is trusted (``--trust-run``): load pickled content of the
+            model file and the replay buffer.
 
     Returns:
         The run folder.
 
     Raises:
         FileNotFoundError: If ``run_dir`` is not a run folder or holds no model.
-        ValueError: On a bad argument, or a damaged ``args.yml`` or model file.
+        ValueError: On a bad argument, a ``timesteps`` below the steps saved, a damaged
+            ``args.yml`` or model file, or (without ``trust_run``) a model file with pickled
+            content that cannot be rebuilt
+            (:class:`policies.sb3.trust.UntrustedContent`).
         TrainingInterrupted: If ``stop`` was set (a checkpoint holds the model).
     """
     stop = stop or StopRequest()
@@ -486,12 +531,21 @@ def resume(
     model_path, replay_path = latest_model(run_dir)
     steps = saved_timesteps(model_path)
     final = run_dir / "model.zip"
+    if timesteps is not None and timesteps < steps:
+        raise ValueError(
+            f"{run_dir}: --timesteps {timesteps} is below the {steps} timesteps already saved"
+            f" ({model_path.relative_to(run_dir)}): the new total must be at least {steps}"
+            f" (more than {steps} to train on); nothing was changed"
+        )
+    new_args = {**args.as_dict(), "env_config": env_config}
     if steps >= args.timesteps:
         if model_path != final:
+            _keep_finished(run_dir)
             _replace(partial(shutil.copyfile, model_path), final)
             if replay_path is not None:
                 _replace(partial(shutil.copyfile, replay_path), run_dir / "replay_buffer.pkl")
-        _dump(run_dir / "args.yml", {**args.as_dict(), "env_config": env_config})
+        if new_args != saved:
+            _dump(run_dir / "args.yml", new_args)
         source = "" if model_path == final else f"; wrote model.zip from {model_path.name}"
         print(
             f"{run_dir}: already at {steps} >= {args.timesteps} timesteps{source}", file=sys.stderr
@@ -499,6 +553,7 @@ def resume(
         return run_dir
     if stop.requested:
         raise TrainingInterrupted(stop, run_dir, model_path, steps, args.timesteps)
+    check_model_file(model_path, trust=trust_run)  # before any env or file is made
     torch.set_num_threads(args.torch_threads)
     segment = len([p for p in (run_dir / "logs").glob("*") if p.is_dir()])
     vec_env = _vec_env(
@@ -510,17 +565,37 @@ def resume(
         start_index=len(list((run_dir / "monitor").glob("*.monitor.csv"))),
     )
     try:
-        model = ALGOS[args.algo].load(model_path, env=vec_env, device=args.device)
+        model = load_model(
+            args.algo,
+            model_path,
+            run_dir=run_dir,
+            observation_space=vec_env.observation_space,
+            action_space=vec_env.action_space,
+            trust=trust_run,
+            env=vec_env,
+            device=args.device,
+        )
         replay = ""
         if isinstance(model, OffPolicyAlgorithm) and replay_path is not None:
-            model.load_replay_buffer(replay_path)
-            replay = f" with {replay_path.relative_to(run_dir)}"
+            if trust_run:
+                model.load_replay_buffer(replay_path)
+                replay = f" with {replay_path.relative_to(run_dir)}"
+            else:
+                warnings.warn(
+                    f"{run_dir}: not loading {replay_path.relative_to(run_dir)}: a replay"
+                    " buffer is a pickle, which runs code when loaded; resuming with an empty"
+                    f" replay buffer. Pass {TRUST_FLAG} to load it if you trust where this run"
+                    " folder comes from",
+                    stacklevel=2,
+                )
+                replay = " with an empty replay buffer (not trusted)"
         print(
             f"resuming {run_dir} from {model_path.relative_to(run_dir)}{replay} at"
             f" {model.num_timesteps} of {args.timesteps} timesteps",
             file=sys.stderr,
         )
-        _dump(run_dir / "args.yml", {**args.as_dict(), "env_config": env_config})
+        if new_args != saved:
+            _dump(run_dir / "args.yml", new_args)
         _learn(model, args, run_dir, env_config, segment, stop)
     finally:
         vec_env.close()
