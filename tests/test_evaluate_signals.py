@@ -68,7 +68,7 @@ def test_a_signal_stops_the_run_and_keeps_the_finished_episodes(
     )
     try:
         deadline = time.monotonic() + 240
-        while len(_rows(out / "episodes.csv")) < 2:  # episodes are written as they finish
+        while len(_rows(out / "episodes.partial.csv")) < 2:  # written as they finish
             assert process.poll() is None, process.communicate()
             assert time.monotonic() < deadline, "no episode finished in time"
             time.sleep(0.2)

@@ -259,8 +259,11 @@ def test_a_sweep_trains_every_trial_evaluates_them_alike_and_restores(
     for row in episodes:
         seeds.setdefault(row["policy"], []).append((row["scenario"], row["seed"]))
     assert len(seeds) == 3 and len({tuple(v) for v in seeds.values()}) == 1  # same episodes
-    # Tuner.can_restore / Tuner.restore: the same command again restores the finished sweep
-    assert train_cli.main(["--sweep", str(path)]) == 0
+    # Tuner.can_restore / Tuner.restore: the same command again restores the finished sweep;
+    # Tune's state is pickles, so only a trusted folder is restored
+    assert train_cli.main(["--sweep", str(path)]) == 2
+    assert "--trust-run" in capsys.readouterr().err
+    assert train_cli.main(["--sweep", str(path), "--trust-run"]) == 0
     assert "resuming the sweep" in capsys.readouterr().err
     assert _read(folder / "results.csv") == results
     # a changed sweep file for the same folder is refused

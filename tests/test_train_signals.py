@@ -89,8 +89,8 @@ def _kill(proc: subprocess.Popen) -> None:
         proc.communicate()
 
 
-def _resume(run_dir: Path, timesteps: int) -> subprocess.CompletedProcess:
-    argv = ["--resume", str(run_dir), "--timesteps", str(timesteps), "--no-progress-bar"]
+def _resume(run_dir: Path, timesteps: int, *more: str) -> subprocess.CompletedProcess:
+    argv = ["--resume", str(run_dir), "--timesteps", str(timesteps), "--no-progress-bar", *more]
     return subprocess.run(
         [sys.executable, "train.py", *argv],
         cwd=ROOT,
@@ -149,7 +149,7 @@ def test_sigterm_off_policy_saves_replay_buffer(tmp_path: Path) -> None:
     replay = run_dir / "checkpoints" / f"model_replay_buffer_{steps}_steps.pkl"
     assert latest_model(run_dir)[1] == replay
 
-    result = _resume(run_dir, steps + 16)
+    result = _resume(run_dir, steps + 16, "--trust-run")  # our own run: its pickle may load
     assert result.returncode == 0, result.stderr
     assert f"with checkpoints/{replay.name} at {steps} of {steps + 16}" in result.stderr
     assert (run_dir / "replay_buffer.pkl").is_file()

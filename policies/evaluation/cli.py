@@ -103,6 +103,15 @@ DEFAULT_ENVS = ("intersection", "following")
 DEFAULT_POLICIES = ("risk-maps", "risk-maps-shadowing")
 
 
+def _out_folder(text: str) -> Path:
+    """``--out``'s type: a folder name that is not empty (``Path("")`` would be ``.``)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is an empty folder name; give a folder, e.g. --out results"
+        )
+    return Path(text)
+
+
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """Parse and check the command line; exit with status 2 and a message when it is bad.
 
@@ -157,7 +166,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument(
         "--out",
-        type=Path,
+        type=_out_folder,
         default=Path("results"),
         help="output folder; it must be empty (or new) unless --overwrite is given",
     )
