@@ -13,7 +13,10 @@ reason, and the share of crossing/oncoming vehicles within 30 m of the junction'
 blanked while the ego stands.
 
 Run: ``python scripts/wrapper_audit.py --episodes 100 --out docs/rl/wrapper_audit.json``
-(episodes per policy; seeds from ``--seed``). Writes the totals as JSON and prints a table.
+(episodes per policy; seeds from ``--seed``). ``--trained RUN`` adds a trained model: on its
+own env (``rs_gym/intersection-dense-v1``, its route, the held-out traffic pool), acting on
+the unblanked observation (a plain run), the wrapper's blanks audited under its driving.
+Writes the totals as JSON and prints a table.
 """
 
 from __future__ import annotations
@@ -73,8 +76,43 @@ def polygon(vehicle: Any) -> shapely.Polygon:
     return shapely.Polygon(vehicle.polygon()[:4])
 
 
+class Trained:
+    """A trained model of a run folder, acting on the unblanked observation (plain arm)."""
+
+    def __init__(self, run: str) -> None:
+        from policies.sb3 import read_args
+
+        self.run = run
+        self.args = read_args(run)
+        self.model: Any = None
+
+    def make(self, seed: int) -> gym.Env:
+        from policies.sb3 import load_policy, observation_config
+
+        config = {
+            **observation_config(self.run),
+            "ego_route": self.args["scenarios"][0],
+            "randomize": True,
+            "warmup_pool_seed": 1,  # held out: training drew pool 0
+        }
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=".*out of date.*")
+            env = gym.make(str(self.args["env"]), config=config)
+        if self.model is None:
+            self.model = load_policy(self.run, env)
+        return env
+
+    def act(self, env: Any, dt: float) -> Any:
+        obs = env.unwrapped.observation_type.observe()
+        return self.model.predict(obs, deterministic=True)[0]
+
+
 def run(
-    episodes: int, seed: int, policies: tuple[str, ...] = POLICIES, **sound: float
+    episodes: int,
+    seed: int,
+    policies: tuple[str, ...] = POLICIES,
+    trained: str | None = None,
+    **sound: float,
 ) -> dict[str, Any]:
     """Return the totals per (policy, variant).
 
@@ -88,20 +126,26 @@ def run(
         behaviour = dataclasses.replace(config.behaviour, pull_away_speed=sound["pull_away_speed"])
         config = dataclasses.replace(config, behaviour=behaviour)
     totals: dict[str, dict[str, Any]] = {}
-    for policy_name in policies:
+    names = list(policies) + (["trained"] if trained else [])
+    model = Trained(trained) if trained else None
+    for policy_name in names:
         stats: dict[str, dict[str, float]] = {v: defaultdict(float) for v in VARIANTS}
         for k in range(episodes):
             route = list(EGO_ROUTES)[k % len(EGO_ROUTES)]
             episode_seed = seed + k
-            with warnings.catch_warnings():
-                warnings.filterwarnings("ignore", message=".*out of date.*")
-                base = gym.make(
-                    "rs_gym/intersection-dense-v0",
-                    config={"ego_route": route, "randomize": True},
-                )
+            policy: Policy | Trained
+            if policy_name == "trained" and model is not None:
+                base, policy = model.make(episode_seed), model
+            else:
+                with warnings.catch_warnings():
+                    warnings.filterwarnings("ignore", message=".*out of date.*")
+                    base = gym.make(
+                        "rs_gym/intersection-dense-v0",
+                        config={"ego_route": route, "randomize": True},
+                    )
+                policy = Policy(policy_name, np.random.default_rng(episode_seed))
             env = RiskShadowingObservation(base, config)
             paper_config = ShadowingConfig()
-            policy = Policy(policy_name, np.random.default_rng(episode_seed))
             _, info = env.reset(seed=episode_seed)
             dt = 1.0 / env.unwrapped.config["policy_frequency"]
             steps: list[dict[str, Any]] = []
@@ -201,7 +245,10 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100, help="episodes per policy")
     parser.add_argument("--seed", type=int, default=3000, help="first episode seed")
     parser.add_argument("--out", type=FilePath, default=None, help="JSON file for the totals")
-    parser.add_argument("--policies", nargs="+", default=list(POLICIES), choices=POLICIES)
+    parser.add_argument("--policies", nargs="*", default=list(POLICIES), choices=POLICIES)
+    parser.add_argument(
+        "--trained", default=None, metavar="RUN", help="also a trained run's model (its route)"
+    )
     parser.add_argument("--margin", type=float, default=None, help="experiment: sound margin")
     parser.add_argument(
         "--pull-away-speed", type=float, default=None, help="experiment: sound pull-away cap"
@@ -213,7 +260,7 @@ def main() -> None:
         for key, value in (("margin", args.margin), ("pull_away_speed", args.pull_away_speed))
         if value is not None
     }
-    totals = run(args.episodes, args.seed, tuple(args.policies), **overrides)
+    totals = run(args.episodes, args.seed, tuple(args.policies), args.trained, **overrides)
     print(table(totals))
     print(f"{time.perf_counter() - start:.0f} s")
     if args.out is not None:
