@@ -542,6 +542,7 @@ def test_options_are_generated_from_train_args() -> None:
         "--verbose",
         "--resume",
         "--sweep",  # cli.py's own options, next to the TrainArgs fields
+        "--trust-run",
         "--ray-address",
     }
 

@@ -663,7 +663,9 @@ def run_sweep(
 
     result = SweepResult(sweep.folder)
     trainable = tune.with_resources(
-        tune.with_parameters(trial, runs_root=str(sweep.folder / "runs"), trust_run=restore),
+        # the trials' run folders are this sweep's own: a new sweep's folder held none, a
+        # restored one was trusted above (_check_restore)
+        tune.with_parameters(trial, runs_root=str(sweep.folder / "runs"), trust_run=True),
         sweep.resources_per_trial,
     )
     with connect(ray_address), _sigterm_as_sigint() as seen:
