@@ -219,7 +219,7 @@ class OutputLocked(ValueError):
     """Another process holds the lock of an output folder (:func:`lock_out`)."""
 
 
-def atomic_write(path: Path, write: Callable[[IO[Any]], None], *, binary: bool = False) -> None:
+def atomic_write(path: Path, write: Callable[[IO[Any]], object], *, binary: bool = False) -> None:
     """Write ``path`` through a temporary file in its folder, then rename it into place.
 
     A kill or a full disk while writing leaves the old file (or none) and never a truncated
