@@ -27,6 +27,9 @@ from policies.evaluation.rollout import EpisodeSpec, make_env, run_episode
 from policies.risk_maps import RiskMapsPolicy
 from rs_gym.pipeline import PipelineConfig
 
+# whole dense episodes of the hand-written agent, 20-45 s each: run by .ci/run (-m slow)
+pytestmark = pytest.mark.slow
+
 FIXED = [
     ("left", 1049, "risk-maps-shadowing"),
     ("left", 1052, "risk-maps"),

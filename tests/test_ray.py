@@ -104,7 +104,11 @@ def _sweep_file(tmp_path: Path, **changes: object) -> Path:
     ("changes", "argv", "message"),
     [
         ({"trials": 3}, [], "unknown key 'trials'; valid: name, storage_path, param_space"),
-        ({"param_space": {"lr": 1}}, [], "param_space: unknown key 'lr'; valid: algo, extractor, env"),
+        (
+            {"param_space": {"lr": 1}},
+            [],
+            "param_space: unknown key 'lr'; valid: algo, extractor, env",
+        ),
         ({"param_space": {"runs_dir": "x"}}, [], "param_space.runs_dir: set by the sweep"),
         (
             {"param_space": {"hp": {"n_steps": {"grid_search": [128, 0]}}}},
