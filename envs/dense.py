@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from itertools import pairwise
 from typing import Any, ClassVar, cast
@@ -92,6 +92,7 @@ _KEYS = (
     "target_speeds",
     "observation_frame",
     "observation_ego_features",
+    "observation_turns",
     "warmup_pool",
     "warmup_pool_jitter",
     "warmup_pool_seed",
@@ -404,6 +405,9 @@ class DenseIntersectionEnv(RouteEnv):
       the ego's row only (0 in the others', so an all-zero row still means absent): the route
       one-hot (straight, left, right), the signed distance along the route to the stop line
       and to the goal, over ``observation_position_scale`` (:meth:`ego_features`).
+    - ``observation_turns`` = False: with ``observation_ego_features``, the other rows' route
+      columns hold each vehicle's own turn (straight, left, right: :meth:`turn_signals`, what
+      its turn signal shows); False: they are 0.
     - ``time_reward`` = 0: weight of the reward term ``time_reward``, the step's duration [s]
       (a cost per second with a negative weight: standing is not free).
     - ``timeout_reward`` = 0: weight of ``timeout_reward``, 1 at the step where the episode
@@ -459,6 +463,7 @@ class DenseIntersectionEnv(RouteEnv):
                 "target_speeds": (0.0, 3.0, 6.0, 9.0, 12.0),  # [m/s] of the discrete action
                 "observation_frame": "absolute",  # others' rows: absolute, relative, rotated
                 "observation_ego_features": False,  # route one-hot, stop line and goal distances
+                "observation_turns": False,  # the others' turn one-hot in their route columns
                 "time_reward": 0.0,  # per second of the step
                 "timeout_reward": 0.0,  # once, when the episode is truncated at duration
                 "warmup_pool": 0,  # warmed-up states to start from (0: warm up every reset)
@@ -487,7 +492,7 @@ class DenseIntersectionEnv(RouteEnv):
             raise ValueError(f"{name}: observation_count must be an integer >= 1, got {count!r}")
         if not 1 <= count <= 200:
             raise ValueError(f"{name}: observation_count must be in [1, 200], got {count!r}")
-        for key in ("followers_respect_ego", "observation_ego_features"):
+        for key in ("followers_respect_ego", "observation_ego_features", "observation_turns"):
             if not isinstance(config[key], (bool, np.bool_)):
                 raise ValueError(f"{name}: {key} must be a bool, got {config[key]!r}")
         self._validate_rl_keys(config)
@@ -584,7 +589,30 @@ class DenseIntersectionEnv(RouteEnv):
             frame=config["observation_frame"],
             ego_feature_names=EGO_FEATURES if extra else (),
             ego_features=self.ego_features if extra else None,
+            other_features=self.turn_signals if extra and config["observation_turns"] else None,
         )
+
+    @staticmethod
+    def turn_signals(vehicles: Sequence[Any]) -> NDArray[np.float64]:
+        """Return every vehicle's turn (straight, left, right) as a one-hot ``(n, 3)``.
+
+        Read off its route, from its entry ``ir{a}`` to its exit ``il{b}`` (approaches
+        counted counter-clockwise from the south): ``b - a`` = 2 straight on, 1 left, 3 right.
+        What a driver sees of another's intention (its turn signal, its lane); with
+        ``observation_turns``, in the other rows' route columns (the ego's row has its own).
+        """
+        found = np.zeros((len(vehicles), 3))
+        column = {2: 0, 1: 1, 3: 2}
+        for k, vehicle in enumerate(vehicles):
+            nodes = [edge[0] for edge in vehicle.track.route] + [vehicle.track.route[-1][1]]
+            entry = next((n for n in nodes if n.startswith("ir")), None)
+            exit_ = next((n for n in nodes if n.startswith("il")), None)
+            if entry is None or exit_ is None:
+                continue
+            turn = (int(exit_[2:]) - int(entry[2:])) % 4
+            if turn in column:
+                found[k, column[turn]] = 1.0
+        return found
 
     def ego_features(self) -> NDArray[np.float64]:
         """Return the ego's extra observation columns (:data:`EGO_FEATURES`), scaled.

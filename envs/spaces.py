@@ -375,6 +375,10 @@ class AgentRowsObservation(ObservationType):
         ego_feature_names: Names of the extra columns of the ego's row.
         ego_features: Returns their values (already scaled; clipped into ``[-1, 1]`` here);
             needed with ``ego_feature_names``.
+        other_features: Optional: returns, for the observed other vehicles (rows 1 to n),
+            the values of the first extra columns of their rows, ``(n, k)`` with ``k`` at
+            most ``len(ego_feature_names)`` (e.g. their turn, as the ego's route one-hot);
+            the rest of their extra columns stay 0.
 
     Raises:
         ValueError: On an unknown ``frame``, or extra column names without ``ego_features``.
@@ -391,6 +395,7 @@ class AgentRowsObservation(ObservationType):
         frame: ObservationFrame = "absolute",
         ego_feature_names: Sequence[str] = (),
         ego_features: Callable[[], ArrayLike] | None = None,
+        other_features: Callable[[Sequence[Vehicle]], ArrayLike] | None = None,
     ) -> None:
         super().__init__(env)
         if frame not in OBSERVATION_FRAMES:
@@ -407,6 +412,7 @@ class AgentRowsObservation(ObservationType):
         self.frame = frame
         self.columns = (*FEATURES, *ego_feature_names)
         self.ego_features = ego_features
+        self.other_features = other_features
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -437,6 +443,10 @@ class AgentRowsObservation(ObservationType):
             self._to_ego_frame(rows, vehicles[: self.n_rows])
         if self.ego_features is not None and vehicles:
             rows[0, len(FEATURES) :] = self.ego_features()
+        others = vehicles[1 : self.n_rows]
+        if self.other_features is not None and others:
+            values = np.asarray(self.other_features(others), dtype=float)
+            rows[1 : 1 + len(others), len(FEATURES) : len(FEATURES) + values.shape[1]] = values
         return np.clip(rows, -1.0, 1.0).astype(np.float32).reshape(self.shape)
 
     def _to_ego_frame(self, rows: NDArray[np.float64], vehicles: Sequence[Vehicle]) -> None:

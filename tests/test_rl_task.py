@@ -415,3 +415,23 @@ def test_dqn_with_attention_trains_256_steps_and_reloads(
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(int(action))
+
+
+def test_the_others_turns_are_observed_when_asked() -> None:
+    import gymnasium as gym
+
+    env = gym.make("rs_gym/intersection-dense-v1", config={"observation_turns": True})
+    obs, info = env.reset(seed=3)
+    vehicles = env.unwrapped.observed_vehicles()
+    names = {2: "straight", 1: "left", 3: "right"}
+    checked = 0
+    for row, vehicle in enumerate(vehicles[1 : len(info["agent_ids"])], start=1):
+        entry, exit_ = vehicle.track.route[1][0], vehicle.track.route[1][1]
+        turn = names[(int(exit_[2:]) - int(entry[2:])) % 4]
+        one_hot = obs[row, 7:10]
+        assert one_hot.tolist() == [float(turn == n) for n in ("straight", "left", "right")]
+        assert not obs[row, 10:].any()  # the distances stay the ego's
+        checked += 1
+    assert checked >= 3
+    plain, _ = gym.make("rs_gym/intersection-dense-v1").reset(seed=3)
+    assert not plain[1:, 7:].any()  # off by default
