@@ -197,6 +197,7 @@ class RouteEnv(AbstractEnv):
     # An instance attribute with a class default, as gymnasium declares it (not a ClassVar):
     # update_metadata gives each instance its own dict and never mutates this one.
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012
+    _events: tuple[bool, bool] = (False, False)  # (collision, arrival) on the latest step
     # AbstractEnv's attributes that this class assigns (highway-env does not declare them).
     # road: a TrafficRoad (the dense env's: a FlowRoad); None before the first reset.
     road: Road
@@ -676,6 +677,7 @@ class RouteEnv(AbstractEnv):
         self._jerk = 0.0
         self._progress = 0.0
         self._goal_reached = False
+        self._events = (False, False)  # (collision, arrival) on the latest step
         self._overlay_state = None  # an overlay shows one state: cleared at every reset
         if self.viewer is not None:
             self.viewer.overlay = type(self.viewer.overlay)()
@@ -706,7 +708,14 @@ class RouteEnv(AbstractEnv):
         self.action_type.check(action, warn=True)
         self._check_config()
         self.time += 1 / self._frequencies[1]
+        # arrival and collision are paid once, on the step they happen (a step() after the
+        # episode ended without reset() pays neither again)
+        ended = (bool(self.road.ego.crashed), bool(self._goal_reached))
         self._simulate(action)
+        self._events = (
+            bool(self.road.ego.crashed) and not ended[0],
+            bool(self._goal_reached) and not ended[1],
+        )
         obs = self.observation_type.observe()
         reward = self._reward(action)
         terminated = self._is_terminated()
@@ -749,8 +758,8 @@ class RouteEnv(AbstractEnv):
     def _rewards(self, action: ArrayLike | None = None) -> dict[str, float]:
         return {
             "progress_reward": float(self._progress),
-            "collision_reward": float(self.road.ego.crashed),
-            "arrival_reward": float(self._goal_reached),
+            "collision_reward": float(self._events[0]),
+            "arrival_reward": float(self._events[1]),
             "comfort_reward": self._comfort_cost(),
         }
 

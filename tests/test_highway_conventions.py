@@ -365,3 +365,24 @@ def test_change_vehicles_is_refused_clearly(env_id: str) -> None:
     env.reset(seed=0)
     with pytest.raises(NotImplementedError, match="scripted vehicles on their routes"):
         env.change_vehicles("highway_env.vehicle.behavior.IDMVehicle")
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_arrival_and_collision_are_paid_once(env_id: str) -> None:
+    """A step() after the episode ended (without reset) pays neither again (issue 32)."""
+    env = make(env_id).unwrapped
+    env.reset(seed=0)
+    full = np.ones(env.action_space.shape, env.action_space.dtype)
+    terminated = False
+    for _ in range(2000):
+        _, _, terminated, truncated, info = env.step(full)
+        if terminated or truncated:
+            break
+    assert terminated
+    events = info["rewards"]["arrival_reward"] + info["rewards"]["collision_reward"]
+    assert events == 1.0  # paid on the step it happened
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, reward, *_, after = env.step(full)
+    assert after["rewards"]["arrival_reward"] == 0.0
+    assert after["rewards"]["collision_reward"] == 0.0
