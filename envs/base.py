@@ -198,6 +198,20 @@ class RouteEnv(AbstractEnv):
     # update_metadata gives each instance its own dict and never mutates this one.
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012
     _events: tuple[bool, bool] = (False, False)  # (collision, arrival) on the latest step
+
+    def __init__(
+        self, config: dict[str, Any] | None = None, render_mode: str | None = None
+    ) -> None:
+        """Build the env (highway-env's ``AbstractEnv``), refusing an unknown render mode.
+
+        Raises:
+            ValueError: If ``render_mode`` is not None, ``"human"`` or ``"rgb_array"``.
+        """
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            modes = ", ".join(repr(m) for m in self.metadata["render_modes"])
+            raise ValueError(f"unknown render_mode {render_mode!r}; valid: None, {modes}")
+        super().__init__(config, render_mode)
+
     # AbstractEnv's attributes that this class assigns (highway-env does not declare them).
     # road: a TrafficRoad (the dense env's: a FlowRoad); None before the first reset.
     road: Road
@@ -561,6 +575,14 @@ class RouteEnv(AbstractEnv):
             raise ValueError(
                 f"reset(seed={seed!r}): seed must be None or an integer >= 0 (gymnasium seeds"
                 " numpy's generator, which takes no negative seeds)"
+            )
+        if options is not None and not (
+            isinstance(options, Mapping) and set(options) <= {"config"}
+        ):
+            raise ValueError(
+                f"reset(options={options!r}): options must be None or a dict with at most the"
+                ' key "config" (a dict of config keys to change), e.g. options={"config":'
+                ' {"duration": 30}}'
             )
         gym.Env.reset(self, seed=None if seed is None else int(seed), options=options)
         if options and "config" in options:

@@ -383,6 +383,15 @@ def test_arrival_and_collision_are_paid_once(env_id: str) -> None:
     assert events == 1.0  # paid on the step it happened
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        _, reward, *_, after = env.step(full)
+        *_, after = env.step(full)
     assert after["rewards"]["arrival_reward"] == 0.0
     assert after["rewards"]["collision_reward"] == 0.0
+
+
+def test_a_bad_render_mode_or_reset_option_is_named() -> None:
+    with pytest.raises(ValueError, match="unknown render_mode 'foo'"):
+        make("rs_gym/intersection-v0", render_mode="foo")
+    env = make("rs_gym/intersection-v0")
+    for bad in ("garbage", {"confi": {}}):
+        with pytest.raises(ValueError, match="options must be None or a dict"):
+            env.reset(options=bad)
