@@ -311,6 +311,12 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
                     " of every observation row"
                 )
             self._row_ids = list(ids)
+        shape = np.shape(obs)
+        if len(shape) == 2 and shape[0] != len(self._row_ids):
+            raise ValueError(
+                f"{len(self._row_ids)} row ids (info['agent_ids'] or row_ids=) for an"
+                f" observation of {shape[0]} rows: give one id per row (None for an empty row)"
+            )
         ego, others = self._agents() if self._agents_fn is None else self._agents_fn()
         result: ShadowingResult | HypothesesResult
         config = self.config

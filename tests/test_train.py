@@ -323,6 +323,11 @@ MORE_BAD_INPUTS: dict[str, BadInput] = {
         "margin",
     ),
     "blank_without_shadowing": (["--blank", "out_of_reach"], {}, "needs --shadowing"),
+    "shadowing_config_without_shadowing": (
+        ["--shadowing-config", "margin=0.5"],
+        {},
+        "--shadowing-config needs --shadowing",
+    ),
     "stock_scenario": (
         ["--env", "intersection-v0", "--scenario", "crossing"],
         {},

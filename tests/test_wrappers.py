@@ -239,3 +239,17 @@ def test_the_random_mask_blanks_as_many_rows_as_the_filter() -> None:
         obs_r, *_, info_r = random_mask.step(action)
         again.step(action)
     assert differs
+
+
+def test_row_ids_must_name_every_row() -> None:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date.*")
+        env = gym.make("rs_gym/intersection-v0", config={"scenario": "truck_obstruction"})
+    short = RiskShadowingObservation(
+        env,
+        agents=env.unwrapped.agents,
+        row_ids=lambda: ["ego", "car"],  # three rows observed
+        ego_behaviour="constant_speed",
+    )
+    with pytest.raises(ValueError, match=r"2 row ids .* observation of 3 rows"):
+        short.reset(seed=0)
