@@ -38,6 +38,9 @@ from rs_gym.behaviour import BehaviourModel
 
 __all__ = ["EPISODE_KEYS", "REWARD_TERMS", "RouteEnv"]
 
+#: [m] How far before its route's first point an agent may start (the route runs on straight
+#: behind it: the crowded scenes queue cars there, up to 61 m).
+MAX_START_BEFORE = 200.0
 REWARD_TERMS = ("progress_reward", "collision_reward", "arrival_reward", "comfort_reward")
 # highway-env keys that these environments do not use (their own spaces and vehicles), with
 # what to use instead (the message of the ValueError when a user sets one).
@@ -446,6 +449,13 @@ class RouteEnv(AbstractEnv):
             path = self._route(agent.route)[0]
         except ValueError as exc:
             raise ValueError(f"{where}: {exc}") from None
+        if agent.start - agent.start_range < -MAX_START_BEFORE:
+            raise ValueError(
+                f"{where}: start ({agent.start} m - start_range {agent.start_range} m) lies"
+                f" more than {MAX_START_BEFORE:g} m before the beginning of its route"
+                f" ({' -> '.join(agent.route)}; a route runs on straight behind its first"
+                " point, where queues may start); use a start within that"
+            )
         if agent.start + agent.start_range > path.length:
             raise ValueError(
                 f"{where}: start ({agent.start} m + start_range {agent.start_range} m) lies"

@@ -20,6 +20,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+import numpy as np
+
 __all__ = [
     "FOLLOWING_SCENARIOS",
     "INTERSECTION_SCENARIOS",
@@ -47,6 +49,8 @@ STRAIGHT_ROAD = ("a", "b")  # envs.road.straight_network()
 
 
 def _finite(where: str, value: Any, *, minimum: float | None = None) -> float:
+    if isinstance(value, (str, bytes, bool, np.bool_)):  # float("5") and float(True) work
+        raise ValueError(f"{where} must be a number, got {value!r}")
     try:
         number = float(value)
     except (TypeError, ValueError):

@@ -378,3 +378,26 @@ def test_agent_spec_events_that_are_not_events_are_named(events: object) -> None
 
     with pytest.raises(ValueError, match=r"AgentSpec 'car': events"):
         AgentSpec("car", ("a", "b"), 0.0, 1.0, events=events)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("speed", "5", "speed must be a number, got '5'"),
+        ("speed", True, "speed must be a number, got True"),
+        ("start", -1e6, "more than 200 m before the beginning of its route"),
+    ],
+)
+def test_scenario_numbers_are_numbers_and_starts_lie_on_the_route(
+    field: str, value: object, message: str
+) -> None:
+    import dataclasses
+
+    import gymnasium as gym
+
+    import envs.scenarios as scenarios
+
+    base = scenarios.INTERSECTION_SCENARIOS["truck_obstruction"]
+    with pytest.raises(ValueError, match=message):
+        spec = dataclasses.replace(base, ego=dataclasses.replace(base.ego, **{field: value}))
+        gym.make("rs_gym/intersection-v0", config={"scenario": spec}).reset(seed=0)
