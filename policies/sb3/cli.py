@@ -235,6 +235,11 @@ def parse_command_line(argv: Sequence[str] | None = None) -> CommandLine:
         parser.error("--trust-run applies to --resume RUN and --sweep (a new run loads nothing)")
     if ray_address is not None and sweep is None:
         parser.error("--ray-address needs --sweep (one run trains on this machine)")
+    if namespace.get("shadowing_config") and not namespace.get("shadowing") and run is None:
+        raise ValueError(
+            "--shadowing-config needs --shadowing (it sets the wrapper's filter); add"
+            " --shadowing or leave it out"
+        )
     if sweep is not None:
         if run is not None:
             parser.error(

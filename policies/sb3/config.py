@@ -313,11 +313,6 @@ class TrainArgs:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         if self.blank not in BLANK_MODES:
             raise ValueError(f"unknown blank {self.blank!r}; valid: {', '.join(BLANK_MODES)}")
-        if self.shadowing_config and not self.shadowing:
-            raise ValueError(
-                "--shadowing-config needs --shadowing (it sets the wrapper's filter); add"
-                " --shadowing or leave it out"
-            )
         if self.blank != "filtered" and not self.shadowing:
             raise ValueError(f"--blank {self.blank} needs --shadowing (it selects its rows)")
         fields = [f.name for f in dataclasses.fields(ShadowingConfig)]
