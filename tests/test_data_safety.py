@@ -382,3 +382,26 @@ def test_a_lost_cluster_keeps_the_finished_episodes(
     assert evaluate_cli.main(argv) == 1
     assert "stopped after 1 of 3 episodes" in capsys.readouterr().err
     assert len(list(csv.DictReader(open(tmp_path / "episodes.csv")))) == 1
+
+
+def test_a_truncated_weights_file_is_named_before_any_episode(
+    runs: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    # a model.zip whose policy.pth is cut in half: torch's traceback at load time before
+    run = _copy(runs["ppo"], tmp_path)
+    model = run / "model.zip"
+    with zipfile.ZipFile(model) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    members["policy.pth"] = members["policy.pth"][: len(members["policy.pth"]) // 2]
+    with zipfile.ZipFile(model, "w") as archive:
+        for name, content in members.items():
+            archive.writestr(name, content)
+    out = tmp_path / "evaluation"
+    argv = ["--scenarios", "truck_obstruction", "--policies", f"sb3:{run}", "--out", str(out)]
+    with pytest.raises(SystemExit) as info:
+        evaluate_cli.main(argv)
+    assert info.value.code == 2
+    assert "the model archive is damaged (policy.pth cannot be read)" in capsys.readouterr().err
+    assert not out.exists() or not any(out.iterdir())  # nothing written
+    with pytest.raises(ValueError, match="the model archive is damaged"):
+        load_policy(str(run), _run_env(runs["ppo"]))

@@ -21,6 +21,7 @@ the other pickles of a run folder (``replay_buffer.pkl``, checkpoints' replay bu
 from __future__ import annotations
 
 import inspect
+import io
 import json
 import zipfile
 from collections.abc import Mapping
@@ -111,12 +112,34 @@ def check_model_file(path: str | Path, *, trust: bool = False) -> None:
             ``trust`` is False, naming them and :data:`TRUST_FLAG`.
         ValueError: If the file is not a readable model.
     """
+    _check_archive(path)
     other = sorted(set(serialized_fields(path)) - REBUILT_FIELDS)
     if other and not trust:
         raise UntrustedContent(
             f"{path}: its field(s) {', '.join(other)} are pickled Python objects, which run"
             f" code when loaded, and cannot be rebuilt from the run's settings; refused. Pass"
             f" {TRUST_FLAG} only if you trust where this run folder comes from"
+        )
+
+
+def _check_archive(path: str | Path) -> None:
+    """Raise a ValueError if the model archive or one of its torch weight files is damaged.
+
+    SB3 writes a zip whose ``*.pth`` members are torch archives (zips themselves): a
+    truncated or corrupted one is caught here, before the first episode, instead of as
+    torch's traceback at load time.
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            bad = archive.testzip()
+            weights = [n for n in archive.namelist() if n.endswith(".pth")]
+            broken = [n for n in weights if not zipfile.is_zipfile(io.BytesIO(archive.read(n)))]
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise ValueError(f"{path}: not a readable model archive ({exc})") from None
+    if bad is not None or broken:
+        raise ValueError(
+            f"{path}: the model archive is damaged ({bad or ', '.join(broken)} cannot be read);"
+            " train the run again, or resume it from a checkpoint"
         )
 
 
@@ -215,8 +238,20 @@ def load_model(
         ValueError: If the file is damaged, is another algorithm's or the spaces differ.
     """
     if trust:
-        return ALGOS[algo].load(path, **load_kwargs)
+        return _load(algo, path, load_kwargs)
     check_model_file(path)
     fields = serialized_fields(path)
     objects = _custom_objects(algo, Path(run_dir), fields, observation_space, action_space)
-    return ALGOS[algo].load(path, custom_objects=objects, **load_kwargs)
+    return _load(algo, path, {"custom_objects": objects, **load_kwargs})
+
+
+def _load(algo: str, path: str | Path, kwargs: dict[str, Any]) -> BaseAlgorithm:
+    """SB3's ``load``; a damaged file (truncated weights, a broken archive) as a ValueError."""
+    try:
+        return ALGOS[algo].load(path, **kwargs)
+    except (RuntimeError, EOFError, zipfile.BadZipFile, KeyError, OSError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(
+            f"{path}: the model file cannot be loaded ({type(exc).__name__}: {first}); it is"
+            " damaged or incomplete: train the run again, or resume it from a checkpoint"
+        ) from None
