@@ -46,9 +46,21 @@ def _first_change(timeline: list[tuple[float, str, str | None]], state: tuple) -
     return np.inf
 
 
+PAPER_TRUCK_FILTERED = pytest.mark.xfail(
+    strict=True,
+    reason="issue 31: under PipelineConfig.paper() the literal rear-end rule (rear_end='both')"
+    " gives the truck the point where the car would hit its back, so the truck is 'shadowed' by"
+    " the car and the ego's area ends at the car: the paper says 'the truck is thus considered'",
+)
+PRESETS = [SHADOWING, pytest.param("risk-maps-shadowing-paper", marks=PAPER_TRUCK_FILTERED)]
+
+
+@pytest.mark.parametrize("policy", PRESETS)
 @pytest.mark.parametrize("scenario", SCENES)
-def test_at_the_first_decision_the_truck_shadows_the_car_and_is_relevant(scenario: str) -> None:
-    result = episode(scenario, SHADOWING).steps[0].result
+def test_at_the_first_decision_the_truck_shadows_the_car_and_is_relevant(
+    scenario: str, policy: str
+) -> None:
+    result = episode(scenario, policy).steps[0].result
     assert result is not None
     assert result.reason["car"] == "shadowed", result.explain("car")
     assert result.blocked_by["car"] == "truck", result.explain("car")
