@@ -114,7 +114,7 @@ Hypotheses beyond one constant-speed path (what :func:`wrap` uses by default):
   vehicle-decisions on ``intersection-v0``/``v1``, ``merge-v0`` and ``highway-v0`` (p99 of
   the other vehicles 0.24-0.59 m, of the ego 0.20-0.75 m) and in 88 % on ``roundabout-v0``
   (p99 0.84 m, the ego's 1.13 m: the tracking lag in its tight curves). One value for every
-  stock env; the audit (``docs/audit/stock.py``, variants ``ego_all`` and ``default``, and
+  stock env; the audit (``scripts/audit_stock.py``, variants ``ego_all`` and ``default``, and
   ``docs/audit/stock_results.md``) gives what it removes and costs.
 - **Expiring shadows** (``STOCK_CONFIG.expiring_shadows``): the paper ends an area at the
   agent's first sure collision point, but highway-env's vehicles resolve most conflicts (one

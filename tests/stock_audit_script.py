@@ -1,4 +1,4 @@
-"""The stock false-filter audit script (docs/audit/stock.py), loaded once for the tests."""
+"""The stock false-filter audit script (scripts/audit_stock.py), loaded once for the tests."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ from functools import cache
 from pathlib import Path
 from types import ModuleType
 
-SCRIPT = Path(__file__).resolve().parents[1] / "docs" / "audit" / "stock.py"
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "audit_stock.py"
 
 
 @cache
 def load() -> ModuleType:
-    """Return ``docs/audit/stock.py`` as a module (a script, not a package module)."""
+    """Return ``scripts/audit_stock.py`` as a module (a script, not a package module)."""
     spec = importlib.util.spec_from_file_location("stock_audit", SCRIPT)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)

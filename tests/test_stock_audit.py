@@ -1,4 +1,4 @@
-"""The false-filter audit of stock highway-env envs (docs/audit/stock.py)."""
+"""The false-filter audit of stock highway-env envs (scripts/audit_stock.py)."""
 
 from __future__ import annotations
 

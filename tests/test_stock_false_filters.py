@@ -1,6 +1,6 @@
 """Stock-env episodes with false filters of the default stock filter, kept as tests.
 
-Each case is one episode of the false-filter audit (``docs/audit/stock.py``,
+Each case is one episode of the false-filter audit (``scripts/audit_stock.py``,
 ``docs/audit/stock_results.md``) with the filter ``envs.stock.wrap(env)`` uses by default
 (variant ``default``). The strict xfails are the cases the method still fails (their notes
 say why); if a change makes one pass, the xfail turns into a failure and the audit's tables

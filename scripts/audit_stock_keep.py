@@ -1,4 +1,4 @@
-r"""Audit the stock filter with the kept acceleration: docs/audit/stock.py plus a ``keep`` variant.
+r"""Audit the stock filter with the kept acceleration: scripts/audit_stock.py plus ``keep``.
 
 ``keep`` is the audit's ``both`` (lane-change hypotheses and
 :data:`envs.stock.STOCK_BEHAVIOUR`, no footprint margin) with ``keep_acceleration=True``, so
@@ -8,7 +8,7 @@ change. The audit's own code runs unchanged; results go where ``--json`` / ``--o
 (keep them out of ``docs/audit/``, whose table is that script's).
 
 Example:
-    python docs/rl/stock_audit_keep.py --envs intersection-v0 --ego random idm --episodes 20 \\
+    python scripts/audit_stock_keep.py --envs intersection-v0 --ego random idm --episodes 20 \\
         --variants both keep --json /tmp/audit_keep.json --out /tmp/audit_keep.md
 """
 
@@ -21,7 +21,7 @@ from pathlib import Path
 from envs.stock import STOCK_BEHAVIOUR, STOCK_CONFIG
 from rs_gym.multipath import risk_shadowing_hypotheses
 
-AUDIT = Path(__file__).resolve().parents[1] / "audit" / "stock.py"
+AUDIT = Path(__file__).resolve().parent / "audit_stock.py"
 KEEP = dataclasses.replace(
     STOCK_CONFIG,
     margin=0.0,  # as the audit's "both" (no margin, lasting stops)

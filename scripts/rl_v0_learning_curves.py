@@ -9,7 +9,7 @@ the evaluation reward, goal and collision rates and RMS jerk, and the training e
 collision rates (binned; the Monitor's ``goal_reached`` and ``crashed`` columns).
 
 Example:
-    python docs/rl/plot_learning_curves.py runs/* --out docs/rl/learning_curves.png
+    python scripts/rl_v0_learning_curves.py runs/* --out docs/rl/learning_curves.png
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ Runs the randomized intersection suites with risk shadowing under ``rear_end="fo
 defaults, and counts per scenario the collisions, the shadowed fraction and the false filters
 (:func:`policies.evaluation.audit.false_filters`).
 
-    python docs/audit/rear_end.py --episodes 100 --seed 1000 [--others-yield] [--workers 2]
+    python scripts/audit_rear_end.py --episodes 100 --seed 1000 [--others-yield] [--workers 2]
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ hand-written Risk Maps agents have no training seed and get the episode mean (ra
 their 95 % Wilson interval over the episodes).
 
 Example:
-    python docs/rl/make_results_table.py results/rl_truck_obstruction/episodes.csv
+    python scripts/rl_v0_results_table.py results/rl_truck_obstruction/episodes.csv
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ The table has one row per run and one per system (the runs of one kind pooled: r
 spread of the per-seed values, min to max).
 
 Example:
-    python docs/rl/stock_evaluate.py /work/runs_stock/stock-intersection-v0__ppo__* \\
+    python scripts/rl_stock_evaluate.py RUNS/stock-intersection-v0__ppo__* \\
         --episodes 100 --out docs/rl/stock_results
 """
 
