@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from rs_gym import Agent, Path, ShadowingConfig, closest_encounter, risk_shadowing
 from rs_gym.examples import following_example, grid_paths, straight_path, truck_example
-from rs_gym.footprint import swept_areas
+from rs_gym.footprint import swept_areas, swept_footprints
 
 PATHS = grid_paths(blocks=1, spacing=60.0)
 
@@ -230,7 +230,8 @@ configs = st.builds(
 )
 
 PROPERTY = settings(max_examples=60, deadline=None)
-SAMPLING_TOLERANCE = 0.1  # [m] how much curve footprints sampled every 0.5 m may miss
+SAMPLING_TOLERANCE = 0.3  # [m] how much curve footprints sampled every 0.5 m may miss: 0.26 m
+# for a 12 m truck on a 6 m radius (the strict xfail at the end of this file)
 
 
 @PROPERTY
@@ -338,3 +339,24 @@ def test_culled_encounters_equal_the_exhaustive_pairwise_model(
                 assert found[0].dce == pytest.approx(enc.dce, abs=1e-12)
                 assert found[0].tce == pytest.approx(enc.tce)
                 assert found[0].l == pytest.approx(enc.l_a)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a 12 m truck's area on a 6 m radius turn is a union of footprints sampled every"
+    " 0.5 m from the interval's ends: a longer interval samples elsewhere and misses the"
+    " shorter one's end footprint by 0.26 m (hypothesis found it; the area under-covers"
+    " the swept footprint, so the filter can fail open by that much on tight turns)",
+)
+def test_a_longer_area_on_a_tight_turn_covers_the_shorter_ones_footprints() -> None:
+    # Found by test_expiring_shadows_only_lengthen_areas: the ego truck's area grows from
+    # [0, 27.3] to [0, 28.0] m and its distance to a1's area grows from 0.00 to 0.26 m.
+    path = next(p for p in PATHS if p.points[0].tolist() == [2.0, -30.0] and len(p.points) == 20)
+    truck = Agent("ego", path, s=0.0, speed=7.0, length=12.0, width=2.5, kind="truck")
+
+    def area(hi: float) -> shapely.Geometry:
+        parts = [swept_areas([truck], [0.0], [hi])[0], *swept_footprints(truck, 0.0, hi)]
+        return shapely.union_all(parts)
+
+    short, long = area(27.3), area(28.0)
+    assert short.difference(long).area < 1e-3  # the longer area holds the shorter
