@@ -6,6 +6,7 @@ import csv
 import dataclasses
 import importlib.util
 import os
+import shutil
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -770,3 +771,14 @@ def test_resume_picks_the_model_with_most_steps_not_the_newest_file(
     os.utime(final, (1, 1))  # the final model looks oldest
     assert saved_timesteps(checkpoint) <= saved_timesteps(final)
     assert latest_model(run_dir)[0] == final
+
+
+def test_resume_keeps_counting_when_the_logs_did_not_travel(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    # a run folder checked out from git has no TensorBoard logs (they are not committed):
+    # the resumed model must go on from its saved steps, not start again from 0
+    run_dir = train_main(tmp_path, capsys, "--timesteps", "64", "--hp", *TINY)
+    shutil.rmtree(run_dir / "logs")
+    assert resume(run_dir, timesteps=128, progress_bar=False) == run_dir
+    assert saved_timesteps(run_dir / "model.zip") == 128

@@ -339,7 +339,7 @@ def _learn(
         model.learn(
             total_timesteps=remaining,
             callback=CallbackList(callbacks),
-            reset_num_timesteps=segment == 0,
+            reset_num_timesteps=model.num_timesteps == 0,  # a resumed model keeps counting
             tb_log_name=str(segment),
         )
     except KeyboardInterrupt:
@@ -555,7 +555,9 @@ def resume(
         raise TrainingInterrupted(stop, run_dir, model_path, steps, args.timesteps)
     check_model_file(model_path, trust=trust_run)  # before any env or file is made
     torch.set_num_threads(args.torch_threads)
-    segment = len([p for p in (run_dir / "logs").glob("*") if p.is_dir()])
+    # a resume is a later segment even where the logs did not travel with the folder (a
+    # checkout of a run whose TensorBoard logs are not committed)
+    segment = max(len([p for p in (run_dir / "logs").glob("*") if p.is_dir()]), 1)
     vec_env = _vec_env(
         args,
         env_config,
