@@ -315,13 +315,7 @@ class TrainArgs:
             raise ValueError(f"unknown blank {self.blank!r}; valid: {', '.join(BLANK_MODES)}")
         if self.blank != "filtered" and not self.shadowing:
             raise ValueError(f"--blank {self.blank} needs --shadowing (it selects its rows)")
-        fields = [f.name for f in dataclasses.fields(ShadowingConfig)]
-        for key in self.shadowing_config:
-            if key not in fields:
-                raise ValueError(
-                    f"unknown ShadowingConfig field {key!r}; valid: {', '.join(fields)}"
-                )
-        filter_config(self.shadowing_config)  # raises on bad values
+        filter_config(self.shadowing_config)  # raises on unknown fields and bad values
         for key in ("scenario", "ego_route", "randomize"):
             if key in self.env_options:
                 flag = "--randomize" if key == "randomize" else "--scenario"
@@ -350,11 +344,10 @@ def filter_config(fields: Mapping[str, Any] | None = None) -> ShadowingConfig:
         ValueError: On an unknown field or a bad value (naming it).
     """
     values = dict(fields or {})
-    known = {f.name for f in dataclasses.fields(ShadowingConfig)}
-    if unknown := sorted(set(values) - known):
-        raise ValueError(
-            f"unknown ShadowingConfig field {unknown[0]!r}; valid: {', '.join(sorted(known))}"
-        )
+    known = [f.name for f in dataclasses.fields(ShadowingConfig)]
+    for key in values:
+        if key not in known:
+            raise ValueError(f"unknown ShadowingConfig field {key!r}; valid: {', '.join(known)}")
     if isinstance(values.get("behaviour"), Mapping):
         try:
             values["behaviour"] = BehaviourModel(**values["behaviour"])
