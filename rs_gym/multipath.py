@@ -53,7 +53,13 @@ from rs_gym.config import ShadowingConfig
 from rs_gym.encounter import Encounter, collision_encounters
 from rs_gym.footprint import footprint_polygons, swept_areas
 from rs_gym.prediction import predict_poses
-from rs_gym.shadowing import ShadowingResult, _areas_near, _default_config, risk_shadowing
+from rs_gym.shadowing import (
+    ShadowingResult,
+    _area_parts,
+    _areas_near,
+    _default_config,
+    risk_shadowing,
+)
 
 __all__ = [
     "FilterResult",
@@ -229,15 +235,16 @@ class HypothesesResult:
     def areas(self) -> dict[str, shapely.Geometry]:
         """The 2-D reachability area of every agent, ego included (margin included).
 
-        Per agent the union of its areas on each path hypothesis (``reachability``), as
+        Per agent the union of its areas on each path hypothesis (``reachability``): each the
+        swept band plus the curve footprints, the pieces of
         :attr:`rs_gym.ShadowingResult.areas` (for plots and overlays; the filter never needs
         it). Built on every access.
         """
         found = {}
         for key, paths in self.paths.items():
-            lo, hi = zip(*self.reachability[key], strict=True)
-            parts = swept_areas(list(paths), lo, hi, self.config.margin)
-            found[key] = shapely.union_all(parts)
+            lo, hi = (np.array(x) for x in zip(*self.reachability[key], strict=True))
+            parts = _area_parts(list(paths), lo, hi, self.config.margin)
+            found[key] = shapely.union_all([piece for part in parts for piece in part])
         return found
 
 
