@@ -176,7 +176,7 @@ from numpy.typing import ArrayLike, NDArray
 import envs.ego
 from rs_gym import Agent, Path, ShadowingConfig
 from rs_gym.behaviour import BehaviourModel
-from rs_gym.multipath import HypothesesResult, risk_shadowing_hypotheses
+from rs_gym.multipath import HypothesesResult
 from rs_gym.shadowing import ShadowingResult
 from rs_gym.wrappers import RiskShadowingObservation
 
@@ -1080,13 +1080,7 @@ class StockShadowingObservation(RiskShadowingObservation):
         ego, others = self.scene.hypotheses(
             ego_lane_changes=self.ego_lane_changes, ego_steering=self.ego_steering
         )
-        self.last_hypotheses = risk_shadowing_hypotheses(
-            ego,
-            others,
-            self.config,
-            ego_behaviour=self.ego_behaviour,
-            ego_stops=self.ego_behaviour is None,
-        )
+        self.last_hypotheses = self._hypotheses_filter(ego, others)
         self.last_result = None
         return obs
 

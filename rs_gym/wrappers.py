@@ -323,13 +323,7 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         if self.ego_behaviour is None and not (config.behaviour and config.expiring_shadows):
             result = risk_shadowing(ego, others, config)
         else:  # the ego's hypotheses, or lifted stops under a behaviour model
-            result = risk_shadowing_hypotheses(
-                ego,
-                others,
-                config,
-                ego_behaviour=self.ego_behaviour,
-                ego_stops=self.ego_behaviour is None,
-            )
+            result = self._hypotheses_filter(ego, others)
         self.last_result = result
         if self.blank == "random":
             self.last_blanked = self._random_rows(set(result.filtered))
@@ -337,6 +331,22 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         hidden = set(self.hidden(result))
         self.last_blanked = tuple(key for key in self._row_ids if key is not None and key in hidden)
         return obs
+
+    def _hypotheses_filter(
+        self, ego: Agent | Sequence[Agent], others: Sequence[Agent | Sequence[Agent]]
+    ) -> HypothesesResult:
+        """:func:`rs_gym.multipath.risk_shadowing_hypotheses` with this wrapper's ego.
+
+        With an ego model the ego's area is never cut (``ego_stops=False``): the soundness
+        rule, shared by the stock adapter's wrapper (its lane-change hypotheses).
+        """
+        return risk_shadowing_hypotheses(
+            ego,
+            others,
+            self.config,
+            ego_behaviour=self.ego_behaviour,
+            ego_stops=self.ego_behaviour is None,
+        )
 
     def _random_rows(self, filtered: set[str]) -> tuple[str, ...]:
         """As many observed other rows as the filter blanks, drawn at random (row order)."""
