@@ -200,8 +200,6 @@ class RouteEnv(AbstractEnv):
     # An instance attribute with a class default, as gymnasium declares it (not a ClassVar):
     # update_metadata gives each instance its own dict and never mutates this one.
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012
-    _events: tuple[bool, bool] = (False, False)  # (collision, arrival) on the latest step
-
     def __init__(
         self, config: dict[str, Any] | None = None, render_mode: str | None = None
     ) -> None:
@@ -608,6 +606,7 @@ class RouteEnv(AbstractEnv):
         self.define_spaces()
         self.time = self.steps = 0
         self.done = False
+        self._events = (False, False)  # (collision, arrival) on the latest step: none yet
         try:
             self._reset()
         except ValueError:
@@ -709,7 +708,6 @@ class RouteEnv(AbstractEnv):
         self._jerk = 0.0
         self._progress = 0.0
         self._goal_reached = False
-        self._events = (False, False)  # (collision, arrival) on the latest step
         self._overlay_state = None  # an overlay shows one state: cleared at every reset
         if self.viewer is not None:
             self.viewer.overlay = type(self.viewer.overlay)()

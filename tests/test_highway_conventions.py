@@ -386,6 +386,8 @@ def test_arrival_and_collision_are_paid_once(env_id: str) -> None:
         *_, after = env.step(full)
     assert after["rewards"]["arrival_reward"] == 0.0
     assert after["rewards"]["collision_reward"] == 0.0
+    _, fresh = env.reset(seed=1)  # nor does the next episode's reset report them
+    assert fresh["rewards"]["arrival_reward"] == fresh["rewards"]["collision_reward"] == 0.0
 
 
 def test_a_bad_render_mode_or_reset_option_is_named() -> None:
