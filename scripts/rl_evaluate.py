@@ -32,9 +32,9 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import shapely
 import yaml
 from scipy.stats import bootstrap
+from wrapper_audit import true_gaps  # scripts/ (the script's folder is on sys.path)
 
 import rs_gym
 from policies.sb3 import load_policy, observation_config, read_args, wrap_for_run
@@ -56,16 +56,6 @@ def _layer(env: gym.Env) -> RiskShadowingObservation | None:
     return None
 
 
-def _gaps(env: gym.Env) -> dict[str, float]:
-    vehicles = {v.agent_id: v for v in env.unwrapped.road.vehicles}
-    ego = shapely.Polygon(vehicles["ego"].polygon()[:4])
-    return {
-        key: float(shapely.distance(ego, shapely.Polygon(v.polygon()[:4])))
-        for key, v in vehicles.items()
-        if key != "ego"
-    }
-
-
 def run_episode(env: gym.Env, policy: Any, seed: int) -> dict[str, float]:
     """Run one episode and return its metrics."""
     layer = _layer(env)
@@ -78,14 +68,14 @@ def run_episode(env: gym.Env, policy: Any, seed: int) -> dict[str, float]:
     while not done:
         if layer is not None:
             blanked.append(set(layer.last_blanked))
-            gaps.append(_gaps(env))
+            gaps.append(true_gaps(env))
         action, _ = policy.predict(obs, deterministic=True)
         obs, _, terminated, truncated, info = env.step(action)
         done = terminated or truncated
         jerks.append(float(info["jerk"]))
         standing = standing + dt if info["speed"] < STANDING else 0.0
     if layer is not None:
-        gaps.append(_gaps(env))
+        gaps.append(true_gaps(env))
     ahead = round(HORIZON / dt)
     false = sum(
         1

@@ -24,6 +24,8 @@ from typing import Any
 
 import yaml
 
+from policies.sb3.training import run_kind
+
 ROOT = Path("experiments/dense_v1/runs")
 ARM_FLAGS = {
     "plain": [],
@@ -38,14 +40,6 @@ RECIPE = [
 ]  # fmt: skip
 
 
-def _arm(args: dict[str, Any]) -> str:
-    if not args.get("shadowing"):
-        return "plain"
-    return {"out_of_reach": "reach", "random": "mask"}.get(
-        args.get("blank", "filtered"), "shadowing"
-    )
-
-
 def find(arm: str, seed: int, flow: str) -> tuple[Path | None, bool]:
     """The run folder of (arm, seed, flow) and whether it is finished."""
     for folder in sorted(ROOT.glob("*")):
@@ -54,7 +48,7 @@ def find(arm: str, seed: int, flow: str) -> tuple[Path | None, bool]:
             continue
         args = yaml.safe_load(path.read_text())
         options = args.get("env_options", {})
-        if (_arm(args), int(args["seed"]), options.get("flow_rate")) == (arm, seed, flow):
+        if (run_kind(args), int(args["seed"]), options.get("flow_rate")) == (arm, seed, flow):
             return folder, (folder / "model.zip").exists()
     return None, False
 

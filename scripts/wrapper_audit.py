@@ -72,8 +72,15 @@ class Policy:
         return env.unwrapped.acceleration_to_action(a)
 
 
-def polygon(vehicle: Any) -> shapely.Polygon:
-    return shapely.Polygon(vehicle.polygon()[:4])
+def true_gaps(env: gym.Env) -> dict[str, float]:
+    """Every other vehicle's distance to the ego now [m], on highway-env's own polygons."""
+    vehicles = {v.agent_id: v for v in env.unwrapped.road.vehicles}
+    ego = shapely.Polygon(vehicles["ego"].polygon()[:4])
+    return {
+        key: float(shapely.distance(ego, shapely.Polygon(v.polygon()[:4])))
+        for key, v in vehicles.items()
+        if key != "ego"
+    }
 
 
 class Trained:
@@ -154,13 +161,7 @@ def run(
                 ego, others = env.unwrapped.agents()
                 paper = rs_gym.risk_shadowing(ego, others, paper_config)
                 observed = {key for key in info["agent_ids"][1:] if key is not None}
-                vehicles = {v.agent_id: v for v in env.unwrapped.road.vehicles}
-                ego_poly = polygon(vehicles["ego"])
-                gaps = {
-                    key: float(shapely.distance(ego_poly, polygon(v)))
-                    for key, v in vehicles.items()
-                    if key != "ego"
-                }
+                gaps = true_gaps(env)
                 sound = env.last_result
                 assert sound is not None
                 steps.append(
