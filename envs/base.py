@@ -200,6 +200,7 @@ class RouteEnv(AbstractEnv):
     # An instance attribute with a class default, as gymnasium declares it (not a ClassVar):
     # update_metadata gives each instance its own dict and never mutates this one.
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012
+
     def __init__(
         self, config: dict[str, Any] | None = None, render_mode: str | None = None
     ) -> None:
