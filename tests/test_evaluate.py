@@ -119,6 +119,9 @@ def test_main_runs_from_any_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPat
     assert [float(row[f"{name}_per_decision"]) for name in counts] == [2.0, 0.0, 0.0, 2.0]
     assert summary[0]["present_per_decision_mean"] == 2.0
     assert summary[0]["relevant_per_decision_mean"] == 2.0
+    # The freeze rate: this episode drove on (never stood), so it is no freeze.
+    assert row["frozen"] == "False" and float(row["standing_time"]) == 0.0
+    assert summary[0]["frozen_mean"] == 0.0
 
 
 def test_per_decision_counts_in_the_summary_and_table() -> None:
@@ -148,3 +151,20 @@ def test_per_decision_counts_in_the_summary_and_table() -> None:
     for label in ("present", "n shadowed", "n out reach", "relevant", "shadowed", "out of reach"):
         assert label in header
     assert "13.00±1.41" in line and "6.00±0.00" in line and "1.00±0.00" in line
+
+
+def test_the_freeze_rate_is_a_rate_column_of_the_table() -> None:
+    from policies.evaluation.report import format_table, summary_rows
+
+    base = {"env": "crowded", "scenario": "crowded_20", "policy": "p", "randomize": True}
+    rows = [
+        base | {"seed": seed, "collided": False, "goal_reached": not frozen, "frozen": frozen}
+        for seed, frozen in enumerate([True, True, False, False])
+    ]
+    (entry,) = summary_rows(rows)
+    assert entry["frozen_mean"] == 0.5
+    assert 0.0 < entry["frozen_ci_low"] < 0.5 < entry["frozen_ci_high"] < 1.0
+    header, _, line = format_table([entry]).splitlines()
+    assert "freeze" in header.split()
+    cells = line.split("  ")
+    assert f"0.50 [{entry['frozen_ci_low']:.2f},{entry['frozen_ci_high']:.2f}]" in cells

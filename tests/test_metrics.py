@@ -7,7 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from policies.evaluation.metrics import episode_metrics, sign_changes
+from policies.evaluation.metrics import (
+    FREEZE_TIME,
+    STANDING_SPEED,
+    episode_metrics,
+    longest_standing,
+    sign_changes,
+)
 
 
 def test_constant_speed_episode() -> None:
@@ -160,3 +166,47 @@ def test_bad_series(kwargs: dict, message: str) -> None:
     args.update(kwargs)
     with pytest.raises(ValueError, match=message):
         episode_metrics(**args, collided=False, goal_reached=False)
+
+
+def _stands(seconds: list[float], *, step: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """A 30 s episode at 5 m/s with standing stretches of the given lengths, 2 s apart."""
+    t = np.arange(0.0, 30.0 + 1e-9, step)
+    v = np.full_like(t, 5.0)
+    start = 2.0
+    for length in seconds:
+        v[(t >= start - 1e-9) & (t <= start + length + 1e-9)] = 0.0
+        start += length + 2.0
+    return t, v
+
+
+@pytest.mark.parametrize(
+    ("stands", "collided", "goal", "frozen"),
+    [
+        ([6.0], False, False, True),  # timed out after standing 6 s in a row: a freeze
+        ([FREEZE_TIME], False, False, False),  # exactly 5 s is not more than 5 s
+        ([3.0, 3.0], False, False, False),  # 6 s in total, but never 5 s at a stretch
+        ([6.0], False, True, False),  # it waited, then reached the goal
+        ([6.0], True, False, False),  # it ended in a collision, not a time-out
+        ([], False, False, False),  # a slow time-out that never stood
+    ],
+)
+def test_a_freeze_is_a_time_out_with_a_long_stand(
+    stands: list[float], collided: bool, goal: bool, frozen: bool
+) -> None:
+    t, v = _stands(stands)
+    m = episode_metrics(t, v, np.zeros_like(t), collided=collided, goal_reached=goal)
+    assert m.frozen is frozen
+    assert m.standing_time == pytest.approx(max(stands, default=0.0))
+    assert m.as_dict()["frozen"] is frozen
+
+
+def test_standing_is_below_the_speed_threshold() -> None:
+    t = np.arange(0.0, 10.0 + 1e-9, 1.0)
+    creeping = np.full_like(t, STANDING_SPEED)  # 0.1 m/s is creeping, not standing
+    assert longest_standing(t, creeping) == 0.0
+    m = episode_metrics(t, creeping, np.zeros_like(t), collided=False, goal_reached=False)
+    assert not m.frozen
+    still = np.full_like(t, 0.099)
+    assert longest_standing(t, still) == 10.0
+    m = episode_metrics(t, still, np.zeros_like(t), collided=False, goal_reached=False)
+    assert m.frozen and m.standing_time == 10.0

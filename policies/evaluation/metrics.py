@@ -11,9 +11,19 @@ from numpy.typing import ArrayLike, NDArray
 
 from rs_gym._validation import check_non_negative
 
-__all__ = ["ACCEL_DEADBAND", "EpisodeMetrics", "episode_metrics", "sign_changes"]
+__all__ = [
+    "ACCEL_DEADBAND",
+    "FREEZE_TIME",
+    "STANDING_SPEED",
+    "EpisodeMetrics",
+    "episode_metrics",
+    "longest_standing",
+    "sign_changes",
+]
 
 ACCEL_DEADBAND = 0.1  # [m/s^2] accelerations within +-this count as "no acceleration"
+STANDING_SPEED = 0.1  # [m/s] the ego is *standing* at a sample whose speed is below this
+FREEZE_TIME = 5.0  # [s] a time-out with a standing stretch longer than this is a freeze
 
 
 @dataclass(frozen=True)
@@ -56,6 +66,15 @@ class EpisodeMetrics:
             dropped but the policy's plan check kept counts as relevant; without the filter
             it equals ``present_per_decision``). The four are per-decision means, so
             ``present = shadowed + out_of_reach + relevant`` holds for them too.
+        standing_time: The longest stretch of consecutive samples at which the ego stood
+            (speed below :data:`STANDING_SPEED`, 0.1 m/s) [s]: from the first to the last
+            sample of the stretch (:func:`longest_standing`), so one standing sample is 0 s.
+        frozen: The episode is a *freeze*: it timed out (ended neither in a collision nor at
+            the goal: the env's time limit) and the ego stood for more than
+            :data:`FREEZE_TIME` (5 s) at a stretch, i.e. ``standing_time > FREEZE_TIME``.
+            Consecutive, not total, standing time: a planner that waits 3 s at each of two
+            stop lines and then runs out of time has not frozen; one that waited 6 s in a
+            row for a gap that never came has. The summary's rate of it is the freeze rate.
     """
 
     collided: bool
@@ -75,6 +94,8 @@ class EpisodeMetrics:
     shadowed_per_decision: float = math.nan
     out_of_reach_per_decision: float = math.nan
     relevant_per_decision: float = math.nan
+    standing_time: float = math.nan
+    frozen: bool = False
 
     def as_dict(self) -> dict[str, float | int | bool]:
         """Return the metrics as a flat dict (for CSV/JSON)."""
@@ -91,6 +112,30 @@ def sign_changes(values: ArrayLike, deadband: float = ACCEL_DEADBAND) -> int:
     arr = np.asarray(values, dtype=float)
     signs = np.sign(arr[np.abs(arr) > deadband])
     return int(np.count_nonzero(signs[1:] != signs[:-1]))
+
+
+def longest_standing(
+    time: ArrayLike, speed: ArrayLike, standing_speed: float = STANDING_SPEED
+) -> float:
+    """Return the longest stretch of consecutive samples with ``speed < standing_speed`` [s].
+
+    A stretch lasts from its first to its last sample (a single standing sample: 0 s);
+    0 when the ego never stood.
+
+    Examples:
+        >>> longest_standing([0.0, 1.0, 2.0, 3.0, 4.0, 5.0], [5.0, 0.0, 0.05, 0.0, 3.0, 0.0])
+        2.0
+    """
+    t = np.asarray(time, dtype=float)
+    standing = np.asarray(speed, dtype=float) < standing_speed
+    best, start = 0.0, None
+    for k, still in enumerate(standing.tolist()):
+        if still:
+            start = k if start is None else start
+            best = max(best, float(t[k] - t[start]))
+        else:
+            start = None
+    return best
 
 
 @overload
@@ -160,6 +205,8 @@ def episode_metrics(
         acceleration: ``(T,)`` ego acceleration [m/s^2].
         collided: Whether the ego collided.
         goal_reached: Whether the ego reached its goal (then ``time_to_goal = time[-1]``).
+            An episode with neither timed out; it is ``frozen`` if the ego stood longer
+            than :data:`FREEZE_TIME` at a stretch (see :class:`EpisodeMetrics`).
         jerk: ``(T,)`` ego jerk [m/s^3]; by default the finite difference of
             ``acceleration`` over ``time`` (T - 1 values).
         gap: ``(T,)`` footprint distance to the nearest other agent [m]; NaN ``min_gap`` if
@@ -226,6 +273,7 @@ def episode_metrics(
             relevant &= ~flags
     duration = float(t[-1] - t[0])
     mean_speed = float(np.trapezoid(v, t) / duration) if duration > 0 else float(v[0])
+    standing = longest_standing(t, v)
     return EpisodeMetrics(
         collided=bool(collided),
         goal_reached=bool(goal_reached),
@@ -244,4 +292,6 @@ def episode_metrics(
         shadowed_per_decision=_per_decision(hidden),
         out_of_reach_per_decision=_per_decision(far),
         relevant_per_decision=_per_decision(relevant),
+        standing_time=standing,
+        frozen=bool(not collided and not goal_reached and standing > FREEZE_TIME),
     )

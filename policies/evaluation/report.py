@@ -6,6 +6,10 @@ per env, scenario and policy: mean, std and 95 % interval of every metric),
 ``false_filters.csv`` (the filter's safety audit, :mod:`policies.evaluation.audit`) and a
 comparison figure per scenario (:mod:`policies.evaluation.plotting`).
 
+The ``freeze`` column is the freeze rate: the fraction of episodes that timed out with the
+ego standing (speed < 0.1 m/s) for more than 5 s at a stretch (``frozen`` in the files, with
+``standing_time``, the longest such stretch; :class:`policies.evaluation.metrics.EpisodeMetrics`).
+
 The filtering columns ``shadowed`` and ``out of reach`` are fractions of (decision, other agent)
 entries, over every other agent seen in the episode, in which the planner did not see the agent
 and the filter's result of that decision gave it that reason
@@ -48,6 +52,7 @@ __all__ = [
     "LOCK_NAME",
     "OUTPUT_PATTERNS",
     "PARTIAL_EPISODES",
+    "RATE_COLUMNS",
     "TABLE_COLUMNS",
     "OutputLocked",
     "atomic_write",
@@ -65,6 +70,7 @@ __all__ = [
 TABLE_COLUMNS = (
     ("collided", "collision"),
     ("goal_reached", "goal"),
+    ("frozen", "freeze"),
     ("rms_jerk", "RMS jerk"),
     ("max_abs_accel", "max|a|"),
     ("accel_sign_changes", "sign chg"),
@@ -91,6 +97,8 @@ AUDIT_FIELDS = (
     "when",
     "gap",
 )
+#: The columns shown as rates with their 95 % Wilson interval (the boolean metrics).
+RATE_COLUMNS = ("collided", "goal_reached", "frozen")
 AUDIT_LISTED = 3  # false filters listed per suite in the printed audit
 
 
@@ -162,8 +170,9 @@ def summary_rows(rows: list[dict]) -> list[dict]:
 
 def _cell(entry: dict, name: str) -> str:
     mean = entry.get(f"{name}_mean", math.nan)
-    if name in ("collided", "goal_reached"):
-        low, high = entry[f"{name}_ci_low"], entry[f"{name}_ci_high"]
+    if name in RATE_COLUMNS:
+        low = entry.get(f"{name}_ci_low", math.nan)
+        high = entry.get(f"{name}_ci_high", math.nan)
         return f"{mean:.2f} [{low:.2f},{high:.2f}]" if entry["episodes"] > 1 else f"{mean:.0f}"
     std = entry.get(f"{name}_std", math.nan)
     return f"{mean:.2f}" if math.isnan(std) else f"{mean:.2f}±{std:.2f}"
