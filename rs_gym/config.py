@@ -20,7 +20,7 @@ from rs_gym.prediction import time_grid
 
 __all__ = ["MAX_ARRAY_BYTES", "REAR_END_RULES", "ShadowingConfig", "check_scene_arrays"]
 
-REAR_END_RULES = ("follower", "both")  # values of ShadowingConfig.rear_end
+REAR_END_RULES = ("follower", "both")  # values of ShadowingConfig.rear_end (both: literal)
 MAX_ARRAY_BYTES = 1e9  # [bytes] largest arrays one filter call may allocate
 # Peak bytes per time step of a filter call, measured (ru_maxrss) on scenes up to 60 agents:
 ROW_STEP_BYTES = 96  # per agent (or hypothesis row): poses, their views and copies (40-81 seen)
@@ -85,10 +85,13 @@ class ShadowingConfig:
         rear_end: Who gets the collision point of a rear-end encounter (one agent would run
             into the back of the other, :attr:`rs_gym.Encounter.follower`): ``"follower"``
             (default) only the follower, whose area ends there; the leader does not stop for
-            an agent behind it. ``"both"``: both agents, the paper's literal rule (every
-            collision point is recorded for both agents of the pair). Under ``"both"`` a
-            truck turning in front of a fast car has its area cut at the point where the car
-            would hit its back, and may be filtered while it stands in the ego's way.
+            an agent behind it; the paper's preset uses it too, as the rule its text and
+            results describe (:meth:`rs_gym.pipeline.PipelineConfig.paper`, issue 31).
+            ``"both"``: both agents, the paper's literal equations (every collision point is
+            recorded for both agents of the pair), ``PipelineConfig.paper(rear_end="both")``.
+            Under ``"both"`` a truck turning in front of a fast car has its area cut at the
+            point where the car would hit its back, and may be filtered while it stands in
+            the ego's way.
         behaviour: Beyond the paper: the other agents' behaviour model
             (:class:`rs_gym.behaviour.BehaviourModel`, a few constant-acceleration hypotheses
             each): an agent is kept if any of its hypotheses reaches the ego's area, and a

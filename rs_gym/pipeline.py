@@ -4,9 +4,11 @@
 and returns a :class:`Decision`: the plan, the filter's results and the reasons. Every setting
 is a field of :class:`PipelineConfig`; two presets name the systems that are compared:
 
-- :meth:`PipelineConfig.paper`: exactly the paper's system (DESIGN section 2, Presets): the
-  filter with the paper's literal rear-end rule (``rear_end="both"``) and constant-velocity
-  prediction, one filter call per decision, the planner with ``PlannerConfig()``;
+- :meth:`PipelineConfig.paper`: the paper's system (DESIGN section 2, Presets): the filter
+  with constant-velocity prediction and the rear-end rule that gives the paper's stated
+  result (``rear_end="follower"``; the literal rule ``"both"`` is
+  ``PipelineConfig.paper(rear_end="both")``, see :meth:`PipelineConfig.paper` and
+  ``docs/paper.md``), one filter call per decision, the planner with ``PlannerConfig()``;
 - :meth:`PipelineConfig.default`: the default system, which goes beyond the paper in
   documented ways, each a field here: the follower-only rear-end rule
   (``ShadowingConfig.rear_end``), a planner that treats the scenario's speed as a target
@@ -119,7 +121,7 @@ import numpy as np
 from rs_gym._validation import check_non_negative, check_positive
 from rs_gym.agent import Agent
 from rs_gym.behaviour import BehaviourModel, queued_agents
-from rs_gym.config import ShadowingConfig
+from rs_gym.config import REAR_END_RULES, ShadowingConfig
 from rs_gym.planner import Plan, PlannerConfig, RiskMapsPlanner
 from rs_gym.shadowing import ShadowingResult, _check_single_path, risk_shadowing
 
@@ -268,16 +270,52 @@ class PipelineConfig:
         return base
 
     @classmethod
-    def paper(cls, shadowing: bool = True) -> PipelineConfig:
-        """Return exactly the paper's system (with or without its filter).
+    def paper(cls, shadowing: bool = True, *, rear_end: str = "follower") -> PipelineConfig:
+        """Return the paper's system (with or without its filter).
 
-        The filter with the paper's literal rear-end rule (both agents of a rear end get the
-        collision point) and constant-velocity prediction, one filter call per decision (no
+        The filter with constant-velocity prediction, one filter call per decision (no
         checks), the planner with ``PlannerConfig()``.
+
+        **The rear-end rule** (issue 31). The paper's equations record every collision point
+        for both agents of a pair, so the leader of a rear end gets one too (``rear_end=
+        "both"``, the literal rule). Its text says why an area ends at the first collision
+        point, "an agent will not be able to drive further than this first collision point",
+        and what the introduction example gives, "the truck is thus considered". Both hold
+        for the follower of a rear end only: a truck does not stop because a car would run
+        into its back. In all four of our intersection scenes the fast car approaches behind
+        the truck in its lane, and the literal rule cuts the truck's area at the point where
+        the car would hit it (3.0 s ahead in ``truck_obstruction``: 98-101.3 m instead of
+        98-106.8 m), so the truck is ``"shadowed"`` by the car and the shadowing planner sees
+        nobody: the opposite of the paper's Fig. 4. The scenes' geometry could change
+        instead, but measured at the first decision over 1,500 random variants of each scene
+        (ego start -20/+10 m, speed +-3 m/s; car start -40/+20 m, speed +-4 m/s; truck start
+        +-15 m, speed 0-5 m/s) the literal rule gave the paper's constellation (car shadowed
+        by the truck, truck relevant) in 144-339 variants per scene, and in those the
+        shadowing planner kept its speed (|a| <= 0.1) while the baseline reacted (|a| >= 1)
+        in 0 of ``truck_obstruction``, ``crossing`` and ``turning`` and 4 of ``following``:
+        where the literal rule keeps the truck, the truck is so close to the ego's way that
+        the ego must react to it. So the preset takes the rule that the paper's text and its
+        stated results describe, and the literal rule stays one argument away.
+
+        Args:
+            shadowing: With the filter (True) or the baseline, every agent planned with.
+            rear_end: The filter's ``ShadowingConfig.rear_end``: ``"follower"`` (default, the
+                paper's text and results) or ``"both"`` (the paper's literal equations).
+
+        Returns:
+            The pipeline settings.
+
+        Raises:
+            ValueError: If ``rear_end`` is not one of :data:`rs_gym.config.REAR_END_RULES`.
         """
+        if rear_end not in REAR_END_RULES:  # also for the baseline, which has no filter
+            raise ValueError(
+                f"PipelineConfig.paper: rear_end must be one of"
+                f" {', '.join(map(repr, REAR_END_RULES))}, got {rear_end!r}"
+            )
         return cls(
             planner=PlannerConfig(),
-            filter=ShadowingConfig(rear_end="both") if shadowing else None,
+            filter=ShadowingConfig(rear_end=rear_end) if shadowing else None,
             behaviour=None,
             filter_speed_up=0.0,
             filter_pull_away=0.0,

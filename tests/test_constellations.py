@@ -1,23 +1,29 @@
 """The built-in intersection scenes show the paper's constellations (Fig. 1, 5, 6).
 
-In every scene, from its nominal start (seed 0) with the default policies: the fast car is held
-up by the truck (filtered, reason ``"shadowed"``, its area ended by the truck's collision point)
-while the truck, which moves toward the ego's way, stays ``"relevant"``: a group interaction,
-not a reach filter. The risk-shadowing ego plans with the truck and keeps its speed; the
-baseline, which also sees the car at its current speed, changes its behaviour.
+In every scene, from its nominal start (seed 0), with both presets' policies (the default
+system and the paper's, ``PipelineConfig.paper``) where a test is parametrized over
+``preset``, else the default: the fast car is held up by the truck (filtered, reason
+``"shadowed"``, its area ended by the truck's collision point) while the truck, which moves
+toward the ego's way, stays ``"relevant"``: a group interaction, not a reach filter. The
+risk-shadowing ego plans with the truck and keeps its speed; the baseline, which also sees
+the car at its current speed, changes its behaviour.
 """
 
 from __future__ import annotations
 
 import functools
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 from policies.evaluation.records import EpisodeRecord
 from policies.evaluation.rollout import EpisodeSpec, run_episode
+from rs_gym import risk_shadowing
+from rs_gym.pipeline import PipelineConfig
 
 BASELINE, SHADOWING = "risk-maps", "risk-maps-shadowing"
+PAPER_BASELINE, PAPER_SHADOWING = "risk-maps-paper", "risk-maps-shadowing-paper"
 SCENES = ["truck_obstruction", "crossing", "following", "turning"]
 FIG6 = ["crossing", "following", "turning"]
 LEFT_TURN_RADIUS = 13.0  # [m] envs.road
@@ -46,25 +52,42 @@ def _first_change(timeline: list[tuple[float, str, str | None]], state: tuple) -
     return np.inf
 
 
-PAPER_TRUCK_FILTERED = pytest.mark.xfail(
-    strict=True,
-    reason="issue 31: under PipelineConfig.paper() the literal rear-end rule (rear_end='both')"
-    " gives the truck the point where the car would hit its back, so the truck is 'shadowed' by"
-    " the car and the ego's area ends at the car: the paper says 'the truck is thus considered'",
-)
-PRESETS = [SHADOWING, pytest.param("risk-maps-shadowing-paper", marks=PAPER_TRUCK_FILTERED)]
+# (shadowing, baseline) policy of each preset: the default system and the paper's.
+PRESETS = {"default": (SHADOWING, BASELINE), "paper": (PAPER_SHADOWING, PAPER_BASELINE)}
 
 
-@pytest.mark.parametrize("policy", PRESETS)
+@pytest.mark.parametrize("preset", PRESETS)
 @pytest.mark.parametrize("scenario", SCENES)
 def test_at_the_first_decision_the_truck_shadows_the_car_and_is_relevant(
-    scenario: str, policy: str
+    scenario: str, preset: str
 ) -> None:
-    result = episode(scenario, policy).steps[0].result
+    result = episode(scenario, PRESETS[preset][0]).steps[0].result
     assert result is not None
     assert result.reason["car"] == "shadowed", result.explain("car")
     assert result.blocked_by["car"] == "truck", result.explain("car")
     assert result.reason["truck"] == "relevant", result.explain("truck")
+
+
+@pytest.mark.parametrize("scenario", SCENES)
+def test_the_literal_rear_end_rule_shadows_the_truck_behind_which_the_car_waits(
+    scenario: str,
+) -> None:
+    # Why the paper preset takes rear_end="follower" (PipelineConfig.paper, issue 31): under
+    # the paper's literal rule the leader of a rear end gets the collision point too, so the
+    # truck's area ends where the car would hit its back and the truck, which moves toward
+    # the ego's way, is "shadowed" by the car: the paper says "the truck is thus considered".
+    env = gym.make("rs_gym/intersection-v0", config={"scenario": scenario})
+    env.reset(seed=0)
+    ego, others = env.unwrapped.agents()
+    paper = PipelineConfig.paper()
+    literal = PipelineConfig.paper(rear_end="both")
+    assert literal.filter is not None and paper.filter is not None
+    kept = risk_shadowing(ego, others, paper.filter)
+    cut = risk_shadowing(ego, others, literal.filter)
+    assert (kept.reason["truck"], cut.reason["truck"]) == ("relevant", "shadowed")
+    assert cut.blocked_by["truck"] == "car"
+    assert cut.reachability["truck"][1] < kept.reachability["truck"][1]
+    assert cut.reason["car"] == kept.reason["car"] == "shadowed"
 
 
 @pytest.mark.parametrize("scenario", SCENES)
@@ -93,9 +116,10 @@ def test_the_truck_is_relevant_while_it_moves_toward_the_ego(scenario: str) -> N
     assert _first_change(timeline, ("relevant",)) >= 3.5
 
 
+@pytest.mark.parametrize("preset", PRESETS)
 @pytest.mark.parametrize("scenario", SCENES)
-def test_with_shadowing_the_ego_keeps_its_speed(scenario: str) -> None:
-    record = episode(scenario, SHADOWING)
+def test_with_shadowing_the_ego_keeps_its_speed(scenario: str, preset: str) -> None:
+    record = episode(scenario, PRESETS[preset][0])
     assert record.goal_reached and not record.collided
     assert np.max(np.abs(record.series("acceleration"))) <= 0.1
 
@@ -105,8 +129,9 @@ def test_the_turning_ego_drives_a_speed_the_curve_allows() -> None:
     assert np.max(speed) ** 2 / LEFT_TURN_RADIUS <= CURVE_LIMIT
 
 
+@pytest.mark.parametrize("preset", PRESETS)
 @pytest.mark.parametrize("scenario", SCENES)
-def test_the_baseline_changes_its_behaviour_and_still_arrives(scenario: str) -> None:
-    record = episode(scenario, BASELINE)
+def test_the_baseline_changes_its_behaviour_and_still_arrives(scenario: str, preset: str) -> None:
+    record = episode(scenario, PRESETS[preset][1])
     assert record.goal_reached and not record.collided
     assert np.max(np.abs(record.series("acceleration"))) >= 1.0
