@@ -15,7 +15,8 @@ from rs_gym.pipeline import Decision, PipelineConfig, ShadowedPlanner
 def test_the_paper_preset_is_exactly_the_papers_system() -> None:
     paper = PipelineConfig.paper()
     assert paper.planner == PlannerConfig()
-    assert paper.filter == ShadowingConfig(rear_end="both")
+    assert paper.filter == ShadowingConfig(rear_end="follower")  # issue 31
+    assert PipelineConfig.paper(rear_end="both").filter == ShadowingConfig(rear_end="both")
     assert not paper.filter.expiring_shadows
     assert (paper.plan_check, paper.stop_check, paper.behaviour) == (False, False, None)
     assert PipelineConfig.paper(shadowing=False).filter is None

@@ -149,7 +149,7 @@ def test_the_paper_preset_runs_an_episode() -> None:
     spec = EpisodeSpec("intersection", "truck_obstruction", "risk-maps-shadowing-paper", 0)
     record = run_episode(spec)
     assert record.policy == "risk-maps-shadowing-paper"
-    assert record.steps[0].result.config.rear_end == "both"
+    assert record.steps[0].result.config.rear_end == "follower"  # issue 31
     assert "car" in record.steps[0].filtered
     assert len(record.steps) > 10
     assert record.collided or record.goal_reached or record.series("time")[-1] >= 19.9
