@@ -133,6 +133,50 @@ def test_truck_obstruction_baseline_accelerates_then_brakes_back() -> None:
     assert speed[-1] == pytest.approx(speed[0], abs=0.5)
 
 
+def _fig5_shape(record: EpisodeRecord) -> None:
+    """Assert the paper's Fig. 5 baseline: accelerate from the start, then brake back.
+
+    It accelerates at the first decision and never brakes before its speed peaks, the peak
+    comes after at least 1 s, it decelerates for at least 2 s after it, and it ends within
+    0.5 m/s of its start speed.
+    """
+    a, speed, times = _acceleration(record), record.series("speed"), record.series("time")
+    top = int(np.argmax(speed))
+    assert a[1] > 0.0 and np.all(a[: top + 1] >= 0.0)  # a[1]: the first decision's
+    assert times[top] >= 1.0
+    assert np.sum(a[top:] < 0.0) * 0.1 >= 2.0
+    assert speed[-1] == pytest.approx(speed[0], abs=0.5)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 31: under PipelineConfig.paper() the baseline first brakes (-2 m/s^2, 8.0 ->"
+    " 6.0 m/s) and then accelerates back: PlannerConfig() clips every candidate at v_max, the"
+    " start speed (speed_margin=0), so it cannot speed up to pass first. Measured in-process on"
+    " this scene, with settings shared by every scene and both systems: the default's speed"
+    " target (speed_margin=3, return_deceleration=1) accelerates at +2 m/s^2 from the first"
+    " decision but peaks at 0.6 s (8.55 m/s) and decelerates for 0.4 s; with a finer candidate"
+    " grid as well (+-0.25 m/s^2 steps, 0.5 s holds) +1.75 m/s^2, peak 0.6 s, 1.4 s of"
+    " deceleration. Only a car that brakes later behind the truck (the scripted car's IDM"
+    " comfortable deceleration 3 -> 9 m/s^2, time gap 1.2 -> 0.3 s, every scene) gives the"
+    " shape here (peak 1.3 s, 3.3 s of deceleration, 8.0 -> 8.2 m/s), and it stops the paper"
+    " baseline in turning from arriving (5.0 -> 2.05 m/s, no goal in 20 s): no shared setting"
+    " found (docs/paper.md)",
+)
+def test_truck_obstruction_paper_baseline_has_the_fig5_shape() -> None:
+    _fig5_shape(episode("intersection", "truck_obstruction", "risk-maps-paper"))
+
+
+def test_truck_obstruction_paper_baseline_brakes_first_under_its_speed_cap() -> None:
+    # What the strict xfail above measures (issue 31): held to v_max = its start speed, the
+    # paper preset's baseline can only brake for the car, and speeds back up afterwards.
+    record = episode("intersection", "truck_obstruction", "risk-maps-paper")
+    a, speed = _acceleration(record), record.series("speed")
+    assert a[1] <= -1.0
+    assert np.max(speed) <= speed[0] + 1e-9
+    assert record.goal_reached and not record.collided
+
+
 # --- crossing, following, turning: Fig. 6 -------------------------------------------------------
 
 
