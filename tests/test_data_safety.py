@@ -15,6 +15,7 @@ import json
 import pickle
 import shutil
 import signal
+import time
 import warnings
 import zipfile
 from collections.abc import Iterator
@@ -29,9 +30,9 @@ from policies.evaluation import cli as evaluate_cli
 from policies.evaluation import ray_backend
 from policies.evaluation.report import LOCK_NAME, OutputLocked, atomic_write, lock_out
 from policies.sb3 import cli as train_cli
-from policies.sb3.config import TrainArgs
+from policies.sb3.config import MAX_N_ENVS, TrainArgs
 from policies.sb3.run import load_policy
-from policies.sb3.sweep import load_sweep, run_sweep
+from policies.sb3.sweep import MAX_TRIALS, expand_grid, load_sweep, run_sweep
 from policies.sb3.training import resume, saved_timesteps, train
 from policies.sb3.trust import UntrustedContent
 
@@ -324,6 +325,29 @@ def test_train_refuses_a_negative_seed(capsys: pytest.CaptureFixture[str]) -> No
         train_cli.main(["--seed", "-1"])
     assert exit_info.value.code == 2
     assert "--seed must be >= 0 (a reset seed), got -1" in capsys.readouterr().err
+
+
+def test_hang_a_thousand_training_envs_are_refused_before_any_is_spawned(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # The probe: `--n-envs 1000` spawned ~200 processes and ignored SIGTERM meanwhile.
+    assert train_cli.main(["--n-envs", "1000", "--timesteps", "8"]) == 2
+    assert f"n_envs must be <= {MAX_N_ENVS} (one process per env), got 1000" in (
+        capsys.readouterr().err
+    )
+
+
+def test_hang_a_huge_sweep_grid_is_refused_at_once() -> None:
+    # The probe: a 100,000-trial grid showed nothing for more than 5 minutes.
+    space = {
+        "seed": {"grid_search": list(range(100))},
+        "hp": {"gamma": {"grid_search": [0.9] * 1000}},
+    }
+    started = time.perf_counter()
+    with pytest.raises(ValueError, match=r"the grid has 100,000 trials \(seed \(100\) x hp.gamma"):
+        expand_grid(space)
+    assert time.perf_counter() - started < 1.0  # counted, not built
+    assert len(expand_grid({"seed": {"grid_search": list(range(MAX_TRIALS))}})[0]) == MAX_TRIALS
 
 
 # ------------------------------------------------------------------ Ray

@@ -380,6 +380,10 @@ def test_the_extractor_rejects_what_it_cannot_read() -> None:
 def test_dqn_hyperparameters() -> None:
     params = load_hyperparams("dqn", V1)
     assert params["policy"] == "MlpPolicy" and params["gamma"] == 0.95
+    quantiles = load_hyperparams("qrdqn", V1)  # the same recipe, one change: the learner
+    assert quantiles.pop("policy_kwargs") == {"net_arch": [256, 256], "n_quantiles": 50}
+    assert quantiles.pop("max_grad_norm") == 10  # DQN's default clip (QRDQN has none)
+    assert {k: v for k, v in params.items() if k not in ("policy_kwargs",)} == quantiles
     assert "action_noise_std" not in hyperparams_keys("dqn")
     assert "exploration_fraction" in hyperparams_keys("dqn")
     with pytest.raises(ValueError, match="exploration_final_eps"):
@@ -390,15 +394,16 @@ def test_dqn_hyperparameters() -> None:
         TrainArgs(env_options={"ego_route": "left"})
 
 
+@pytest.mark.parametrize("algo", ["dqn", "qrdqn"])
 def test_dqn_with_attention_trains_256_steps_and_reloads(
-    tmp_path: Path, capsys: pytest.CaptureFixture
+    algo: str, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
     spec = importlib.util.spec_from_file_location("train_script", ROOT / "train.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     argv = [
-        *("--algo", "dqn", "--env", "dense-v1", "--extractor", "attention"),
+        *("--algo", algo, "--env", "dense-v1", "--extractor", "attention"),
         *("--scenario", "left", "--randomize", "--timesteps", "256", "--seed", "3"),
         *("--runs-dir", str(tmp_path), "--eval-freq", "256", "--eval-episodes", "1"),
         *("--checkpoint-freq", "0", "--no-progress-bar", "--env-options", "flow_rate=light"),
@@ -411,7 +416,9 @@ def test_dqn_with_attention_trains_256_steps_and_reloads(
     assert config == {"observation_flatten": False, "flow_rate": "light"}  # what evaluation uses
     env = make(**config, ego_route="left")
     model = load_policy(str(run_dir), env)
-    assert isinstance(model.policy.q_net.features_extractor, EgoAttentionExtractor)
+    assert type(model).__name__ == {"dqn": "DQN", "qrdqn": "QRDQN"}[algo]
+    q_net = model.policy.q_net if algo == "dqn" else model.policy.quantile_net
+    assert isinstance(q_net.features_extractor, EgoAttentionExtractor)
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(int(action))

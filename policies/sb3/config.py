@@ -27,6 +27,7 @@ import numpy as np
 import torch
 import yaml
 from gymnasium.envs.registration import load_env_creator
+from sb3_contrib import QRDQN
 from stable_baselines3 import DQN, PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.noise import NormalActionNoise
@@ -49,6 +50,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ALGOS",
     "EXTRACTORS",
+    "MAX_N_ENVS",
     "SHORT_NAMES",
     "STOCK_ENV_IDS",
     "TrainArgs",
@@ -70,7 +72,19 @@ __all__ = [
     "yaml_load",
 ]
 
-ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3, "dqn": DQN}
+#: ``--algo``: SB3's algorithms and sb3-contrib's QR-DQN (distributional DQN: quantiles of the
+#: return instead of its mean, which curbs the overestimation of risky actions).
+ALGOS: dict[str, type[BaseAlgorithm]] = {
+    "ppo": PPO,
+    "sac": SAC,
+    "td3": TD3,
+    "dqn": DQN,
+    "qrdqn": QRDQN,
+}
+#: The most training envs one run takes (``--n-envs``): each is a process (SubprocVecEnv), and
+#: spawning hundreds of them takes minutes in which the run cannot stop cleanly; more than
+#: this is refused up front. One env per core is the useful range.
+MAX_N_ENVS = 128
 #: ``--extractor``: SB3's default (``mlp``: the flattened rows) or the ego-attention over the
 #: rows (:class:`policies.sb3.attention.EgoAttentionExtractor`, on 2-D observations).
 EXTRACTORS = ("mlp", "attention")
@@ -308,6 +322,11 @@ class TrainArgs:
         for name in ("timesteps", "n_envs", "eval_episodes", "torch_threads"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        if int(self.n_envs) > MAX_N_ENVS:
+            raise ValueError(
+                f"n_envs must be <= {MAX_N_ENVS} (one process per env), got {self.n_envs!r};"
+                f" this machine has {os.cpu_count()} cores: use at most that many"
+            )
         for name in ("eval_freq", "checkpoint_freq"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")

@@ -70,6 +70,7 @@ import csv
 import dataclasses
 import itertools
 import json
+import math
 import shutil
 import signal
 import sys
@@ -122,6 +123,11 @@ EVALUATE_KEYS = ("episodes", "seed", "randomize", "others_yield", "scenarios", "
 # TrainArgs fields that the sweep sets itself.
 _SWEEP_SET = {"runs_dir"}
 GRID = "grid_search"
+#: The most trials one sweep file may expand to. A grid is a cartesian product, so a few long
+#: axes can ask for a number of trials that no cluster would finish and that takes minutes
+#: merely to check; above this the file is refused before anything is built (split the grid
+#: over several sweep files, or shorten its axes).
+MAX_TRIALS = 10_000
 
 
 @dataclass
@@ -199,7 +205,9 @@ def expand_grid(space: Mapping[str, Any]) -> tuple[list[dict[str, Any]], list[st
         of the axes.
 
     Raises:
-        ValueError: On a ``grid_search`` that is not a non-empty list, or has other keys.
+        ValueError: On a ``grid_search`` that is not a non-empty list, or has other keys, or
+            on a grid of more than :data:`MAX_TRIALS` combinations (counted before any is
+            built).
     """
     axes: list[tuple[tuple[str, ...], list[Any]]] = []
 
@@ -217,6 +225,14 @@ def expand_grid(space: Mapping[str, Any]) -> tuple[list[dict[str, Any]], list[st
                 walk(value, path)
 
     walk(space, ())
+    count = math.prod(len(values) for _, values in axes)
+    if count > MAX_TRIALS:
+        sizes = " x ".join(f"{'.'.join(path)} ({len(values)})" for path, values in axes)
+        raise ValueError(
+            f"param_space: the grid has {count:,} trials ({sizes}), more than the"
+            f" {MAX_TRIALS:,} a sweep takes; split it over several sweep files or shorten"
+            " its axes"
+        )
     variants = []
     for combination in itertools.product(*(values for _, values in axes)):
         variant = _plain_copy(space)
