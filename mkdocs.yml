@@ -33,6 +33,7 @@ nav:
   - Stock highway-env envs: stock.md
   - The Risk Maps planner: planner.md
   - Results: results.md
+  - The paper and this reproduction: paper.md
   - Reinforcement learning:
       - Overview: rl.md
       - The RL task and the comparison: rl/dense_v1.md
