@@ -25,13 +25,6 @@ FIXED = {
 }
 
 FAILURES = {
-    ("intersection", "turning", 1027): (
-        "strict traffic: at 6.2 s the car (3.7 m/s, braking at 1 m/s^2) is shadowed by the"
-        " turning truck (2.3 m/s); it brakes to 0.6 m/s behind it and then pulls away at"
-        " 2 m/s^2 to 9 m/s, a brake-then-go motion that no constant-acceleration hypothesis"
-        " covers, and passes the standing ego within 0.88 m at 14.2 s, the horizon's last"
-        " step; from 6.3 s the filter keeps it (one entry)"
-    ),
     ("dense", "left", 5005): (
         "w21 brakes hard (-3 m/s^2) behind the truck n18 and is filtered while the ego stands"
         " at its stop line; the ego then follows n18 into the exit lane, ahead of w21, which"
@@ -65,3 +58,21 @@ def test_the_default_filter_has_no_false_filter_in_the_episode(
     env: str, scenario: str, seed: int
 ) -> None:
     assert _false_filters(env, scenario, seed) == []
+
+
+def test_a_false_filter_of_the_rectangles_only_is_none_on_the_real_bodies() -> None:
+    # Kept as a strict xfail while the audit measured the routes' rectangles: at 6.2 s the
+    # car (3.7 m/s, braking) is shadowed by the turning truck, brakes to 0.6 m/s behind it,
+    # pulls away and passes the ego at 14.2 s, the horizon's last step, 0.88 m from the
+    # ego's rectangle. The ego stands inside its turn with its body 7 degrees off the route
+    # (the kinematic bicycle's slip angle): its real body is 1.06 m from the car's, so the
+    # audit on the simulator's bodies finds no false filter.
+    record = run_episode(
+        EpisodeSpec("intersection", "turning", "risk-maps-shadowing", 1027, randomize=True)
+    )
+    (entry,) = false_filters(record, on="rectangles")
+    assert (entry.agent, entry.time, entry.when) == ("car", pytest.approx(6.2), pytest.approx(14.2))
+    assert entry.gap == pytest.approx(0.877, abs=0.005)
+    (step,) = [s for s in record.steps if s.time == pytest.approx(14.2)]
+    assert step.gap_to("car") == pytest.approx(1.063, abs=0.005)
+    assert false_filters(record) == []

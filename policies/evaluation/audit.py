@@ -2,10 +2,17 @@
 
 A *false filter* is an agent that the planner did not see at a decision (it was filtered) and
 that comes within ``d_thr`` of the ego within the filter's horizon in the simulated future:
-the filter claimed it could not reach the ego, and it did. Judged on the recorded footprints
-(:func:`policies.evaluation.records.footprint_gap`), so it covers whatever really happened,
+the filter claimed it could not reach the ego, and it did. Judged on what really happened,
 the ego's own reaction included: an agent that would have reached a ego that kept its speed,
 but that the ego avoided for another reason, is no false filter.
+
+**On the real bodies.** The gaps are measured between the simulator's vehicle bodies where the
+record has them (:attr:`policies.evaluation.records.StepRecord.bodies`, highway-env's
+``Vehicle.polygon()``: every rs-gym env), not between the rectangles along the routes that the
+filter models: the ego's kinematic bicycle turns 7 to 15 degrees off its route's direction in
+the turns (its slip angle), which moves its corners by up to 0.7 m against that rectangle. A
+record without bodies (a hand-made one) is judged on the rectangles;
+``false_filters(record, on="rectangles")`` gives that audit for any record, for comparison.
 """
 
 from __future__ import annotations
@@ -15,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policies.evaluation.records import EpisodeRecord, footprint_gap
+from policies.evaluation.records import GAP_MODELS, EpisodeRecord
 
 __all__ = ["FalseFilter", "count_by_reason", "false_filters"]
 
@@ -43,7 +50,7 @@ class FalseFilter:
     gap: float
 
 
-def false_filters(record: EpisodeRecord) -> list[FalseFilter]:
+def false_filters(record: EpisodeRecord, *, on: str = "bodies") -> list[FalseFilter]:
     """Return every false filter of a recorded episode, in time order.
 
     Each step's filtered ids (the agents its planner did not see) are checked against the
@@ -53,19 +60,25 @@ def false_filters(record: EpisodeRecord) -> list[FalseFilter]:
 
     Args:
         record: The episode, as recorded by :func:`policies.evaluation.rollout.run_episode`.
+        on: What the footprints are (:meth:`policies.evaluation.records.StepRecord.gap_to`):
+            ``"bodies"``, the simulator's vehicle bodies where recorded (the audit), or
+            ``"rectangles"``, the filter's rectangles along the routes (for comparison).
 
     Returns:
         The false filters, one per (decision, agent).
+
+    Raises:
+        ValueError: If ``on`` is neither.
     """
+    if on not in GAP_MODELS:
+        raise ValueError(f"on must be one of {', '.join(map(repr, GAP_MODELS))}, got {on!r}")
     times = record.series("time")
     gaps: dict[tuple[int, str], float] = {}
 
     def gap(index: int, agent_id: str) -> float:
         key = (index, agent_id)
         if key not in gaps:
-            step = record.steps[index]
-            other = [a for a in step.others if a.id == agent_id]
-            gaps[key] = footprint_gap(step.ego, other) if other else np.inf
+            gaps[key] = record.steps[index].gap_to(agent_id, on=on)
         return gaps[key]
 
     found = []

@@ -21,7 +21,7 @@ come and go (``rs_gym/intersection-dense-v0``).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,9 +33,18 @@ from rs_gym.agent import Agent
 from rs_gym.footprint import agent_footprints
 from rs_gym.multipath import FilterResult
 
-__all__ = ["FILTER_REASONS", "EpisodeRecord", "StepRecord", "footprint_gap"]
+__all__ = [
+    "FILTER_REASONS",
+    "GAP_MODELS",
+    "EpisodeRecord",
+    "StepRecord",
+    "body_gap",
+    "footprint_gap",
+]
 
 FILTER_REASONS = ("shadowed", "out_of_reach")  # why an agent the planner did not see was filtered
+#: What a gap is measured between: the simulator's bodies, or the filter's rectangles.
+GAP_MODELS = ("bodies", "rectangles")
 
 
 def footprint_gap(ego: Agent, others: Sequence[Agent]) -> float:
@@ -46,6 +55,23 @@ def footprint_gap(ego: Agent, others: Sequence[Agent]) -> float:
     if not others:
         return math.inf
     polygons = agent_footprints((ego, *others))
+    return float(np.min(shapely.distance(polygons[0], polygons[1:])))
+
+
+def body_gap(
+    bodies: Mapping[str, NDArray[np.float64]], ego_id: str, others: Sequence[str]
+) -> float:
+    """Return the smallest distance between the ego's body and any other's [m].
+
+    Bodies are the simulator's footprints (:attr:`StepRecord.bodies`: four corners each).
+    Returns ``inf`` when there are no others, 0 when bodies touch or overlap.
+
+    Raises:
+        KeyError: If an id has no body.
+    """
+    if not others:
+        return math.inf
+    polygons = shapely.polygons(np.array([bodies[key] for key in (ego_id, *others)]))
     return float(np.min(shapely.distance(polygons[0], polygons[1:])))
 
 
@@ -63,7 +89,14 @@ class StepRecord:
         filtered: Ids the planner did not see at this step (empty without the filter); each
             is filtered in ``result`` too (see the module docstring).
         result: The filter's result, when the policy ran it.
-        gap: Footprint distance from the ego to the nearest other agent [m].
+        gap: Footprint distance from the ego to the nearest other agent [m]: between the
+            simulator's bodies where ``bodies`` has them, else between the agents'
+            rectangles along their paths.
+        bodies: The vehicles' real footprints as the simulator has them, by agent id: the
+            ``(4, 2)`` corners of highway-env's ``Vehicle.polygon()`` (position and heading
+            of the simulated body, which turns off its route's direction in curves: the
+            ego's kinematic bicycle by its slip angle, 7 to 15 degrees in the turns). None
+            where the env gave none (:func:`policies.evaluation.rollout.simulator_bodies`).
     """
 
     time: float
@@ -75,6 +108,33 @@ class StepRecord:
     filtered: tuple[str, ...] = ()
     result: FilterResult | None = None
     gap: float = math.inf
+    bodies: Mapping[str, NDArray[np.float64]] | None = None
+
+    def has_bodies(self, ids: Sequence[str]) -> bool:
+        """Whether :attr:`bodies` holds the ego's and every one of ``ids``."""
+        return self.bodies is not None and all(key in self.bodies for key in (self.ego.id, *ids))
+
+    def gap_to(self, agent_id: str, *, on: str = "bodies") -> float:
+        """Return the distance from the ego to agent ``agent_id`` at this step [m].
+
+        Args:
+            agent_id: The other agent (``inf`` where it is not among :attr:`others`).
+            on: ``"bodies"``: the simulator's footprints where :attr:`bodies` has both (else
+                the rectangles); ``"rectangles"``: the agents' length x width rectangles along
+                their paths, as the filter models them.
+
+        Raises:
+            ValueError: If ``on`` is neither.
+        """
+        if on not in GAP_MODELS:
+            raise ValueError(f"on must be one of {', '.join(map(repr, GAP_MODELS))}, got {on!r}")
+        other = [a for a in self.others if a.id == agent_id]
+        if not other:
+            return math.inf
+        if on == "bodies" and self.has_bodies([agent_id]):
+            assert self.bodies is not None
+            return body_gap(self.bodies, self.ego.id, [agent_id])
+        return footprint_gap(self.ego, other)
 
     @property
     def reasons(self) -> dict[str, str]:
@@ -118,10 +178,13 @@ class EpisodeRecord:
         others: Sequence[Agent],
         result: FilterResult | None = None,
         filtered: Sequence[str] | None = None,
+        bodies: Mapping[str, NDArray[np.float64]] | None = None,
     ) -> StepRecord:
         """Record one step (the gap to the nearest other agent is computed here).
 
         ``filtered`` are the ids the planner did not see; default: ``result.filtered``.
+        ``bodies`` are the simulator's footprints by id (:attr:`StepRecord.bodies`); the gap
+        is measured between them when they cover the ego and every other agent.
 
         Raises:
             ValueError: If ``filtered`` is not empty without a ``result``, or names an id that
@@ -140,16 +203,23 @@ class EpisodeRecord:
                 f"filtered names {wrong!r}, but {where}: every id the planner did not see needs"
                 " the filter's reason, shadowed or out_of_reach (result.reason)"
             )
+        others = tuple(others)
+        ids_others = [a.id for a in others]
+        if bodies is not None and all(key in bodies for key in (ego.id, *ids_others)):
+            gap = body_gap(bodies, ego.id, ids_others)
+        else:
+            gap = footprint_gap(ego, others)
         step = StepRecord(
             time=float(time),
             speed=float(speed),
             acceleration=float(acceleration),
             jerk=float(jerk),
             ego=ego,
-            others=tuple(others),
+            others=others,
             filtered=ids,
             result=result,
-            gap=footprint_gap(ego, others),
+            gap=gap,
+            bodies=bodies,
         )
         self.steps.append(step)
         return step

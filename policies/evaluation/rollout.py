@@ -8,6 +8,7 @@ from typing import Any, Protocol, cast
 
 import gymnasium as gym
 import numpy as np
+from numpy.typing import NDArray
 
 import rs_gym  # noqa: F401  (registers the environments)
 from policies.base import SceneEnv
@@ -27,6 +28,7 @@ __all__ = [
     "make_env",
     "make_policy",
     "run_episode",
+    "simulator_bodies",
 ]
 
 
@@ -161,6 +163,7 @@ def run_episode(
     def add(info: dict[str, Any], state: tuple[FilterResult | None, tuple[str, ...]]) -> None:
         ego, others = cast(SceneEnv, env.unwrapped).agents()
         record.add(
+            bodies=simulator_bodies(env),
             time=info["time"],
             speed=info["speed"],
             acceleration=info["acceleration"],
@@ -190,6 +193,27 @@ def run_episode(
     record.goal_reached = bool(info["goal_reached"])
     env.close()
     return record
+
+
+def simulator_bodies(env: gym.Env) -> dict[str, NDArray[np.float64]] | None:
+    """Return every vehicle's real footprint as the simulator has it, by agent id.
+
+    The ``(4, 2)`` corners of highway-env's ``Vehicle.polygon()`` (its position and heading:
+    the body the env's collision check uses) of each vehicle on the road that carries an
+    ``agent_id`` (every vehicle of the rs-gym envs); None for an env without a road or
+    without such ids (then the audit falls back to the filter's rectangles).
+    """
+    road = getattr(env.unwrapped, "road", None)
+    vehicles = getattr(road, "vehicles", None)
+    if not vehicles:
+        return None
+    bodies = {}
+    for vehicle in vehicles:
+        key = getattr(vehicle, "agent_id", None)
+        if not isinstance(key, str):
+            return None
+        bodies[key] = np.array(vehicle.polygon()[:4], dtype=float)
+    return bodies
 
 
 def _filter_state(
