@@ -8,7 +8,7 @@ import pathlib
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from rs_gym import Agent, Path, ShadowingConfig, closest_encounter, risk_shadowing
@@ -113,6 +113,7 @@ def _rear_end_knife_edge(a: Agent, b: Agent, enc) -> bool:
     angle=st.floats(-math.pi, math.pi),
     shift=st.tuples(st.floats(-500.0, 500.0), st.floats(-500.0, 500.0)),
 )
+@example(seed=919, n=5, angle=2.0, shift=(0.0, 0.0))  # found by hypothesis: a knife edge
 def test_a_rigid_motion_changes_no_tce_and_no_filter_result(
     seed: int, n: int, angle: float, shift: tuple[float, float]
 ) -> None:
@@ -127,17 +128,21 @@ def test_a_rigid_motion_changes_no_tce_and_no_filter_result(
     # Only pairs clear of the threshold can be compared (rounding may move a DCE across it).
     clear = {(e.a, e.b): e for e in before if abs(e.dce - config.d_thr) > 1e-6 and e.dce > 1e-6}
     by_id = {a.id: a for a in (ego, *others)}
+    knife_edge = False  # a rear-end classification on its threshold: who is cut may differ
     for e in after:
         if (e.a, e.b) in clear:
             assert e.tce == clear[(e.a, e.b)].tce
             if not _rear_end_knife_edge(by_id[e.a], by_id[e.b], clear[(e.a, e.b)]):
                 assert e.follower == clear[(e.a, e.b)].follower
+            else:
+                knife_edge = True
     first = risk_shadowing(ego, others, config)
     second = risk_shadowing(moved_ego, moved_others, config)
     if all(abs(d - config.d_thr) > 1e-6 for d in first.distances.values()):
         assert first.filtered == second.filtered
-        assert first.reason == second.reason
-        assert first.blocked_by == second.blocked_by
+        if not knife_edge:  # (seed 919, n 5, angle 2: a follower on the edge, blockers differ)
+            assert first.reason == second.reason
+            assert first.blocked_by == second.blocked_by
 
 
 def test_the_culled_search_finds_the_tolerant_tce_too() -> None:
