@@ -83,10 +83,11 @@ class RiskMapsPolicy(EnvPolicy):
     def paper(cls, env: gym.Env, shadowing: bool = True) -> RiskMapsPolicy:
         """Return the paper's system: the preset ``"paper"`` (``PipelineConfig.paper``).
 
-        The filter with the paper's literal rear-end rule and constant-velocity prediction, one
-        filter call per decision, the planner with ``PlannerConfig()``; ``v_max`` is the
-        scenario's desired speed as in the default system (it belongs to the scenario, and it
-        keeps the two systems comparable on the same scenario).
+        The filter with the rear-end rule of the paper's text (``rear_end="follower"``; the
+        literal rule is ``PipelineConfig.paper(rear_end="both")``) and constant-velocity
+        prediction, one filter call per decision, the planner with ``PlannerConfig()``;
+        ``v_max`` is the scenario's desired speed as in the default system (it belongs to the
+        scenario, and it keeps the two systems comparable on the same scenario).
 
         Args:
             env: An rs-gym environment.
