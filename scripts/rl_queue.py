@@ -1,15 +1,19 @@
 """Run the RL comparison's training queue, one run per core, resuming across sessions.
 
-The queue is every (arm, seed) of ``--arms`` x ``--seeds`` with one recipe (``RECIPE``: DQN with
-the ego-attention extractor on ``rs_gym/intersection-dense-v1``, left route, randomized, the
-flow of ``--flow``; the same budget and hyperparameters for every arm). For each entry, in
-queue order, a run folder under ``experiments/dense_v1/runs`` with that arm, seed and flow is
-looked up: finished, it is skipped; unfinished (a machine that stopped), it is continued with
-``train.py --resume FOLDER --trust-run`` (our own folders); missing, it is started. At most
-``--jobs`` run at once, under ``nice``; each writes its log next to its folder. Stop it at any
-time (SIGINT/SIGTERM reach the runs, which save a checkpoint); start it again to go on.
+The queue is every (arm, seed) of ``--arms`` x ``--seeds`` with one recipe (``RECIPE``: the
+ego-attention extractor on ``rs_gym/intersection-dense-v1``, left route, randomized, the flow
+of ``--flow``, the learner ``--algo`` with ``--hp`` overrides and the env options
+``--env-options``; the same budget and hyperparameters for every arm). For each entry, in
+queue order, a run folder under ``ROOT/runs`` (``--root``) with that arm, seed, algorithm and
+env options is looked up: finished, it is skipped; unfinished (a machine that stopped), it is
+continued with ``train.py --resume FOLDER --trust-run`` (our own folders); missing, it is
+started. At most ``--jobs`` run at once, under ``nice``; each writes its log to ``ROOT/logs``.
+Stop it at any time (SIGINT/SIGTERM reach the runs, which save a checkpoint); start it again to
+go on.
 
-Run: ``python scripts/rl_queue.py --arms plain shadowing reach mask --seeds 0 1 2 3 4``.
+Run: ``python scripts/rl_queue.py --root experiments/dense_v2 --algo qrdqn --hp n_steps=3
+buffer_size=100000 --env-options observation_turns=true --arms plain shadowing reach mask
+--seeds 0 1 2 3 4`` (the comparison of ``docs/rl/dense_v1.md``).
 """
 
 from __future__ import annotations
@@ -24,9 +28,9 @@ from typing import Any
 
 import yaml
 
+from policies.sb3.config import parse_assignments
 from policies.sb3.training import run_kind
 
-ROOT = Path("experiments/dense_v1/runs")
 ARM_FLAGS = {
     "plain": [],
     "shadowing": ["--shadowing"],
@@ -34,21 +38,23 @@ ARM_FLAGS = {
     "mask": ["--shadowing", "--blank", "random"],
 }
 RECIPE = [
-    "--env", "dense-v1", "--scenario", "left", "--randomize", "--algo", "dqn",
+    "--env", "dense-v1", "--scenario", "left", "--randomize",
     "--extractor", "attention", "--eval-freq", "5000", "--eval-episodes", "20",
     "--checkpoint-freq", "10000", "--torch-threads", "1", "--no-progress-bar",
 ]  # fmt: skip
 
 
-def find(arm: str, seed: int, flow: str) -> tuple[Path | None, bool]:
-    """The run folder of (arm, seed, flow) and whether it is finished."""
-    for folder in sorted(ROOT.glob("*")):
+def find(
+    runs: Path, arm: str, seed: int, algo: str, options: dict[str, Any]
+) -> tuple[Path | None, bool]:
+    """The run folder of (arm, seed, algo, env options) under ``runs``; whether it is finished."""
+    for folder in sorted(runs.glob("*")):
         path = folder / "args.yml"
         if not path.exists():
             continue
         args = yaml.safe_load(path.read_text())
-        options = args.get("env_options", {})
-        if (run_kind(args), int(args["seed"]), options.get("flow_rate")) == (arm, seed, flow):
+        key = (run_kind(args), int(args["seed"]), args["algo"], args.get("env_options", {}))
+        if key == (arm, seed, algo, options):
             return folder, (folder / "model.zip").exists()
     return None, False
 
@@ -60,7 +66,13 @@ def main() -> None:
     parser.add_argument("--flow", default="light")
     parser.add_argument("--timesteps", type=int, default=150_000)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--root", type=Path, default=Path("experiments/dense_v1"))
+    parser.add_argument("--algo", default="dqn")
+    parser.add_argument("--hp", nargs="*", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--env-options", nargs="*", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
+    options = {"flow_rate": args.flow, **parse_assignments(args.env_options, "--env-options")}
+    runs = args.root / "runs"
     queue = [(arm, seed) for seed in args.seeds for arm in args.arms]
     running: list[subprocess.Popen[bytes]] = []
 
@@ -73,9 +85,9 @@ def main() -> None:
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
-    ROOT.mkdir(parents=True, exist_ok=True)
+    runs.mkdir(parents=True, exist_ok=True)
     for arm, seed in queue:
-        folder, finished = find(arm, seed, args.flow)
+        folder, finished = find(runs, arm, seed, args.algo, options)
         if finished:
             print(f"{arm} seed {seed}: finished ({folder})", flush=True)
             continue
@@ -86,10 +98,12 @@ def main() -> None:
             cmd = ["--resume", str(folder), "--trust-run", "--timesteps", str(args.timesteps)]
             cmd += ["--no-progress-bar"]
         else:
-            cmd = [*RECIPE, *ARM_FLAGS[arm], "--seed", str(seed), "--timesteps"]
-            cmd += [str(args.timesteps), "--env-options", f"flow_rate={args.flow}"]
-            cmd += ["--runs-dir", str(ROOT)]
-        log = ROOT.parent / "logs" / f"{arm}_{seed}_{args.flow}.log"
+            cmd = [*RECIPE, "--algo", args.algo, *ARM_FLAGS[arm], "--seed", str(seed)]
+            cmd += ["--timesteps", str(args.timesteps), "--runs-dir", str(runs)]
+            cmd += ["--env-options", f"flow_rate={args.flow}", *args.env_options]
+            if args.hp:
+                cmd += ["--hp", *args.hp]
+        log = args.root / "logs" / f"{arm}_{seed}_{args.flow}.log"
         log.parent.mkdir(parents=True, exist_ok=True)
         print(f"{arm} seed {seed}: {'resume' if folder else 'start'} -> {log}", flush=True)
         with log.open("ab") as out:
