@@ -560,16 +560,18 @@ def area_scans(
     """Return :func:`rs_gym.footprint.area_scans` as a table (one row per agent), same arithmetic.
 
     Args:
-        agents: ``(n, 6)`` per agent: ``lo``, ``hi``, length, width, its path's first row in
-            ``band`` and its vertex count.
+        agents: ``(n, 7)`` per agent: ``lo``, ``hi``, length, width, its path's first row in
+            ``band``, its vertex count and its body margin (:func:`rs_gym.footprint.band_table`).
         band: The paths' band tables laid end to end (:attr:`rs_gym.footprint._Band.table`).
         margin: The areas' margin [m].
-        spacing: ``CURVE_SPACING`` [m].
+        spacing: Unused (``CURVE_SPACING``; the curve footprints sit at the turning vertices).
         mitre_slack: ``BUFFER_SLACK``.
 
     Returns:
         ``(n, 19)``: tail x, y, head x, y, first, stop, grown, width, grow, shrink, box
-        (x0, y0, x1, y1), curve (0/1), near, far, count, low, high, sharp (0/1); first and
+        (x0, y0, x1, y1), curve (0/1), the vertices ``v0``, ``v1`` whose turning ones carry
+        footprints (path vertex indices ``v0 ... v1 - 1``: those in ``[lo, hi]``), the
+        footprint count (2 + 2 per turning vertex there), low, high, sharp (0/1); first and
         stop as in the scan (vertex indices of the path).
     """
     n = agents.shape[0]
@@ -578,8 +580,9 @@ def area_scans(
         low, high, length, agent_width = agents[k, 0], agents[k, 1], agents[k, 2], agents[k, 3]
         base, count = int(agents[k, 4]), int(agents[k, 5])
         half = 0.5 * length
-        grown = half + margin
-        width = 0.5 * agent_width + margin
+        extra = margin + agents[k, 6]
+        grown = half + extra
+        width = 0.5 * agent_width + extra
         start, end = low - grown, high + grown
         top = count - 2  # the last segment
         i = _bisect_right(band, base, count, start)
@@ -618,30 +621,29 @@ def area_scans(
             sharp = band[base + stop, SHARPS] != band[base + i, SHARPS]
             ox = oy = width + grow
         curve = False
-        near = far = 0.0
+        v0 = _bisect_left(band, base, count, low)  # the vertices in [low, high]
+        v1 = _bisect_right(band, base, count, high)
         steps = 0
-        # curve footprints: the turning vertices within [low - half, high + half]
-        first_turn, last_turn = -1, -1
+        # curve footprints where a turning vertex lies within [low - half, high + half]
         lo_v = _bisect_left(band, base, count, low - half)
         hi_v = _bisect_right(band, base, count, high + half)
         for v in range(lo_v, hi_v):
             if band[base + v, TURNING] > 0.0:
-                if first_turn < 0:
-                    first_turn = v
-                last_turn = v
-        if first_turn >= 0:
-            curve = True
-            near = max(low, band[base + first_turn, STATION] - half)
-            far = min(high, band[base + last_turn, STATION] + half)
-            steps = max(2, int(np.ceil((far - near) / spacing)) + 1)
-            pad = 0.5 * np.hypot(length + 2.0 * margin, agent_width + 2.0 * margin)
+                curve = True
+                break
+        if curve:
+            steps = 2
+            for v in range(v0, v1):
+                if band[base + v, TURNING] > 0.0:
+                    steps += 2
+            pad = 0.5 * np.hypot(length + 2.0 * extra, agent_width + 2.0 * extra)
             ox, oy = max(ox, pad), max(oy, pad)
         row = out[k]
         row[0], row[1], row[2], row[3] = ax, ay, bx, by
         row[4], row[5], row[6], row[7], row[8], row[9] = i, stop, grown, width, grow, shrink
         row[10], row[11], row[12], row[13] = x0 - ox, y0 - oy, x1 + ox, y1 + oy
         row[14] = 1.0 if curve else 0.0
-        row[15], row[16], row[17] = near, far, steps
+        row[15], row[16], row[17] = v0, v1, steps
         row[18] = 1.0 if sharp else 0.0
     return out
 
@@ -664,10 +666,10 @@ def areas_near(
     :func:`rectangles_near`.
 
     Args:
-        agents: ``(n, 6)`` per agent as in :func:`area_scans`.
+        agents: ``(n, 7)`` per agent as in :func:`area_scans`.
         band: The paths' band tables laid end to end.
         margin: The areas' margin [m].
-        spacing: ``CURVE_SPACING`` [m].
+        spacing: Unused (see :func:`area_scans`).
         mitre_slack: ``BUFFER_SLACK``.
         d_thr: The threshold.
         rounding: The rounding allowance per unit of coordinate (``slack = rounding * (1 +
@@ -696,7 +698,7 @@ def areas_near(
         if ask[k]:
             total += max(int(scans[k, 5]) - int(scans[k, 4]) + 1, 1)
             if scans[k, 14] > 0.0:
-                total += int(scans[k, 17]) + 2
+                total += int(scans[k, 17])
     rects = np.empty((total, 9))
     exact = np.ones(n, dtype=np.bool_)
     m = 0
@@ -738,19 +740,20 @@ def areas_near(
             last = complex(band[base + stop - 1, PX], band[base + stop - 1, PY])
             m, ok = _add_piece(rects, m, last, head, width, k, grow, shrink)
             exact[k] &= ok
-        if row[14] > 0.0:  # the footprints' centres: Path.pose at the arc lengths
-            near, far, steps = row[15], row[16], int(row[17])
-            step = (far - near) / (steps - 1)
-            for c in range(steps + 2):
-                arc = c * step + near
-                if c == steps - 1:
-                    arc = far
-                elif c == steps:
-                    arc = agents[k, 0]
-                elif c == steps + 1:
-                    arc = agents[k, 1]
-                # the inner vertices at or before arc (Path._segment)
-                seg = _bisect_right(band, base + 1, count - 2, arc)
+        if row[14] > 0.0:  # the footprints (footprint._curve_poses): lo, hi, then each
+            # turning vertex in [lo, hi] on the segments before and after it
+            v0, v1 = int(row[15]), int(row[16])
+            for c in range(2 + 2 * (v1 - v0)):
+                if c < 2:
+                    arc = agents[k, c]
+                    # the inner vertices at or before arc (Path._segment)
+                    seg = _bisect_right(band, base + 1, count - 2, arc)
+                else:
+                    vertex = v0 + (c - 2) // 2
+                    if band[base + vertex, TURNING] <= 0.0:
+                        continue
+                    arc = band[base + vertex, STATION]
+                    seg = vertex - 1 + (c - 2) % 2
                 v = base + seg
                 ux, uy = band[v, DX], band[v, DY]
                 offset = arc - band[v, STATION]

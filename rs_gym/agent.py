@@ -20,7 +20,15 @@ from rs_gym._validation import (
 )
 from rs_gym.path import Path
 
-__all__ = ["CAR_LENGTH", "CAR_WIDTH", "TRUCK_LENGTH", "TRUCK_WIDTH", "Agent", "check_agents"]
+__all__ = [
+    "CAR_LENGTH",
+    "CAR_WIDTH",
+    "TRUCK_LENGTH",
+    "TRUCK_WIDTH",
+    "Agent",
+    "check_agents",
+    "slip_body_margin",
+]
 
 CAR_LENGTH = 4.5  # [m]
 CAR_WIDTH = 1.8  # [m]
@@ -47,6 +55,12 @@ class Agent:
         acceleration: Current acceleration along the path [m/s^2] (0: unknown or steady).
             Only a behaviour model with ``keep_acceleration`` uses it
             (:class:`rs_gym.behaviour.BehaviourModel`); the paper's prediction ignores it.
+        body_margin: How far the vehicle's real body may reach beyond its rectangle [m], >= 0
+            (0: it drives on rails, as the paper's agents). The filter inflates this agent's
+            reachability areas by it (on top of ``ShadowingConfig.margin``), so they hold the
+            body wherever the rectangle is; the closest-encounter distances still use the
+            rectangle. For a kinematic bicycle whose body turns off its path's direction by a
+            slip angle on curves, :func:`slip_body_margin` gives it.
 
     The bounds (:mod:`rs_gym._validation`) are generous for any real vehicle and keep every
     intermediate of the filter representable.
@@ -71,16 +85,18 @@ class Agent:
     width: float = CAR_WIDTH
     kind: str = "car"
     acceleration: float = 0.0
+    body_margin: float = 0.0
 
     def __post_init__(self) -> None:
         # The common case in one test (an env builds every agent at every step): plain floats,
         # finite, in range; anything else goes through the checks below, which name the field.
-        s, speed, length, width, accel = (
+        s, speed, length, width, accel, body = (
             self.s,
             self.speed,
             self.length,
             self.width,
             self.acceleration,
+            self.body_margin,
         )
         if (
             type(s) is float
@@ -88,10 +104,12 @@ class Agent:
             and type(length) is float
             and type(width) is float
             and type(accel) is float
-            and math.isfinite(s + speed + length + width + accel)
+            and type(body) is float
+            and math.isfinite(s + speed + length + width + accel + body)
             and 0.0 <= speed <= MAX_SPEED
             and 0.0 < length <= MAX_SIZE
             and 0.0 < width <= MAX_SIZE
+            and 0.0 <= body <= MAX_SIZE
             and -MAX_ARC_LENGTH <= s <= MAX_ARC_LENGTH
             and type(self.id) is str
             and self.id
@@ -124,6 +142,12 @@ class Agent:
         )
         acceleration = check_finite(f"{where}: acceleration", self.acceleration)
         object.__setattr__(self, "acceleration", acceleration)
+        body = check_non_negative(f"{where}: body_margin", self.body_margin)
+        object.__setattr__(
+            self,
+            "body_margin",
+            check_at_most(f"{where}: body_margin", body, MAX_SIZE, "m", "MAX_SIZE"),
+        )
         if not isinstance(self.kind, str):
             raise ValueError(f"{where}: kind must be a string, got {self.kind!r}")
 
@@ -172,3 +196,50 @@ def check_agents(ego: Agent, others: Sequence[Agent]) -> tuple[Agent, ...]:
             raise ValueError(f"others: duplicate agent id {agent.id!r}; ids must be unique")
         seen.add(agent.id)
     return others
+
+
+def slip_body_margin(
+    length: float,
+    width: float,
+    curvature: float,
+    *,
+    slant_allowance: float = 0.0,
+    lateral: float = 0.0,
+) -> float:
+    """Return how far a kinematic bicycle's body reaches beyond its path-aligned rectangle [m].
+
+    A kinematic bicycle (highway-env's vehicle model, its reference point at the centre) that
+    follows a path of curvature ``k`` turns at ``speed * k`` with its velocity ``beta`` off its
+    body's heading, ``sin(beta) = k * length / 2``: its body is rotated by
+    ``slant = asin(|k| * length / 2)`` against the path's direction (the feedforward of
+    :class:`envs.vehicles.EgoVehicle`'s steering), plus ``slant_allowance`` for the
+    controller's overshoot and the polyline's heading steps, and its centre may sit
+    ``lateral`` off the path. A ``length x width`` rectangle rotated by ``slant`` lies in the
+    box ``(l cos + w sin) x (l sin + w cos)`` (``l``, ``w``: half sizes) around its centre, so
+    the rectangle inflated by the larger excess of that box (sideways plus ``lateral``) holds
+    the body. Take ``curvature`` as the path's largest ``|k|``: the bound then holds on the
+    whole path (it is one number per agent, :attr:`Agent.body_margin`).
+
+    Args:
+        length: Vehicle length [m].
+        width: Vehicle width [m].
+        curvature: The largest path curvature [1/m] (its sign is ignored).
+        slant_allowance: Extra slant [rad], >= 0.
+        lateral: Largest offset of the centre from the path [m], >= 0.
+
+    Returns:
+        The margin [m], >= ``lateral``.
+
+    Examples:
+        >>> round(slip_body_margin(4.5, 1.8, 1.0 / 9.0), 3)  # a car on a 9 m radius
+        0.534
+        >>> slip_body_margin(4.5, 1.8, 0.0, lateral=0.2)  # straight: only the offset
+        0.2
+    """
+    slant = math.asin(min(abs(curvature) * 0.5 * length, 1.0)) + slant_allowance
+    slant = min(slant, 0.5 * math.pi)
+    half_l, half_w = 0.5 * length, 0.5 * width
+    cos, sin = math.cos(slant), math.sin(slant)
+    along = half_l * cos + half_w * sin - half_l
+    across = half_l * sin + half_w * cos - half_w + lateral
+    return max(along, across, 0.0)

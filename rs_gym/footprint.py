@@ -50,7 +50,9 @@ __all__ = [
     "swept_footprints_batch",
 ]
 
-CURVE_SPACING = 0.5  # [m] spacing of the footprints added to a swept area along a curve
+#: [m] Unused since the curve footprints sit at the turning vertices (:func:`swept_footprints`):
+#: the default of the ``spacing`` arguments kept for the callers (it was their sampling step).
+CURVE_SPACING = 0.5
 _RAGGED_MIN = 16  # from this many footprints on, build them with shapely.from_ragged_array
 MITRE_LIMIT = 5.0  # shapely.buffer's default: a mitred join reaches at most this x the width
 BUFFER_SLACK = 0.05  # x half width: allowance for GEOS's buffer input simplification (1 %)
@@ -284,7 +286,9 @@ def swept_areas(
     Each area is the path piece ``[lo - length/2, hi + length/2]`` widened by ``width/2`` on
     each side (flat ends, mitred joins). A ``margin`` > 0 extends the piece by ``margin`` at both
     ends and widens it by ``margin`` more: a superset of the area inflated by ``margin``
-    (square instead of rounded corners), so a margin never makes an area smaller.
+    (square instead of rounded corners), so a margin never makes an area smaller. An agent's
+    :attr:`rs_gym.Agent.body_margin` (how far its real body may reach beyond its rectangle)
+    adds to ``margin`` for its own area.
 
     Args:
         agents: The agents.
@@ -297,9 +301,10 @@ def swept_areas(
     """
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
-    start = [lo[k] - 0.5 * a.length - margin for k, a in enumerate(agents)]
-    end = [hi[k] + 0.5 * a.length + margin for k, a in enumerate(agents)]
-    return path_bands(agents, start, end, [0.5 * a.width + margin for a in agents])
+    grown = [margin + a.body_margin for a in agents]
+    start = [lo[k] - 0.5 * a.length - grown[k] for k, a in enumerate(agents)]
+    end = [hi[k] + 0.5 * a.length + grown[k] for k, a in enumerate(agents)]
+    return path_bands(agents, start, end, [0.5 * a.width + grown[k] for k, a in enumerate(agents)])
 
 
 def path_bands(
@@ -344,36 +349,53 @@ def swept_footprints(
     """Return the footprints that complete a swept area where the path curves.
 
     On a curve a rectangle's corners stick out of the band that :func:`swept_areas` builds
-    (for a 12 m truck on a 13 m radius turn by about 1.5 m). The area swept by the footprint is
-    the band plus the footprints whose centre lies on ``[lo, hi]`` near a turning vertex
-    (within half a length of one): they are sampled every ``spacing`` metres and at both ends
-    of the interval, each grown by ``margin`` on every side. On a straight stretch the band is
-    exact and nothing is returned.
+    (for a 12 m truck on a 13 m radius turn by about 1.5 m). The footprint's heading is the
+    heading of its centre's segment: within a segment the body only slides along its own axis,
+    and at a vertex its heading jumps by the path's turn there. So the area it sweeps while its
+    centre moves over ``[lo, hi]`` is exactly the band plus the footprints at both ends of the
+    interval and, at every turning vertex within it, the footprints with the headings of BOTH
+    segments that meet there: the slide between two consecutive ones is their convex hull, which
+    the two footprints and the band's segment rectangle cover. Each is grown by ``margin`` (plus
+    the agent's :attr:`rs_gym.Agent.body_margin`) on every side. Nothing is returned where no
+    turning vertex lies within half a length of the interval (the band is exact there).
 
     Args:
         agent: The agent.
         lo: Start of the centre interval [m].
         hi: End of the centre interval [m], ``hi >= lo``.
         margin: Extra safety margin [m], >= 0.
-        spacing: Largest distance between sampled centres [m].
+        spacing: Unused: the footprints sit at the turning vertices, which cover the swept
+            area exactly (kept for the callers' signatures; the former sampling interval).
 
     Returns:
-        Object array of shapely polygons (empty on straight stretches).
+        Object array of shapely polygons (empty on straight stretches): the ends first, then
+        each turning vertex's two footprints in path order.
     """
     return swept_footprints_batch([agent], [lo], [hi], margin, spacing)[0]
 
 
-def _curve_centres(
-    agent: Agent, lo: float, hi: float, spacing: float
-) -> NDArray[np.float64] | None:
-    """Return the centres [m] of :func:`swept_footprints`, or None on a straight stretch."""
+def _curve_poses(
+    agent: Agent, lo: float, hi: float
+) -> tuple[NDArray[np.float64], NDArray[np.intp]] | None:
+    """Return the arc lengths and segments of :func:`swept_footprints`, or None if straight.
+
+    ``(arc, segment)``: ``lo`` and ``hi`` on their own segments (:meth:`Path.pose`'s), then
+    every turning vertex in ``[lo, hi]`` twice, on the segment before and after it.
+    """
+    path = agent.path
     half = 0.5 * agent.length
-    span = agent.path.turning_span(lo - half, hi + half)
-    if span is None:
+    if path.turning_span(lo - half, hi + half) is None:
         return None
-    start, end = max(lo, span[0] - half), min(hi, span[1] + half)
-    count = max(2, int(np.ceil((end - start) / spacing)) + 1)
-    return np.unique(np.concatenate([np.linspace(start, end, count), [lo, hi]]))
+    ends = np.array([lo, hi])
+    band = _band(path)
+    first = bisect.bisect_left(band.turning, lo)
+    stop = bisect.bisect_right(band.turning, hi)
+    vertices = np.array(band.turning_index[first:stop], dtype=np.intp)
+    arc = np.concatenate([ends, np.repeat(path.stations[vertices], 2)])
+    segment = np.concatenate(
+        [path._segment(ends), np.stack([vertices - 1, vertices], axis=1).ravel()]
+    )
+    return arc, segment
 
 
 def swept_footprints_batch(
@@ -385,27 +407,27 @@ def swept_footprints_batch(
 ) -> list[NDArray[np.object_]]:
     """Return :func:`swept_footprints` of every agent, with one shapely call for all of them.
 
-    The centres, poses and corners are the same numbers as agent by agent (elementwise
-    arithmetic), so the polygons are the same.
+    The poses and corners are the same numbers as agent by agent (elementwise arithmetic), so
+    the polygons are the same. ``spacing`` is unused (see :func:`swept_footprints`).
     """
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
     empty = np.empty(0, dtype=object)
     xy, direction, size, counts = [], [], [], []
     for k, agent in enumerate(agents):
-        centres = _curve_centres(agent, lo[k], hi[k], spacing)
-        if centres is None:
+        poses = _curve_poses(agent, float(lo[k]), float(hi[k]))
+        if poses is None:
             counts.append(0)
             continue
-        count = len(centres)
+        arc, segment = poses
+        count = len(arc)
         counts.append(count)
-        if count:
-            pos, heading = agent.path.pose(centres)
-            xy.append(pos)
-            direction.append(heading)
-            size.append(
-                np.full((count, 2), (agent.length + 2.0 * margin, agent.width + 2.0 * margin))
-            )
+        path = agent.path
+        unit = path._dirs[segment]
+        xy.append(path._points[segment] + (arc - path._stations[segment])[:, None] * unit)
+        direction.append(unit)
+        grown = margin + agent.body_margin
+        size.append(np.full((count, 2), (agent.length + 2.0 * grown, agent.width + 2.0 * grown)))
     if not xy:
         return [empty] * len(agents)
     size_all = np.concatenate(size)
@@ -482,6 +504,7 @@ class _Band:
     dx: list[float]  # per vertex: its segment's direction (the last vertex: the last segment's)
     dy: list[float]
     turning: list[float]  # arc lengths of the turning vertices (Path.turning_stations)
+    turning_index: list[int]  # and their vertex indices
     wedge: list[float]  # per vertex: how far a mitred join there reaches [half widths]
     bends: list[int]  # per vertex: how many non-collinear joins come before it
     sharps: list[int]  # per vertex: how many sharp joins (SHARP_TURN) come before it
@@ -519,6 +542,7 @@ def _band(path: Path) -> _Band:
             dx=dx,
             dy=dy,
             turning=path.turning_list,
+            turning_index=np.flatnonzero(np.isin(path.stations, path.turning_stations)).tolist(),
             wedge=wedge.tolist(),
             bends=bends.tolist(),
             sharps=sharps.tolist(),
@@ -552,7 +576,7 @@ def area_rectangles(
         lo: ``(n,)`` start of each centre interval [m].
         hi: ``(n,)`` end of each centre interval [m], ``hi >= lo``.
         margin: Extra safety margin [m], >= 0.
-        spacing: Largest distance between the curve footprints' centres [m].
+        spacing: Unused (see :func:`swept_footprints`).
 
     Returns:
         The :class:`AreaRectangles`.
@@ -573,8 +597,9 @@ class AreaScan(NamedTuple):
         grow: How far the band may reach beyond its segment rectangles [m].
         shrink: How much of its segment rectangles the band may miss [m].
         box: ``(x_min, y_min, x_max, y_max)`` that contains the whole area.
-        curve: ``(from, to, count, lo, hi)`` of the curve footprints' centres (``count``
-            from ``from`` to ``to``, and ``lo``, ``hi``), or None.
+        curve: ``(first, stop, lo, hi)`` of the curve footprints (:func:`swept_footprints`):
+            at ``lo`` and ``hi``, and twice at each of the path's turning vertices
+            ``_Band.turning_index[first:stop]`` (those in ``[lo, hi]``); or None.
         sharp: The piece turns by more than 60 degrees at a vertex (``SHARP_TURN``), where
             GEOS's buffer leaves even parts of the centre line out: no bounds from its
             rectangles (measure it with shapely).
@@ -589,7 +614,7 @@ class AreaScan(NamedTuple):
     grow: float
     shrink: float
     box: tuple[float, float, float, float]
-    curve: tuple[float, float, int, float, float] | None
+    curve: tuple[int, int, float, float] | None
     sharp: bool
 
 
@@ -604,15 +629,11 @@ def area_scans(
 
     The box holds the band (a single segment's rectangle exactly; else the piece's vertices
     padded by how far the mitred joins and the buffer slack reach) and the curve footprints
-    (centres on the piece, padded by their half diagonal).
+    (centres on the piece, padded by their half diagonal). ``spacing`` is unused (see
+    :func:`swept_footprints`); each agent's :attr:`rs_gym.Agent.body_margin` adds to ``margin``.
     """
     scans = []
-    bisect_left, bisect_right, hypot, ceil = (
-        bisect.bisect_left,
-        bisect.bisect_right,
-        math.hypot,
-        math.ceil,
-    )
+    bisect_left, bisect_right, hypot = bisect.bisect_left, bisect.bisect_right, math.hypot
     for agent, low, high in zip(
         agents,
         np.asarray(lo, dtype=float).tolist(),
@@ -622,8 +643,9 @@ def area_scans(
         band = agent.path.__dict__.get("_band") or _band(agent.path)
         stations, px, py, dx, dy = band.stations, band.x, band.y, band.dx, band.dy
         half = 0.5 * agent.length
-        grown = half + margin
-        width = 0.5 * agent.width + margin
+        extra = margin + agent.body_margin
+        grown = half + extra
+        width = 0.5 * agent.width + extra
         start, end = low - grown, high + grown
         top = len(stations) - 2  # the last segment
         i = bisect_right(stations, start)  # the piece's inner vertices: i ... stop - 1
@@ -656,15 +678,11 @@ def area_scans(
             y0, y1 = min(ay, by, min(ys)), max(ay, by, max(ys))
             ox = oy = width + grow
         curve = None
-        turning = band.turning  # curve footprints, as _curve_centres
-        if turning:
-            a = bisect_left(turning, low - half)
-            b = bisect_right(turning, high + half)
-            if b > a:
-                near, far = max(low, turning[a] - half), min(high, turning[b - 1] + half)
-                curve = (near, far, max(2, ceil((far - near) / spacing) + 1), low, high)
-                pad = 0.5 * hypot(agent.length + 2.0 * margin, agent.width + 2.0 * margin)
-                ox, oy = max(ox, pad), max(oy, pad)  # footprints centred on the piece
+        turning = band.turning  # curve footprints, as _curve_poses
+        if turning and bisect_right(turning, high + half) > bisect_left(turning, low - half):
+            curve = (bisect_left(turning, low), bisect_right(turning, high), low, high)
+            pad = 0.5 * hypot(agent.length + 2.0 * extra, agent.width + 2.0 * extra)
+            ox, oy = max(ox, pad), max(oy, pad)  # footprints centred on the piece
         scans.append(
             AreaScan(
                 complex(ax, ay),
@@ -689,8 +707,8 @@ def band_table(
     """Return the inputs of :func:`rs_gym._kernels.areas_near`: the agents and their paths' bands.
 
     ``(agents, band)``: per agent ``lo``, ``hi``, length, width, its path's first row in
-    ``band`` and vertex count; and the paths' :class:`_Band` tables laid end to end (each path
-    once).
+    ``band``, vertex count and :attr:`rs_gym.Agent.body_margin`; and the paths' :class:`_Band`
+    tables laid end to end (each path once).
     """
     tables: list[NDArray[np.float64]] = []
     first: dict[int, tuple[int, int]] = {}  # id(path): (first row, vertex count)
@@ -703,7 +721,7 @@ def band_table(
             place = first[id(path)] = (total, len(table) - 1)
             tables.append(table)
             total += len(table)
-        rows.append((low, high, agent.length, agent.width, *place))
+        rows.append((low, high, agent.length, agent.width, *place, agent.body_margin))
     return np.array(rows, dtype=float), np.concatenate(tables)
 
 
@@ -744,14 +762,19 @@ def rectangles_of(agents: Sequence[Agent], scans: Sequence[AreaScan]) -> AreaRec
                 exact[k] = False
                 length = 1.0
             single.append((0.5 * (a + b), delta / length, 0.5 * length, width, k, grow, shrink))
-        if curve is not None:
-            near, far, count, low, high = curve
-            arc = np.arange(count + 2) * ((far - near) / (count - 1)) + near  # np.linspace
-            arc[count - 1 :] = (far, low, high)
+        if curve is not None:  # as _curve_poses: the ends, then each turning vertex twice
+            first_turn, stop_turn, low, high = curve
+            band = _band(path)
+            vertices = band.turning_index[first_turn:stop_turn]
+            ends = [low, high]
+            arc = np.array(ends + [band.stations[v] for v in vertices for _ in (0, 1)])
+            segment = np.concatenate(
+                [path._segment(np.array(ends)), np.array([(v - 1, v) for v in vertices]).ravel()]
+            ).astype(np.intp)
             arcs.append(arc)
-            rows.append(path._segment(arc))  # Path.pose's segments, rows added below
+            rows.append(segment)  # the segments' rows in the registry added below
             row_paths.append(path)
-            curve_info.append((grown, width, k, count + 2))
+            curve_info.append((grown, width, k, len(arc)))
     table = np.array(single)  # complex: (centre, heading, half length, half width, owner, ...)
     real = table.real
     parts = [

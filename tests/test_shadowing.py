@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from rs_gym import Agent, Path, ShadowingConfig, closest_encounter, risk_shadowing
 from rs_gym.examples import following_example, grid_paths, straight_path, truck_example
-from rs_gym.footprint import swept_areas, swept_footprints
+from rs_gym.footprint import footprint_polygons, swept_areas, swept_footprints
 
 PATHS = grid_paths(blocks=1, spacing=60.0)
 
@@ -230,8 +230,11 @@ configs = st.builds(
 )
 
 PROPERTY = settings(max_examples=60, deadline=None)
-SAMPLING_TOLERANCE = 0.3  # [m] how much curve footprints sampled every 0.5 m may miss: 0.26 m
-# for a 12 m truck on a 6 m radius (the strict xfail at the end of this file)
+# [m] Rounding allowance of "a longer area comes only closer": the curve footprints at every
+# turning vertex cover the swept footprint exactly, so a longer area holds a shorter one (the
+# largest excess measured on 1,500 hypothesis scenes: 7.1e-15 m; it was 0.26 m with footprints
+# sampled every 0.5 m, see the tight-turn test at the end of this file).
+SAMPLING_TOLERANCE = 1e-9
 
 
 @PROPERTY
@@ -277,8 +280,7 @@ def test_expiring_shadows_only_lengthen_areas(
     ego, others = scene
     plain = risk_shadowing(ego, others, config)
     lifted = risk_shadowing(ego, others, dataclasses.replace(config, expiring_shadows=True))
-    # Longer areas come only closer, up to the sampling of the footprints added on curves
-    # (every 0.5 m, anchored at the interval's ends, so a longer interval samples elsewhere).
+    # Longer areas come only closer (to rounding): a longer area holds the shorter one.
     for key, gap in lifted.distances.items():
         assert gap <= plain.distances[key] + SAMPLING_TOLERANCE
         if key in lifted.filtered and key not in plain.filtered:
@@ -341,16 +343,11 @@ def test_culled_encounters_equal_the_exhaustive_pairwise_model(
                 assert found[0].l == pytest.approx(enc.l_a)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a 12 m truck's area on a 6 m radius turn is a union of footprints sampled every"
-    " 0.5 m from the interval's ends: a longer interval samples elsewhere and misses the"
-    " shorter one's end footprint by 0.26 m (hypothesis found it; the area under-covers"
-    " the swept footprint, so the filter can fail open by that much on tight turns)",
-)
 def test_a_longer_area_on_a_tight_turn_covers_the_shorter_ones_footprints() -> None:
-    # Found by test_expiring_shadows_only_lengthen_areas: the ego truck's area grows from
-    # [0, 27.3] to [0, 28.0] m and its distance to a1's area grows from 0.00 to 0.26 m.
+    # Found by test_expiring_shadows_only_lengthen_areas: the ego truck's area grew from
+    # [0, 27.3] to [0, 28.0] m and its distance to a1's area from 0.00 to 0.26 m while the
+    # curve footprints were sampled every 0.5 m from the interval's ends (a strict xfail
+    # until the footprints sat at the turning vertices with both headings).
     path = next(p for p in PATHS if p.points[0].tolist() == [2.0, -30.0] and len(p.points) == 20)
     truck = Agent("ego", path, s=0.0, speed=7.0, length=12.0, width=2.5, kind="truck")
 
@@ -360,3 +357,56 @@ def test_a_longer_area_on_a_tight_turn_covers_the_shorter_ones_footprints() -> N
 
     short, long = area(27.3), area(28.0)
     assert short.difference(long).area < 1e-3  # the longer area holds the shorter
+
+
+def _swept_miss(agent: Agent, lo: float, hi: float, margin: float = 0.0) -> float:
+    """How far the footprints at 4,001 centres over ``[lo, hi]`` reach out of the area [m]."""
+    parts = [swept_areas([agent], [lo], [hi], margin)[0], *swept_footprints(agent, lo, hi, margin)]
+    area = shapely.union_all(parts)
+    xy, direction = agent.path.pose(np.linspace(lo, hi, 4001))
+    grown = margin + agent.body_margin
+    rectangles = footprint_polygons(
+        xy, direction, agent.length + 2 * grown, agent.width + 2 * grown
+    )
+    return float(shapely.distance(shapely.points(shapely.get_coordinates(rectangles)), area).max())
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.4])
+def test_an_area_holds_its_footprint_everywhere_along_a_curve(margin: float) -> None:
+    # The footprints at the turning vertices with both headings (plus the two ends) cover the
+    # swept footprint exactly: densely sampled footprints lie inside to rounding, for cars and
+    # trucks, intervals that start or end mid-curve, and a body margin. With footprints
+    # sampled every 0.5 m (before issue 30's fix) these cases missed up to 0.49 m (trucks)
+    # and 0.20 m (cars).
+    rng = np.random.default_rng(30)
+    curved = [p for p in PATHS if len(p.turning_stations)]
+    worst = 0.0
+    for k in range(24):
+        path = curved[k % len(curved)]
+        truck = k % 2 == 0
+        agent = Agent(
+            "a",
+            path,
+            s=0.0,
+            speed=1.0,
+            length=12.0 if truck else 4.5,
+            width=2.5 if truck else 1.8,
+            body_margin=0.3 if k % 3 == 0 else 0.0,
+        )
+        lo = float(rng.uniform(-5.0, path.length - 5.0))
+        worst = max(worst, _swept_miss(agent, lo, lo + float(rng.uniform(0.0, 40.0)), margin))
+    assert worst < 1e-9
+
+
+def test_a_body_margin_inflates_the_agents_own_area_only() -> None:
+    path = PATHS[0]
+    plain = Agent("a", path, s=10.0, speed=5.0)
+    body = dataclasses.replace(plain, body_margin=0.5)
+    other = Agent("b", path, s=80.0, speed=0.0)
+    inflated = swept_areas([plain], [10.0], [30.0], 0.5)[0]
+    assert swept_areas([body], [10.0], [30.0])[0].equals(inflated)
+    result = risk_shadowing(body, [other])
+    reference = risk_shadowing(plain, [other])
+    assert result.distances["b"] == pytest.approx(reference.distances["b"] - 0.5, abs=1e-9)
+    with pytest.raises(ValueError, match="body_margin"):
+        Agent("c", path, s=0.0, speed=0.0, body_margin=-0.1)
