@@ -922,6 +922,7 @@ class RouteEnv(AbstractEnv):
             width=float(vehicle.WIDTH),
             kind=kind,
             acceleration=float(vehicle.applied_acceleration),
+            body_margin=float(getattr(vehicle, "body_margin", 0.0)),  # the ego's slant
         )
 
     def acceleration_to_action(

@@ -787,6 +787,7 @@ class DenseIntersectionEnv(RouteEnv):
             width=float(vehicle.WIDTH),
             kind=getattr(vehicle, "KIND", "car"),
             acceleration=float(vehicle.applied_acceleration),
+            body_margin=float(getattr(vehicle, "body_margin", 0.0)),  # the ego's slant
         )
 
     def simplify(self) -> DenseIntersectionEnv:

@@ -24,7 +24,7 @@ from highway_env.vehicle.kinematics import Vehicle
 
 from envs.scenarios import ScriptedEvent
 from envs.track import Track
-from rs_gym.agent import CAR_LENGTH, CAR_WIDTH, TRUCK_LENGTH, TRUCK_WIDTH
+from rs_gym.agent import CAR_LENGTH, CAR_WIDTH, TRUCK_LENGTH, TRUCK_WIDTH, slip_body_margin
 
 if TYPE_CHECKING:
     import numpy as np
@@ -121,6 +121,11 @@ class EgoVehicle(OnRoute, ControlledVehicle):
     WIDTH = CAR_WIDTH
     CURVATURE_SPAN = 1.0  # [m] half-span over which the route curvature is estimated
     PURSUIT = 0.0  # [s] heading look-ahead (the feedforward replaces highway-env's 0.1 s)
+    #: [rad] Slant beyond the feedforward's ``asin(curvature * LENGTH / 2)`` that the body
+    #: may show: the heading loop's overshoot plus the route polyline's heading steps (half a
+    #: vertex turn, 1.6 deg on the 9 m turns sampled every 0.5 m); measured up to 1.1 deg.
+    SLANT_ALLOWANCE = math.radians(2.0)
+    LATERAL_ALLOWANCE = 0.2  # [m] largest offset of the centre from the route (measured 0.16)
 
     def __init__(self, road: Road, track: Track, s: float, speed: float, agent_id: str) -> None:
         x, y, heading = track.pose(s)
@@ -134,6 +139,18 @@ class EgoVehicle(OnRoute, ControlledVehicle):
         self.color = EGO_COLOR
         self.commanded_acceleration = 0.0
         self.applied_acceleration = 0.0
+        curvature = abs(track.path.curvature(track.path.stations)).max()
+        #: [m] How far the body reaches beyond its rectangle along the route
+        #: (:func:`rs_gym.agent.slip_body_margin` at the route's tightest curve): the
+        #: ``body_margin`` of the ego's :class:`rs_gym.Agent`, so the filter's ego areas
+        #: hold the slanted body.
+        self.body_margin = slip_body_margin(
+            self.LENGTH,
+            self.WIDTH,
+            float(curvature),
+            slant_allowance=self.SLANT_ALLOWANCE,
+            lateral=self.LATERAL_ALLOWANCE,
+        )
 
     def act(self, action: dict | str | None = None) -> None:
         """Store a new acceleration command (``{"acceleration": a}``) and steer along the route.
