@@ -407,6 +407,8 @@ def _expire(
     for r, (end, j) in ends.items():
         furthest = end
         for rb, (point, tce) in when[r].items():
+            if furthest >= free_end[r]:
+                break  # lifted to the free end already: no blocker can lift it further
             if free_end[r] <= point:
                 continue
             later = np.nonzero(times >= tce - 1e-9)[0]
