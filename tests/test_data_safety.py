@@ -11,8 +11,10 @@ from __future__ import annotations
 import base64
 import contextlib
 import csv
+import errno
 import json
 import pickle
+import re
 import shutil
 import signal
 import time
@@ -27,7 +29,7 @@ import pytest
 import yaml
 
 from policies.evaluation import cli as evaluate_cli
-from policies.evaluation import ray_backend
+from policies.evaluation import ray_backend, report
 from policies.evaluation.report import LOCK_NAME, OutputLocked, atomic_write, lock_out
 from policies.sb3 import cli as train_cli
 from policies.sb3.config import MAX_N_ENVS, TrainArgs
@@ -429,3 +431,175 @@ def test_a_truncated_weights_file_is_named_before_any_episode(
     assert not out.exists() or not any(out.iterdir())  # nothing written
     with pytest.raises(ValueError, match="the model archive is damaged"):
         load_policy(str(run), _run_env(runs["ppo"]))
+
+
+# ------------------------------------------------------------------ a full disk (--out)
+
+
+def _full_disk(path: Path) -> OSError:
+    return OSError(errno.ENOSPC, "No space left on device", str(path))
+
+
+@pytest.mark.parametrize(
+    ("failing", "kept_in"),
+    [
+        ("episodes.csv", "episodes.partial.csv"),
+        ("summary.json", "episodes.csv"),
+        ("following__similar_speeds.png", "episodes.csv"),
+    ],
+)
+def test_a_full_disk_while_writing_the_results_names_it_and_keeps_the_episodes(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    failing: str,
+    kept_in: str,
+) -> None:
+    # The probe: a PIL traceback, and the summaries lost.
+    real = report.atomic_write
+
+    def write(path: Path, writer: Any, *, binary: bool = False) -> None:
+        if path.name != failing:
+            return real(path, writer, binary=binary)
+
+        def half(handle: Any) -> None:
+            handle.write(b"half" if binary else "half")
+            raise _full_disk(path)
+
+        return real(path, half, binary=binary)
+
+    monkeypatch.setattr(report, "atomic_write", write)
+    out = tmp_path / "out"
+    argv = [*QUICK, "--episodes", "2", "--out", str(out)]
+    assert evaluate_cli.main(argv) == 2
+    captured = capsys.readouterr()
+    assert (
+        f"error: --out {out}: cannot write the results (No space left on device:"
+        f" {out / failing}); the 2 finished episode(s) are in {out / kept_in}"
+    ) in captured.err
+    assert "Traceback" not in captured.err and "constant-speed" in captured.out  # the table
+    assert len(list(csv.DictReader(open(out / kept_in)))) == 2
+    assert not (out / failing).exists() and not list(out.glob(".*.tmp"))  # no torn file
+    assert not (out / LOCK_NAME).exists()
+
+
+def test_a_full_disk_for_a_video_stops_the_run_and_keeps_the_episodes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    written: list[Path] = []
+
+    def write_gif(path: Path, data: bytes) -> None:
+        if written:
+            raise _full_disk(path)
+        written.append(path)
+
+    monkeypatch.setattr(evaluate_cli, "_write_gif", write_gif)
+    out = tmp_path / "out"
+    argv = [*QUICK, "--episodes", "3", "--video", "--out", str(out)]
+    assert evaluate_cli.main(argv) == 2
+    err = capsys.readouterr().err
+    gif = out / "videos" / "following__similar_speeds__constant-speed__1.gif"
+    assert f"a write failed (No space left on device: {gif}): stopped after 1 of 3" in err
+    assert "Traceback" not in err
+    (row,) = csv.DictReader(open(out / "episodes.csv"))
+    assert row["seed"] == "0" and (out / "summary.json").exists()
+
+
+# ------------------------------------------------------------------ a run's settings
+
+
+def _edit_args(run: Path, **changes: Any) -> None:
+    args = yaml.safe_load((run / "args.yml").read_text())
+    args.update(changes)
+    (run / "args.yml").write_text(yaml.safe_dump(args))
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        (
+            {"algo": "sac"},
+            r"model\.zip: a PPO model \(its policy is stable_baselines3\.common\.policies's\),"
+            r" but args\.yml says algo: sac \(SAC\); the model file is not this run's: put the"
+            r" run's own model\.zip back, or set algo: ppo in args\.yml",
+        ),
+        (
+            {"shadowing": True, "shadowing_config": {"horizon": -1.0}},
+            r"args\.yml: shadowing_config: ShadowingConfig\.horizon must be > 0, got -1\.0;"
+            r" args\.yml must hold the filter settings the run trained with: restore them"
+            r" \(the defaults: horizon: 8\.0, dt: 0\.1",
+        ),
+        (
+            {"shadowing": True, "shadowing_config": {"horizon": "8 s", "behaviour": None}},
+            r"shadowing_config: ShadowingConfig\.horizon must be a real number, got '8 s'",
+        ),
+        (
+            {"shadowing": True, "shadowing_config": {"horizont": 8.0, "behaviour": {}}},
+            r"shadowing_config: unknown ShadowingConfig field 'horizont'; valid: horizon",
+        ),
+        (
+            {"shadowing": True, "shadowing_config": [8.0, 0.1]},
+            r"args\.yml: shadowing_config must be a mapping of rs_gym\.ShadowingConfig fields",
+        ),
+        (
+            {"shadowing": True, "blank": "rows"},
+            r"args\.yml: unknown blank mode 'rows'; valid: filtered, out_of_reach, random",
+        ),
+        ({"env_config": "flatten"}, r"args\.yml: env_config must be a mapping of env settings"),
+    ],
+    ids=["algo", "horizon", "horizon-str", "unknown-field", "not-a-mapping", "blank", "env"],
+)
+def test_a_bad_setting_in_args_yml_is_named_before_the_first_episode(
+    runs: dict[str, Path],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    changes: dict[str, Any],
+    message: str,
+) -> None:
+    # The probes: another algorithm in args.yml was caught at load time (a traceback after
+    # the env was built), a bad horizon only after the first episode had started.
+    run = _copy(runs["ppo"], tmp_path)
+    _edit_args(run, **changes)
+
+    def no_episode(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("an episode ran")
+
+    monkeypatch.setattr(evaluate_cli, "_outcome", no_episode)
+    out = tmp_path / "out"
+    argv = ["--scenarios", "truck_obstruction", "--policies", f"sb3:{run}", "--out", str(out)]
+    with pytest.raises(SystemExit) as info:
+        evaluate_cli.main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err), err
+    assert not out.exists() or not any(out.iterdir())
+    with pytest.raises(ValueError, match=message):  # the library's callers too
+        load_policy(str(run), _run_env(runs["ppo"]))
+
+
+def test_an_sac_model_in_a_ppo_run_is_named(
+    runs: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = _copy(runs["ppo"], tmp_path)
+    shutil.copy(runs["sac"] / "model.zip", run / "model.zip")
+    err = _parse_error(
+        [*QUICK[:4], "--policies", f"sb3:{run}", "--out", str(tmp_path / "o")], capsys
+    )
+    assert (
+        f"{run / 'model.zip'}: a SAC model (its policy is stable_baselines3.sac.policies's),"
+        " but args.yml says algo: ppo (PPO); the model file is not this run's" in err
+    )
+    for trust in (False, True):  # named before SB3 is asked, trusted or not
+        with pytest.raises(ValueError, match=r"a SAC model .* args\.yml says algo: ppo"):
+            load_policy(str(run), _run_env(runs["ppo"]), trust=trust)
+
+
+def test_the_readme_names_the_files_that_are_code() -> None:
+    # The probe: the README said nothing about trusting run or sweep folders.
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    start = readme.index("**Trust boundary**")
+    text = " ".join(readme[start : start + 600].split())
+    for name in ("`replay_buffer.pkl`", "`tuner.pkl`", "are code", "`--trust-run`"):
+        assert name in text, name
+    assert "trust a folder from someone else before resuming from it" in text

@@ -363,7 +363,25 @@ def _gif_bytes(frames: list, fps: int = 10) -> bytes:
 
 
 class Interrupted(Exception):
-    """Raised in the main process by SIGINT or SIGTERM: stop, keep what is done."""
+    """Raised in the main process by SIGINT or SIGTERM: stop, keep what is done.
+
+    Attributes:
+        signum: The signal.
+        again: A second signal that came while the run was stopping, or None.
+    """
+
+    def __init__(self, signum: int, again: int | None = None) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+        self.again = again
+
+
+class StopNow(BaseException):
+    """Raised by a signal while the results are written: stop at once (:func:`main`).
+
+    A BaseException, as KeyboardInterrupt is, so that no ``except Exception`` of a library
+    swallows it; the files are written through temporary files, so none is left truncated.
+    """
 
     def __init__(self, signum: int) -> None:
         super().__init__(signal.Signals(signum).name)
@@ -372,6 +390,10 @@ class Interrupted(Exception):
 
 def _raise_interrupted(signum: int, frame: object) -> None:
     raise Interrupted(signum)
+
+
+def _raise_stop_now(signum: int, frame: object) -> None:
+    raise StopNow(signum)
 
 
 def _ignore_interrupts() -> None:
@@ -394,6 +416,11 @@ class RunResult:
         videos: The GIFs written (``--video``).
         lost: ``--backend ray``: why Ray stopped giving results (the cluster is gone), or
             None; the episodes finished before are kept.
+        again: A second SIGINT/SIGTERM that came while the run was stopping (a user or a
+            scheduler insisting): :func:`main` then stops without writing the summaries, the
+            finished episodes staying in ``episodes.partial.csv``; None otherwise.
+        failed: The write that stopped the run (e.g. a GIF or ``episodes.partial.csv`` on a
+            full disk), or None; the episodes finished before are kept.
     """
 
     rows: list[dict] = field(default_factory=list)
@@ -403,6 +430,8 @@ class RunResult:
     interrupted: int | None = None
     videos: list[Path] = field(default_factory=list)
     lost: str | None = None
+    again: int | None = None
+    failed: OSError | None = None
 
 
 class _Writer:
@@ -433,12 +462,12 @@ class _Writer:
             self.handle = open(self.path, "w", newline="")
             self.writer = csv.DictWriter(self.handle, fieldnames=list(row))
             self.writer.writeheader()
-        self.writer.writerow(row)
-        self.handle.flush()
-        self.result.rows.append(row)
+        self.result.rows.append(row)  # kept for the final files even if this write fails
         self.result.audit.extend(found)
         if record is not None:
             self.result.figures.setdefault((spec.env, spec.scenario), {})[spec.policy] = record
+        self.writer.writerow(row)
+        self.handle.flush()
 
 
 def _run_on_ray(
@@ -494,7 +523,7 @@ def _run_on_ray(
     finally:
         flush(upto=None)
     if seen:
-        raise Interrupted(seen[0])
+        raise Interrupted(seen[0], seen[1] if len(seen) > 1 else None)
 
 
 def run(args: argparse.Namespace, specs: Sequence[EpisodeSpec] | None = None) -> RunResult:
@@ -505,7 +534,10 @@ def run(args: argparse.Namespace, specs: Sequence[EpisodeSpec] | None = None) ->
     episode finished; an old ``episodes.csv`` is left as it is (:func:`main` replaces it,
     through a temporary file, and removes the partial file). SIGINT (Ctrl-C) and SIGTERM
     stop the run within a few seconds (the workers are terminated, the Ray tasks
-    cancelled) and return what is done, with :attr:`RunResult.interrupted` set.
+    cancelled) and return what is done, with :attr:`RunResult.interrupted` set; a second
+    signal while it stops is recorded (:attr:`RunResult.again`), not raised in the middle
+    of the clean-up. A failed write (a full disk) stops the run the same way, with
+    :attr:`RunResult.failed` set.
 
     Args:
         args: :func:`parse_args` output (``backend`` and ``ray_address`` may be missing:
@@ -549,11 +581,23 @@ def run(args: argparse.Namespace, specs: Sequence[EpisodeSpec] | None = None) ->
                 result.videos.append(video_dir / _gif_name(specs[k]))
             bar.update()
     except Interrupted as stop:
-        result.interrupted = stop.signum
+        result.interrupted, result.again = stop.signum, stop.again
+        _record_again(result)
+        print(
+            f"{signal.Signals(stop.signum).name}: stopping (a second signal stops at once,"
+            " without the summaries)",
+            file=sys.stderr,
+        )
+    except ConnectionError:  # --backend ray: no cluster; main says so
+        raise
+    except OSError as exc:  # a GIF or the partial file on a full disk (or a worker's write)
+        _record_again(result)
+        result.failed = exc
     finally:
-        writer.close()
+        with contextlib.suppress(OSError):
+            writer.close()
         if pool is not None:
-            if result.interrupted is None:
+            if result.interrupted is None and result.failed is None:
                 pool.close()
             else:
                 pool.terminate()
@@ -562,6 +606,17 @@ def run(args: argparse.Namespace, specs: Sequence[EpisodeSpec] | None = None) ->
             signal.signal(sig, handler)
         bar.close()
     return result
+
+
+def _record_again(result: RunResult) -> None:
+    """While the run stops: a further SIGINT/SIGTERM is recorded, not raised mid-clean-up."""
+
+    def record(signum: int, frame: object) -> None:
+        if result.again is None:
+            result.again = signum
+
+    for sig in INTERRUPTS:
+        signal.signal(sig, record)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -578,9 +633,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Returns:
         0; 1 when the Ray cluster was lost during the run (the finished episodes are
-        written); 2 on bad input, a locked ``--out``, no Ray cluster or a failed write; or 128 + the
-        signal number when SIGINT (130) or SIGTERM (143) stopped the run (the episodes
-        finished by then are summarized and written all the same).
+        written); 2 on bad input, a locked ``--out``, no Ray cluster or a failed write (a
+        full disk: the message names the file and where the finished episodes are); or
+        128 + the signal number when SIGINT (130) or SIGTERM (143) stopped the run (the
+        episodes finished by then are summarized and written all the same). A second
+        signal while the run stops, or a signal while the results are written, stops at
+        once with 128 + its number: the finished episodes are then in
+        ``episodes.partial.csv`` (or already in ``episodes.csv``), every file written is
+        complete.
     """
     args = parse_args(argv)
     try:
@@ -599,32 +659,75 @@ def _main_locked(args: argparse.Namespace) -> int:
         except ValueError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+    # Outside the episodes (run() handles them), a signal stops at once: files are atomic.
+    previous = {sig: signal.signal(sig, _raise_stop_now) for sig in INTERRUPTS}
+    result: RunResult | None = None
     try:
         result = run(args)
+        return _report(args, result)
     except ConnectionError as exc:  # --backend ray: no cluster at --ray-address (or auto)
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except StopNow as stop:
+        rows = len(result.rows) if result is not None else 0
+        print(
+            f"{stop}: stopped at once, before the results were all written;"
+            f" {_kept(args.out, rows)}",
+            file=sys.stderr,
+        )
+        return 128 + stop.signum
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _kept(out: Path, rows: int) -> str:
+    """Where the finished episodes are, for the messages of a stopped or failed write."""
+    partial = out / PARTIAL_EPISODES
+    if partial.exists():
+        return f"the {rows} finished episode(s) are in {partial}; every file there is whole"
+    if (out / "episodes.csv").exists() and rows:
+        return f"the {rows} finished episode(s) are in {out / 'episodes.csv'}"
+    return f"no episode had finished; nothing written to {out}"
+
+
+def _report(args: argparse.Namespace, result: RunResult) -> int:
+    """Write the outputs of a finished (or stopped) run and print the tables."""
+    if result.again is not None:
+        first = signal.Signals(result.interrupted or result.again).name
+        print(
+            f"{signal.Signals(result.again).name} again while stopping after {first}: stopped"
+            f" at once, without the summaries; {_kept(args.out, len(result.rows))}",
+            file=sys.stderr,
+        )
+        return 128 + (result.interrupted or result.again)
     lost = (
         f"error: {result.lost}: stopped after {len(result.rows)} of {result.planned} episodes"
         if result.lost is not None
         else None
     )
+    if result.failed is not None:
+        lost = (
+            f"error: --out {args.out}: a write failed ({_describe(result.failed)}): stopped"
+            f" after {len(result.rows)} of {result.planned} episodes; free space and run again"
+        )
     if not result.rows:
         old = " (its old results are unchanged)" if output_files(args.out) else ""
         if lost is not None:
             print(f"{lost}; nothing written to {args.out}{old}", file=sys.stderr)
-            return 1
+            return 2 if result.failed is not None else 1
         print(f"interrupted before any episode finished; nothing written to {args.out}{old}")
         return 128 + (result.interrupted or 0)
     entries = summary_rows(result.rows)
     try:
         written = write_outputs(args.out, result.rows, entries, result.figures, result.audit)
     except OSError as exc:
-        partial = args.out / PARTIAL_EPISODES
+        if lost is not None:
+            print(lost, file=sys.stderr)
         print(
-            f"error: --out {args.out}: cannot write the results ({exc.strerror or exc}); the"
-            f" {len(result.rows)} finished episodes are in {partial}, every file written"
-            " before is complete; free space and run again",
+            f"error: --out {args.out}: cannot write the results ({_describe(exc)});"
+            f" {_kept(args.out, len(result.rows))}; the summary is printed below; free space"
+            " and run again",
             file=sys.stderr,
         )
         print(format_table(entries))
@@ -640,7 +743,7 @@ def _main_locked(args: argparse.Namespace) -> int:
     )
     if lost is not None:
         print(f"{lost}; the finished ones are summarized above and written", file=sys.stderr)
-        return 1
+        return 2 if result.failed is not None else 1
     if result.interrupted is not None:
         name = signal.Signals(result.interrupted).name
         print(
@@ -650,3 +753,9 @@ def _main_locked(args: argparse.Namespace) -> int:
         )
         return 128 + result.interrupted
     return 0
+
+
+def _describe(exc: OSError) -> str:
+    """An OSError on one line: its reason and file (``No space left on device: x.gif``)."""
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    return f"{reason}: {exc.filename}" if exc.filename else reason

@@ -11,6 +11,7 @@ pickled code from the folder (:mod:`policies.sb3.trust`; ``--trust-run`` to acce
 
 from __future__ import annotations
 
+import dataclasses
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any, Literal, cast
@@ -26,7 +27,7 @@ from policies.sb3.config import (
 )
 from policies.sb3.env import OBSERVATION_CONFIG
 from policies.sb3.training import latest_model, read_args, saved_timesteps
-from policies.sb3.trust import check_model_file, load_model
+from policies.sb3.trust import check_algorithm, check_model_file, load_model
 from rs_gym.config import ShadowingConfig
 from rs_gym.wrappers import BLANK_MODES, BlankMode, RiskShadowingObservation
 
@@ -41,8 +42,16 @@ def observation_config(run_dir: str) -> dict[str, Any]:
 
     Raises:
         FileNotFoundError: If ``run_dir`` is not a run folder.
+        ValueError: If ``env_config`` in ``args.yml`` is not a mapping.
     """
-    return dict(read_args(run_dir).get("env_config", OBSERVATION_CONFIG))
+    config = read_args(run_dir).get("env_config", OBSERVATION_CONFIG)
+    if not isinstance(config, dict):
+        raise ValueError(
+            f"{Path(run_dir) / 'args.yml'}: env_config must be a mapping of env settings"
+            f" (e.g. {OBSERVATION_CONFIG}), got {type(config).__name__}; restore the"
+            " settings the run trained with, or train the run again"
+        )
+    return dict(config)
 
 
 def wrap_for_run(env: gym.Env, run_dir: str) -> gym.Env:
@@ -60,31 +69,76 @@ def wrap_for_run(env: gym.Env, run_dir: str) -> gym.Env:
 
     Raises:
         FileNotFoundError: If ``run_dir`` is not a run folder.
-        ValueError: If the run's ``blank`` mode is unknown.
+        ValueError: If the run's ``blank`` mode or ``shadowing_config`` is bad (see
+            :func:`check_run`, which evaluate.py calls before the first episode).
     """
     args = read_args(run_dir)
-    if args.get("shadowing") and is_stock_env(str(args.get("env"))):
-        config = stock_shadowing_config(args.get("shadowing_config", {}))
+    settings = _filter_settings(args, Path(run_dir))
+    if settings is None:
+        return env
+    config, blank, ego = settings
+    if is_stock_env(str(args.get("env"))):
         # runs saved before the option trained with the ego at constant speed on its path
         return wrap(env, config, **stock_ego_options(bool(args.get("ego_hypotheses", False))))
-    if args.get("shadowing"):
-        blank = args.get("blank", "filtered")
-        if blank not in BLANK_MODES:
-            raise ValueError(
-                f"{run_dir}: unknown blank mode {blank!r} in args.yml;"
-                f" valid: {', '.join(BLANK_MODES)}"
-            )
-        fields = dict(args.get("shadowing_config", {}))
-        if fields.get("behaviour") is None:  # saved before the sound default: the paper's ego
+    return RiskShadowingObservation(env, config, blank=blank, ego_behaviour=ego)
+
+
+EgoMode = Literal["auto", "constant_speed"]
+
+
+def _filter_settings(
+    args: dict[str, Any], folder: Path
+) -> tuple[ShadowingConfig, BlankMode, EgoMode] | None:
+    """Return the run's filter config, blank mode and ego (None for a run without the filter).
+
+    Raises:
+        ValueError: If ``shadowing_config`` is not a mapping, names an unknown field or
+            holds a bad value, or ``blank`` is unknown; naming ``args.yml``, the field and
+            the fix.
+    """
+    if not args.get("shadowing"):
+        return None
+    path = folder / "args.yml"
+    fields = args.get("shadowing_config", {})
+    if fields is None:
+        fields = {}
+    if not isinstance(fields, dict):
+        raise ValueError(
+            f"{path}: shadowing_config must be a mapping of rs_gym.ShadowingConfig fields"
+            f" (e.g. {{horizon: 8.0, dt: 0.1}}), got {type(fields).__name__}; restore the"
+            " settings the run trained with, or train the run again"
+        )
+    fix = (
+        "; args.yml must hold the filter settings the run trained with: restore them"
+        f" (the defaults: {_DEFAULTS}), or train the run again"
+    )
+    stock = is_stock_env(str(args.get("env")))
+    ego: EgoMode = "auto" if args.get("ego_hypotheses", True) else "constant_speed"
+    try:
+        if stock:
+            config = stock_shadowing_config(fields)
+        elif fields.get("behaviour") is None:  # saved before the sound default: the paper's ego
             config = ShadowingConfig(**fields)
-            ego: Literal["auto", "constant_speed"] = "constant_speed"
+            ego = "constant_speed"
         else:
             config = filter_config(fields)
-            ego = "auto" if args.get("ego_hypotheses", True) else "constant_speed"
-        env = RiskShadowingObservation(
-            env, config, blank=cast("BlankMode", blank), ego_behaviour=ego
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: shadowing_config: {exc}{fix}") from None
+    blank = args.get("blank", "filtered")
+    if blank not in BLANK_MODES:
+        raise ValueError(
+            f"{path}: unknown blank mode {blank!r}; valid: {', '.join(BLANK_MODES)} (the"
+            " run's --blank; filtered is the default)"
         )
-    return env
+    return config, cast("BlankMode", blank), ego
+
+
+# The fields a user may find edited in args.yml, with their defaults (for the messages).
+_DEFAULTS = ", ".join(
+    f"{f.name}: {f.default}"
+    for f in dataclasses.fields(ShadowingConfig)
+    if f.name in ("horizon", "dt", "d_thr", "margin")
+)
 
 
 def check_run(run_dir: str | Path) -> Path:
@@ -92,7 +146,9 @@ def check_run(run_dir: str | Path) -> Path:
 
     A finished run has a readable ``args.yml`` and a ``model.zip`` with at least the run's
     timesteps (``model.zip`` is written when a run reaches them; a stopped run only holds
-    checkpoints). Cheap (the model is not loaded): call it before the first episode.
+    checkpoints), of the algorithm ``args.yml`` names, and filter settings that build (what
+    :func:`wrap_for_run` will use). Cheap (the model is not loaded): call it before the
+    first episode.
 
     Args:
         run_dir: The run folder (``sb3:RUN_DIR`` without the prefix).
@@ -104,8 +160,11 @@ def check_run(run_dir: str | Path) -> Path:
         FileNotFoundError: If the folder, its ``args.yml`` or its ``model.zip`` is missing;
             the message names the folder, what is missing and how to finish the run
             (``python train.py --resume RUN_DIR``, or train again if nothing was saved).
-        ValueError: If ``args.yml`` or ``model.zip`` is damaged, or ``model.zip`` holds fewer
-            steps than the run's timesteps (a resume with a larger total was stopped).
+        ValueError: If ``args.yml`` or ``model.zip`` is damaged, ``model.zip`` is another
+            algorithm's than ``args.yml``'s ``algo`` (an SAC model in a PPO run), the
+            filter settings of ``args.yml`` (``shadowing_config``, ``blank``) are bad or
+            ``model.zip`` holds fewer steps than the run's timesteps (a resume with a larger
+            total was stopped); the message names the field and the fix.
     """
     folder = Path(run_dir)
     args = read_args(folder)
@@ -126,6 +185,9 @@ def check_run(run_dir: str | Path) -> Path:
             f" (newest checkpoint {newest.name}); finish it with {fix}, or accept it"
             f" as final with {fix[:-1]} --timesteps {steps}`"
         )
+    check_algorithm(str(args["algo"]), path)
+    observation_config(folder)
+    _filter_settings(args, folder)
     steps = saved_timesteps(path)
     if steps < target:
         raise ValueError(

@@ -38,6 +38,7 @@ __all__ = [
     "REBUILT_FIELDS",
     "TRUST_FLAG",
     "UntrustedContent",
+    "check_algorithm",
     "check_model_file",
     "load_model",
     "serialized_fields",
@@ -120,6 +121,39 @@ def check_model_file(path: str | Path, *, trust: bool = False) -> None:
             f" code when loaded, and cannot be rebuilt from the run's settings; refused. Pass"
             f" {TRUST_FLAG} only if you trust where this run folder comes from"
         )
+
+
+def check_algorithm(algo: str, path: str | Path) -> None:
+    """Check that a model file is one of ``algo``'s (its saved policy class's module).
+
+    SB3 writes the policy class's ``__module__`` as plain JSON next to its pickle, so this
+    reads it without unpickling anything. Cheap: call it before the first episode.
+
+    Args:
+        algo: The run's algorithm (``args.yml``'s ``algo``, a key of
+            :data:`policies.sb3.config.ALGOS`).
+        path: The model file.
+
+    Raises:
+        ValueError: If the model's policy belongs to another algorithm (an SAC model in a
+            PPO run, or ``args.yml`` naming another algorithm), naming both and the fix.
+    """
+    saved = serialized_fields(path).get("policy_class", {}).get("__module__")
+    if saved is None:
+        return
+    modules = {
+        name: {c.__module__ for c in cls.policy_aliases.values()} for name, cls in ALGOS.items()
+    }
+    if saved in modules[algo]:
+        return
+    owners = [name for name, found in modules.items() if saved in found]
+    what = f"a {'/'.join(o.upper() for o in owners)} model" if owners else "another model"
+    fix = f", or set algo: {owners[0]} in args.yml if the run trained that" if owners else ""
+    raise ValueError(
+        f"{path}: {what} (its policy is {saved}'s), but args.yml says algo: {algo}"
+        f" ({ALGOS[algo].__name__}); the model file is not this run's: put the run's own"
+        f" model.zip back{fix}"
+    )
 
 
 def _check_archive(path: str | Path) -> None:
