@@ -44,6 +44,7 @@ nav:
       - Stock envs: audit/stock_results.md
       - Stock envs, seeds 1000-1199: audit/stock_results_seed1000.md
   - Scale-out on Ray: ray.md
+  - Robustness and trust: robustness.md
   - Performance: performance.md
   - Layout: layout.md
   - API reference: api.md
