@@ -300,6 +300,43 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
         obs = self.observation(self._filter(obs, info))
         return obs, reward, terminated, truncated, self._annotate(info)
 
+    def _check_rows(self, obs: np.ndarray) -> None:
+        """Check the row ids against the observation's rows, 2-D or flattened.
+
+        One id per row, and every row's presence column (column 0) agrees with its id: nonzero
+        for a row with an agent id, zero for a ``None`` row. A flattened observation has no
+        row count of its own, so this is what catches ids that split it at the wrong width
+        (7 ids for 3 rows of 7 features would blank the wrong entries).
+
+        Raises:
+            ValueError: If the ids do not match the rows, naming the counts or the first row
+                whose presence disagrees with its id.
+        """
+        shape = np.shape(obs)
+        count = len(self._row_ids)
+        if len(shape) == 2 and shape[0] != count:
+            raise ValueError(
+                f"{count} row ids (info['agent_ids'] or row_ids=) for an"
+                f" observation of {shape[0]} rows: give one id per row (None for an empty row)"
+            )
+        size = int(np.size(obs))
+        if count == 0 or size % count:
+            raise ValueError(
+                f"observation of shape {shape} does not split into {count} agent rows"
+                " (info['agent_ids'] or row_ids=): give one id per row (None for an empty row)"
+            )
+        present = np.reshape(obs, (count, size // count))[:, 0] != 0
+        for k, key in enumerate(self._row_ids):
+            if present[k] != (key is not None):
+                what = (
+                    "has an agent id but presence 0" if key is not None else "is None but present"
+                )
+                raise ValueError(
+                    f"row {k} of the observation {what} ({count} row ids for shape {shape}):"
+                    " the row ids (info['agent_ids'] or row_ids=) must name every row in order,"
+                    " one per row of the unflattened observation, presence in column 0"
+                )
+
     def _filter(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         if self._row_ids_fn is not None:
             self._row_ids = list(self._row_ids_fn())
@@ -311,12 +348,7 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
                     " of every observation row"
                 )
             self._row_ids = list(ids)
-        shape = np.shape(obs)
-        if len(shape) == 2 and shape[0] != len(self._row_ids):
-            raise ValueError(
-                f"{len(self._row_ids)} row ids (info['agent_ids'] or row_ids=) for an"
-                f" observation of {shape[0]} rows: give one id per row (None for an empty row)"
-            )
+        self._check_rows(obs)
         ego, others = self._agents() if self._agents_fn is None else self._agents_fn()
         result: ShadowingResult | HypothesesResult
         config = self.config

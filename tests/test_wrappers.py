@@ -253,3 +253,29 @@ def test_row_ids_must_name_every_row() -> None:
     )
     with pytest.raises(ValueError, match=r"2 row ids .* observation of 3 rows"):
         short.reset(seed=0)
+
+
+def test_row_ids_of_a_flattened_observation_must_name_every_row() -> None:
+    # 3 rows of 7 features flattened to 21 values: 7 ids divide it (width 3) but misname it
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*out of date.*")
+        env = gym.make(
+            "rs_gym/intersection-v0",
+            config={"scenario": "truck_obstruction", "observation_flatten": True},
+        )
+    ids = env.unwrapped.agents
+    for row_ids, match in [
+        (["ego", "car", "truck", None, None, None, None], r"row 3 .* is None but present"),
+        (["ego", "car", "truck", "x"], "does not split into 4 agent rows"),
+        (["ego", None, "truck"], r"row 1 .* is None but present"),
+    ]:
+        wrapper = RiskShadowingObservation(
+            env, agents=ids, row_ids=lambda r=row_ids: r, ego_behaviour="constant_speed"
+        )
+        with pytest.raises(ValueError, match=match):
+            wrapper.reset(seed=0)
+    right = RiskShadowingObservation(
+        env, agents=ids, row_ids=lambda: ["ego", "car", "truck"], ego_behaviour="constant_speed"
+    )
+    obs, _ = right.reset(seed=0)
+    assert obs.shape == (21,)
