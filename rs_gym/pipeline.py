@@ -129,7 +129,7 @@ __all__ = ["Decision", "PipelineConfig", "ShadowedPlanner"]
 
 
 def _default_planner() -> PlannerConfig:
-    return PlannerConfig(speed_margin=3.0, return_deceleration=1.0, followers_yield=True)
+    return PlannerConfig(speed_margin=3.0, return_deceleration=1.0, braking_stops=True)
 
 
 def _default_behaviour() -> BehaviourModel:

@@ -89,7 +89,7 @@ from numpy.typing import NDArray
 
 from rs_gym._validation import check_finite, check_non_negative, check_positive
 from rs_gym.agent import Agent, check_agents
-from rs_gym.behaviour import BehaviourModel, HypothesisRows
+from rs_gym.behaviour import CONSTANT_SPEED, BehaviourModel, HypothesisRows
 from rs_gym.prediction import predict_poses, time_grid
 from rs_gym.risk import (
     collision_severity,
@@ -99,7 +99,14 @@ from rs_gym.risk import (
     survival_risk,
 )
 
-__all__ = ["FOLLOWER_ANGLE", "Plan", "PlannerConfig", "RiskMapsPlanner", "followers"]
+__all__ = [
+    "FOLLOWER_ANGLE",
+    "Plan",
+    "PlannerConfig",
+    "RiskMapsPlanner",
+    "followers",
+    "stopping_rows",
+]
 
 _OWNER = "PlannerConfig"
 MAX_ARRAY_BYTES = 1e9  # [bytes] largest arrays a config may imply (one plan, one other agent)
@@ -199,6 +206,20 @@ class PlannerConfig:
             collision ahead for a predicted rear end from behind (a constant-speed follower
             made creeping into a car ahead look cheaper than waiting). False (default): every
             agent at constant speed, the paper's prediction.
+        braking_stops: Beyond the paper, with a behaviour model that keeps the observed
+            acceleration (``BehaviourModel.keep_acceleration``; ignored without one): an
+            agent *seen braking to a stand* (its kept deceleration stops it within the
+            horizon) is predicted by that braking, without its constant-speed hypothesis
+            (:func:`stopping_rows`). A car that yields shows it: it brakes toward its stop
+            before the ego's way, and that is what it is predicted to do, so the ego no longer
+            waits for a car that is waiting for it. It assumes no yield that is not shown: a
+            car that does not brake keeps its constant-speed hypothesis (a follower that does
+            not brake for the ego pushes it, as in the paper), and one that brakes to a stop
+            inside the ego's way is predicted standing there. Constant speed already predicts
+            a car that has stopped to stay stopped; this predicts a car that is stopping to
+            stop. The filter keeps the constant-speed hypothesis (it can only keep more
+            agents than the planner needs). False (default): the paper's planner. Issue 30
+            (docs/planner.md, "Decisive in crowds").
         terminal_horizon: Beyond the paper: how long a plan that ends standing is taken to
             stand at its final pose after the horizon [s] (the *terminal standing risk*,
             module docstring, :attr:`Plan.terminal_risk`); 0 switches it off (the paper's planner,
@@ -256,6 +277,7 @@ class PlannerConfig:
     overspeed_weight: float = 1.0
     return_deceleration: float = 0.0
     followers_yield: bool = False
+    braking_stops: bool = False
     terminal_horizon: float = 0.0
     terminal_dt: float = 1.0
     terminal_speed: float = 1.0
@@ -264,6 +286,10 @@ class PlannerConfig:
         if not isinstance(self.followers_yield, bool):
             raise ValueError(
                 f"{_OWNER}.followers_yield must be True or False, got {self.followers_yield!r}"
+            )
+        if not isinstance(self.braking_stops, bool):
+            raise ValueError(
+                f"{_OWNER}.braking_stops must be True or False, got {self.braking_stops!r}"
             )
         if not isinstance(self.stretch_along_path, bool):
             raise ValueError(
@@ -615,6 +641,8 @@ class RiskMapsPlanner:
         if others:
             if behaviour is not None:
                 rows = behaviour.rows(others, queued=queued)
+                if cfg.braking_stops:  # an agent braking to a stand is predicted to stop
+                    rows = stopping_rows(rows, others, cfg.horizon)
             gap, rel_speed = _gaps(ego, others, self._times[1:], ego_xy, ego_dir, speed, cfg, rows)
             rates = gap_rate(gap, rate=cfg.collision_rate, beta=cfg.collision_beta, d_min=cfg.d_min)
             sev = collision_severity(rel_speed, base=cfg.severity_base, gain=cfg.severity_gain)
@@ -679,6 +707,44 @@ class RiskMapsPlanner:
         )
         found: NDArray[np.float64] = risk[inverse]
         return found
+
+
+def stopping_rows(rows: HypothesisRows, agents: Sequence[Agent], horizon: float) -> HypothesisRows:
+    """Return ``rows`` without the constant-speed row of every agent seen braking to a stand.
+
+    An agent *brakes to a stand* when one of its rows is the kept deceleration of
+    :attr:`rs_gym.behaviour.BehaviourModel.keep_acceleration` (the agent's own observed
+    ``Agent.acceleration``, negative, capped at speed 0; not a fixed ``brake`` interval) and
+    that deceleration stops it within ``horizon`` (``speed <= |a| * horizon``).
+    Such an agent keeps that row (and any other but constant speed); every other agent keeps
+    all its rows. See :attr:`PlannerConfig.braking_stops`.
+
+    Args:
+        rows: The behaviour model's hypotheses of ``agents``.
+        agents: The agents (``rows.owner`` indexes them).
+        horizon: The planning horizon [s].
+
+    Returns:
+        The rows, with those constant-speed rows dropped (``rows`` itself when none is).
+    """
+    observed = np.array([agents[k].acceleration for k in rows.owner.tolist()], dtype=float)
+    stops = (rows.acceleration < 0.0) & (rows.cap == 0.0) & (rows.acceleration == observed)
+    stops &= rows.speed <= -rows.acceleration * horizon
+    if not stops.any():
+        return rows
+    stopping = np.zeros(int(rows.owner.max()) + 1, dtype=bool)
+    stopping[rows.owner[stops]] = True
+    keep = ~(stopping[rows.owner] & (rows.acceleration == CONSTANT_SPEED))
+    ids = tuple(key for key, k in zip(rows.ids, keep.tolist(), strict=True) if k)
+    return HypothesisRows(
+        ids,
+        rows.owner[keep],
+        rows.s[keep],
+        rows.speed[keep],
+        rows.acceleration[keep],
+        rows.cap[keep],
+        None if rows.blocks is None else rows.blocks[keep],
+    )
 
 
 def followers(ego: Agent, others: Sequence[Agent]) -> NDArray[np.bool_]:

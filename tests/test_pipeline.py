@@ -28,7 +28,8 @@ def test_the_default_preset_goes_beyond_the_paper_in_named_fields() -> None:
     assert default == PipelineConfig()
     assert default.filter == ShadowingConfig()  # rear_end="follower"
     assert (default.planner.speed_margin, default.planner.return_deceleration) == (3.0, 1.0)
-    assert default.planner.followers_yield
+    # issue 30: a car seen braking to a stand is predicted to stop; no follower is assumed to
+    assert default.planner.braking_stops and not default.planner.followers_yield
     assert default.plan_check and default.stop_check
     assert default.behaviour == BehaviourModel(
         pull_away=2.0,
