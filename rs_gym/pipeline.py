@@ -12,8 +12,8 @@ is a field of :class:`PipelineConfig`; two presets name the systems that are com
 - :meth:`PipelineConfig.default`: the default system, which goes beyond the paper in
   documented ways, each a field here: the follower-only rear-end rule
   (``ShadowingConfig.rear_end``), a planner that treats the scenario's speed as a target
-  rather than a wall and expects followers to brake for the ego (``PlannerConfig.
-  speed_margin``, ``return_deceleration``, ``followers_yield``), a behaviour model in which
+  rather than a wall and predicts an agent seen braking to a stand to stop (``PlannerConfig.
+  speed_margin``, ``return_deceleration``, ``braking_stops``), a behaviour model in which
   queued agents may pull away and every agent may keep its observed acceleration
   (``behaviour``, :mod:`rs_gym.behaviour`), a filter that also lets moving agents speed up
   and standing ones pull away (``filter_speed_up``, ``filter_pull_away``), and the plan and
@@ -34,6 +34,32 @@ the ego, a blocker's shadow counts only if it holds under every hypothesis of th
 the planner takes each agent's closest hypothesis at each time: polynomial in the number of
 agents (this replaced a per-agent speed hypothesis evaluated over every joint combination,
 which raised at 10 queued cars; the two gave identical episodes on 1,600 randomized ones).
+
+**Decisive in crowds** (``PlannerConfig.braking_stops``, issue 30; it replaced
+``PlannerConfig.followers_yield`` in the default system). Crowded scenes with traffic that
+yields to the ego froze the default system (goal 0.00 / 0.01 in ``crowded_20``, 0.00 / 0.02
+in ``crowded_40``): the crossing cars brake toward their stop before the ego's lane because
+they wait for the ego, the planner predicted them at constant speed (its worst hypothesis)
+driving on across it, so it waited for them; and with ``followers_yield`` no push from the
+follower was left to break the tie (the paper's planner crosses because its follower's
+constant-speed risk pushes it). So the yield is now read from what a car does rather than
+assumed from a rule: a car whose observed deceleration brings it to a stand within the
+horizon is predicted by that braking alone (:func:`rs_gym.planner.stopping_rows`). Of the
+issue's two options this is the interaction-aware hypothesis, from deceleration: the
+crossing cars here already show their yield (they brake), while a creep at the stop line
+would need its own constants (how far, how slow) and would still meet constant-speed
+predictions of the cars that wait for it; and from deceleration, not from right of way,
+because the env-free scene (``rs_gym.Agent``) holds no rules of priority, and a rule
+assumed is a yield that may not come: ``followers_yield`` assumed every follower brakes,
+and in strict crowded traffic (followers that do not react to the ego) the follower ran into
+the default ego (docs/results.md). A follower is now like every other agent: braking for
+the ego, it adds no risk; not braking, it pushes the ego as in the paper. Its limits: the
+yield a braking car shows may be for someone else (strict ``crowded_20`` seed 1001: a car
+brakes for the car ahead of the ego, the ego follows across, the car goes again; telling
+"for whom" from the scene, by the first collision point of the braking car, did not help:
+there the ego's point was first); and a follower closing without braking pushes a boxed-in
+ego into the car ahead, as it did the paper's planner (strict xfails in
+``tests/test_crowded.py`` and ``tests/test_planner.py``).
 
 **Plan check** (``plan_check``): the filter predicts the ego at its current speed, but the
 planner may choose to speed up. Near standstill that mismatch made a limit cycle (the stopped
@@ -150,10 +176,9 @@ class PipelineConfig:
         planner: The planner's settings, the same for the baseline and risk shadowing. Its
             ``v_max`` may be overridden per decision (:meth:`ShadowedPlanner.decide`).
             Default: ``PlannerConfig(speed_margin=3.0, return_deceleration=1.0,
-            followers_yield=True)``: the desired speed is a target the ego may exceed by 3 m/s
-            and return to at 1 m/s^2, and an agent following the ego in its lane is predicted
-            to brake for it (it adds no risk, so the ego never creeps into a car ahead to
-            escape a constant-speed follower).
+            braking_stops=True)``: the desired speed is a target the ego may exceed by 3 m/s
+            and return to at 1 m/s^2, and an agent seen braking to a stand within the horizon
+            is predicted to stop (module docstring, "Decisive in crowds").
         filter: The filter's settings, or None for the baseline (every agent planned with).
             Its own ``behaviour`` is replaced by this config's ``filter_behaviour``.
         behaviour: The other agents' behaviour model (:mod:`rs_gym.behaviour`), the same for

@@ -43,6 +43,14 @@ the lowest cost ``C = R - U + O``:
   (those ending in the same state are evaluated once), so it costs a small fraction of a
   plan. Its limit: it knows only the agents in the scene; an agent that appears later (a
   vehicle entering the map) is not foreseen.
+- **Braking agents stop** (beyond the paper, ``PlannerConfig.braking_stops``, on in the
+  default system; it needs a behaviour model that keeps the observed acceleration): an agent
+  whose observed deceleration brings it to a stand within the horizon is predicted by that
+  braking alone, its constant-speed hypothesis dropped (:func:`stopping_rows`). A car that
+  yields to the ego shows it by braking toward its stop, so the ego and the cars that wait
+  for it no longer wait for each other; a car that does not brake (a follower that does not
+  react to the ego included) keeps its constant-speed hypothesis, so no yield is assumed
+  that is not shown (issue 30; the choice and its limits in :mod:`rs_gym.pipeline`).
 - **Utility U**: the distance travelled along the ego's path within the horizon, counted only
   up to the end of the route: ``path.length`` is the goal, and driving beyond it earns nothing;
   speed above ``v_max`` earns nothing either (it is credited as ``v_max``). Each step's

@@ -14,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rs_gym.agent import Agent
+from rs_gym.behaviour import BehaviourModel
 from rs_gym.examples import straight_path
 from rs_gym.footprint import footprint_polygons
 from rs_gym.path import Path
@@ -540,3 +541,122 @@ def test_the_constant_speed_follower_made_the_paper_planner_creep_forward() -> N
 def test_followers_yield_must_be_a_bool() -> None:
     with pytest.raises(ValueError, match="followers_yield"):
         PlannerConfig(followers_yield=1)  # type: ignore[arg-type]
+
+
+# --- an agent seen braking to a stand is predicted to stop (PlannerConfig.braking_stops) --------
+
+
+def _default_planner(**changes: object) -> tuple[RiskMapsPlanner, BehaviourModel]:
+    from rs_gym.pipeline import PipelineConfig
+
+    config = PipelineConfig.default()
+    planner = dataclasses.replace(config.planner, v_max=8.0, **changes)  # type: ignore[arg-type]
+    assert config.behaviour is not None
+    return RiskMapsPlanner(planner), config.behaviour
+
+
+def _braking_crosser(stop_y: float) -> Agent:
+    """A car driving north across the ego's road (x = 100), braking at 2 m/s^2 from 6 m/s so
+    that its front bumper stops at ``y = stop_y``."""
+    cross = straight_path((100.0, -100.0), (100.0, 100.0))
+    return Agent("car", cross, s=100.0 + stop_y - 9.0 - 2.25, speed=6.0, acceleration=-2.0)
+
+
+def test_stopping_rows_drop_constant_speed_of_agents_braking_to_a_stand_only() -> None:
+    from rs_gym.planner import stopping_rows
+
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    model = BehaviourModel(keep_acceleration=True, brake=3.0)
+    agents = [
+        Agent("stops", road, s=10.0, speed=6.0, acceleration=-2.0),  # stands after 3 s
+        Agent("slows", road, s=40.0, speed=10.0, acceleration=-0.5),  # 20 s: beyond 8 s
+        Agent("steady", road, s=70.0, speed=6.0),  # only the model's brake interval
+        Agent("speeds", road, s=90.0, speed=3.0, acceleration=1.0),
+    ]
+    rows = model.rows(agents)
+    kept = stopping_rows(rows, agents, 8.0)
+    by_agent = [kept.acceleration[kept.owner == k].tolist() for k in range(len(agents))]
+    assert by_agent == [[-2.0, -3.0], [0.0, -0.5, -3.0], [0.0, -3.0], [0.0, 1.0, -3.0]]
+    calm = [Agent("a", road, s=10.0, speed=6.0)]
+    calm_rows = model.rows(calm)
+    assert stopping_rows(calm_rows, calm, 8.0) is calm_rows  # nobody braking: unchanged
+
+
+@pytest.mark.parametrize("stop_y", [-12.0, -8.0])
+@pytest.mark.parametrize(("ego_s", "ego_v"), [(80.0, 5.0), (85.0, 3.0)])
+def test_a_car_braking_to_a_stop_before_the_ego_s_way_does_not_hold_it_up(
+    stop_y: float, ego_s: float, ego_v: float
+) -> None:
+    # The deadlock of issue 30: a crossing car yields (brakes to stop short of the ego's
+    # lane); at constant speed it would cross, so the paper's prediction made the ego wait.
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=ego_s, speed=ego_v)
+    car = _braking_crosser(stop_y)
+    planner, model = _default_planner()
+    assert planner.plan(ego, [car], behaviour=model).acceleration > 0.0
+    planner, model = _default_planner(braking_stops=False)
+    assert planner.plan(ego, [car], behaviour=model).acceleration < 0.0
+
+
+@pytest.mark.parametrize(("ego_s", "ego_v"), [(80.0, 5.0), (85.0, 3.0)])
+def test_a_car_braking_to_a_stop_inside_the_ego_s_way_still_holds_it_up(
+    ego_s: float, ego_v: float
+) -> None:
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=ego_s, speed=ego_v)
+    planner, model = _default_planner()
+    assert planner.plan(ego, [_braking_crosser(0.0)], behaviour=model).acceleration < 0.0
+
+
+def test_braking_stops_needs_a_behaviour_model_and_a_bool() -> None:
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=85.0, speed=3.0)
+    car = _braking_crosser(-12.0)
+    on = RiskMapsPlanner(PlannerConfig(v_max=8.0, braking_stops=True)).plan(ego, [car])
+    off = RiskMapsPlanner(PlannerConfig(v_max=8.0)).plan(ego, [car])
+    assert on.acceleration == off.acceleration  # constant speed: nothing to drop
+    with pytest.raises(ValueError, match="braking_stops"):
+        PlannerConfig(braking_stops=1)  # type: ignore[arg-type]
+
+
+def test_a_follower_that_does_not_brake_is_not_assumed_to_yield() -> None:
+    # Strict crowded traffic: the follower does not react to the ego; assumed to yield
+    # (followers_yield, the default before issue 30) it ran into the ego in 4 of 4 episodes.
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=100.0, speed=4.0)
+    follower = Agent("follower", road, s=88.0, speed=8.0)
+    planner, model = _default_planner()
+    pushed = planner.plan(ego, [follower], behaviour=model)
+    assert pushed.agent_risk[0, 0] > 10.0 and pushed.acceleration > 0.0  # keeping 4 m/s is risky
+    braking = dataclasses.replace(follower, acceleration=-3.0)  # it shows it yields
+    plan = planner.plan(ego, [braking], behaviour=model)
+    assert plan.agent_risk[0, 0] < 0.01 * pushed.agent_risk[0, 0]
+
+
+@pytest.mark.parametrize("behind", [10.0, 15.0, 20.0])
+def test_a_braking_follower_does_not_push_the_default_ego_into_the_car_ahead(
+    behind: float,
+) -> None:
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=100.0, speed=0.0)
+    ahead = Agent("ahead", road, s=100.0 + 4.5 + 0.5, speed=0.0)
+    # braking hard enough to stop 2 m behind the ego
+    gap = behind - 4.5 - 2.0
+    follower = Agent("follower", road, s=100.0 - behind, speed=8.0, acceleration=-64.0 / (2 * gap))
+    planner, model = _default_planner()
+    plan = planner.plan(ego, [ahead, follower], behaviour=model)
+    assert plan.acceleration <= 0.0 and np.all(plan.speeds == 0.0)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 30: a follower closing at 8 m/s without braking pushes the default ego (no"
+    " longer followers_yield) into the stopped car 0.5 m ahead, as it did the paper's planner",
+)
+def test_a_follower_that_does_not_brake_pushes_the_boxed_in_ego_into_the_car_ahead() -> None:
+    road = straight_path((0.0, 0.0), (300.0, 0.0))
+    ego = Agent("ego", road, s=100.0, speed=0.0)
+    ahead = Agent("ahead", road, s=100.0 + 4.5 + 0.5, speed=0.0)
+    follower = Agent("follower", road, s=85.0, speed=8.0)
+    planner, model = _default_planner()
+    assert planner.plan(ego, [ahead, follower], behaviour=model).acceleration <= 0.0
