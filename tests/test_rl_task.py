@@ -23,6 +23,7 @@ from envs.spaces import FEATURES, TargetSpeedAction, TargetSpeedEgo
 from policies.sb3 import load_hyperparams, load_policy, observation_config
 from policies.sb3.attention import EgoAttentionExtractor
 from policies.sb3.config import TrainArgs, hyperparams_keys
+from policies.sb3.training import latest_model, pack_replay_buffer, resume, saved_timesteps, train
 from rs_gym.registration import ENV_IDS, SHORT_NAMES
 from rs_gym.wrappers import RiskShadowingObservation
 
@@ -442,3 +443,34 @@ def test_the_others_turns_are_observed_when_asked() -> None:
     assert checked >= 3
     plain, _ = gym.make("rs_gym/intersection-dense-v1").reset(seed=3)
     assert not plain[1:, 7:].any()  # off by default
+
+
+def test_checkpoints_keep_the_newest_buffer_and_a_packed_one_resumes(tmp_path: Path) -> None:
+    # A stopped DQN run carried in git: the newest checkpoint and its gzipped buffer only.
+    args = TrainArgs(
+        algo="dqn", env="dense-v1", extractor="attention", scenarios=["left"], randomize=True,
+        timesteps=96, seed=3, runs_dir=str(tmp_path), eval_freq=0, checkpoint_freq=32,
+        progress_bar=False, env_options={"flow_rate": "light"},
+        hp={"learning_starts": 16, "policy_kwargs": {"net_arch": [8],
+            "features_extractor_kwargs": {"embed_dim": 8}}},
+    )  # fmt: skip
+    run_dir = train(args)
+    folder = run_dir / "checkpoints"
+    assert sorted(p.name for p in folder.glob("model_replay_buffer_*")) == [
+        "model_replay_buffer_96_steps.pkl"
+    ]
+    assert len(list(folder.glob("model_*_steps.zip"))) == 3  # every checkpoint's model stays
+    (run_dir / "model.zip").unlink()  # as if stopped at its last checkpoint
+    (run_dir / "replay_buffer.pkl").unlink()
+    carried = pack_replay_buffer(run_dir)
+    assert [p.name for p in carried] == [
+        "model_96_steps.zip",
+        "model_replay_buffer_96_steps.pkl.gz",
+    ]
+    raw = folder / "model_replay_buffer_96_steps.pkl"
+    size = raw.stat().st_size
+    raw.unlink()  # a fresh checkout: only the packed buffer travelled
+    model, replay = latest_model(run_dir)
+    assert model.name == "model_96_steps.zip" and replay == raw and raw.stat().st_size == size
+    resume(run_dir, timesteps=128, trust_run=True)
+    assert saved_timesteps(run_dir / "model.zip") == 128

@@ -20,7 +20,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm import tqdm
 
@@ -30,11 +30,43 @@ from policies.sb3.stopping import StopRequest
 __all__ = [
     "EVAL_COLUMNS",
     "EVAL_SEED",
+    "LatestBufferCheckpoint",
     "ProgressBarCallback",
     "RunEvalCallback",
     "StopCallback",
     "evaluate_model",
 ]
+
+
+def prune_replay_buffers(folder: Path, keep: Path) -> None:
+    """Delete the replay buffers of ``folder`` other than ``keep`` (older checkpoints').
+
+    A DQN buffer of 100,000 transitions is ~150 MB; one per checkpoint would fill a disk over
+    a comparison of many runs. A resume only needs the newest checkpoint's buffer (the one
+    of the model it continues), so the models of every checkpoint stay and only the newest
+    buffer does.
+    """
+    for path in folder.glob("model_replay_buffer_*_steps.pkl"):
+        if path != keep:
+            path.unlink(missing_ok=True)
+
+
+class LatestBufferCheckpoint(CheckpointCallback):
+    """SB3's :class:`CheckpointCallback` keeping only the newest checkpoint's replay buffer.
+
+    Every checkpoint's model (``model_<steps>_steps.zip``, a few MB) is kept; of the replay
+    buffers (``model_replay_buffer_<steps>_steps.pkl``) only the newest, which is all that
+    ``train.py --resume`` loads (:func:`prune_replay_buffers`).
+    """
+
+    def _on_step(self) -> bool:
+        keep_going = super()._on_step()
+        if self.save_replay_buffer and self.n_calls % self.save_freq == 0:
+            newest = Path(self._checkpoint_path("replay_buffer_", extension="pkl"))
+            if newest.is_file():
+                prune_replay_buffers(newest.parent, newest)
+        return keep_going
+
 
 EVAL_SEED = 1_000_000  # reset seed of the periodic evaluations (the same every time)
 # Columns of evaluations.csv, one row per evaluation.

@@ -44,6 +44,7 @@ the model) and raises :class:`~policies.sb3.stopping.TrainingInterrupted`.
 from __future__ import annotations
 
 import dataclasses
+import gzip
 import importlib.metadata
 import importlib.util
 import json
@@ -66,12 +67,19 @@ import stable_baselines3
 import torch
 import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
-from policies.sb3.callbacks import EVAL_SEED, ProgressBarCallback, RunEvalCallback, StopCallback
+from policies.sb3.callbacks import (
+    EVAL_SEED,
+    LatestBufferCheckpoint,
+    ProgressBarCallback,
+    RunEvalCallback,
+    StopCallback,
+    prune_replay_buffers,
+)
 from policies.sb3.config import (
     ALGOS,
     TrainArgs,
@@ -93,6 +101,7 @@ from rs_gym.wrappers import BlankMode
 
 __all__ = [
     "latest_model",
+    "pack_replay_buffer",
     "read_args",
     "resume",
     "run_kind",
@@ -211,7 +220,9 @@ def latest_model(run_dir: str | Path) -> tuple[Path, Path | None]:
     saved in the file, not its mtime, which a copy or a checkout resets): a run stopped
     before its end has a checkpoint beyond ``model.zip``. A checkpoint's replay buffer is
     ``checkpoints/model_replay_buffer_<steps>_steps.pkl``, that of ``model.zip``
-    ``replay_buffer.pkl``.
+    ``replay_buffer.pkl``; where only its gzip (``<name>.pkl.gz``, what
+    :func:`pack_replay_buffer` writes to carry an unfinished run in git) is there, it is
+    unpacked beside it first.
 
     Raises:
         FileNotFoundError: If the run saved no model at all.
@@ -232,7 +243,43 @@ def latest_model(run_dir: str | Path) -> tuple[Path, Path | None]:
         replay = run_dir / "replay_buffer.pkl"
     else:
         replay = model.with_name(f"model_replay_buffer_{_checkpoint_steps(model)}_steps.pkl")
+    packed = replay.with_name(replay.name + ".gz")
+    if not replay.is_file() and packed.is_file():
+        _replace(partial(_gunzip, packed), replay)
     return model, replay if replay.is_file() else None
+
+
+def _gunzip(source: Path, target: Path) -> None:
+    with gzip.open(source, "rb") as packed, open(target, "wb") as out:
+        shutil.copyfileobj(packed, out, length=1 << 20)
+
+
+def pack_replay_buffer(run_dir: str | Path) -> list[Path]:
+    """Gzip the replay buffer of a run's newest model, to carry an unfinished run in git.
+
+    A replay buffer is large (~150 MB for 100,000 DQN transitions of the dense task) but
+    compresses well (its unused slots and absent rows are zeros: ~20-40 MB); git should
+    hold the packed one. :func:`latest_model` unpacks it again where the ``.pkl`` is missing
+    (a fresh checkout), so ``train.py --resume`` continues exactly where the run stopped.
+
+    Returns:
+        The files that carry the run's newest state: the model and the packed buffer (only
+        the model for an algorithm without a buffer).
+
+    Raises:
+        FileNotFoundError: If the run saved no model at all.
+    """
+    model, replay = latest_model(run_dir)
+    if replay is None:
+        return [model]
+    packed = replay.with_name(replay.name + ".gz")
+
+    def write(target: Path) -> None:
+        with open(replay, "rb") as source, gzip.open(target, "wb", compresslevel=1) as out:
+            shutil.copyfileobj(source, out, length=1 << 20)
+
+    _replace(write, packed)
+    return [model, packed]
 
 
 def _replace(save: Callable[[Path], None], path: Path) -> None:
@@ -275,7 +322,10 @@ def _save_checkpoint(model: BaseAlgorithm, run_dir: Path) -> Path:
     folder = run_dir / "checkpoints"
     folder.mkdir(exist_ok=True)
     path = folder / f"model_{steps}_steps.zip"
-    _save(model, path, folder / f"model_replay_buffer_{steps}_steps.pkl")
+    replay = folder / f"model_replay_buffer_{steps}_steps.pkl"
+    _save(model, path, replay)
+    if replay.is_file():
+        prune_replay_buffers(folder, replay)
     return path
 
 
@@ -306,7 +356,7 @@ def _callbacks(
         )
     if args.checkpoint_freq > 0:
         callbacks.append(
-            CheckpointCallback(
+            LatestBufferCheckpoint(
                 save_freq=max(args.checkpoint_freq // args.n_envs, 1),
                 save_path=str(run_dir / "checkpoints"),
                 name_prefix="model",
