@@ -29,7 +29,7 @@ from typing import Any
 import yaml
 
 from policies.sb3.config import parse_assignments
-from policies.sb3.training import run_kind
+from policies.sb3.training import pack_replay_buffer, run_kind
 
 ARM_FLAGS = {
     "plain": [],
@@ -70,7 +70,13 @@ def main() -> None:
     parser.add_argument("--algo", default="dqn")
     parser.add_argument("--hp", nargs="*", default=[], metavar="KEY=VALUE")
     parser.add_argument("--env-options", nargs="*", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--pack", action="store_true", help="pack the unfinished runs, run none")
     args = parser.parse_args()
+    if args.pack:
+        for folder in sorted((args.root / "runs").glob("*")):
+            if (folder / "args.yml").exists() and not (folder / "model.zip").exists():
+                print("\n".join(str(path) for path in pack_replay_buffer(folder)), flush=True)
+        return
     options = {"flow_rate": args.flow, **parse_assignments(args.env_options, "--env-options")}
     runs = args.root / "runs"
     queue = [(arm, seed) for seed in args.seeds for arm in args.arms]
