@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from highway_env.road.road import Road
 from highway_env.vehicle.controller import ControlledVehicle
 from highway_env.vehicle.kinematics import Vehicle
@@ -27,7 +28,6 @@ from envs.track import Track
 from rs_gym.agent import CAR_LENGTH, CAR_WIDTH, TRUCK_LENGTH, TRUCK_WIDTH, slip_body_margin
 
 if TYPE_CHECKING:
-    import numpy as np
     from numpy.typing import NDArray
 
 __all__ = [
@@ -139,7 +139,7 @@ class EgoVehicle(OnRoute, ControlledVehicle):
         self.color = EGO_COLOR
         self.commanded_acceleration = 0.0
         self.applied_acceleration = 0.0
-        curvature = abs(track.path.curvature(track.path.stations)).max()
+        curvature = float(np.max(np.abs(track.path.curvature(track.path.stations))))
         #: [m] How far the body reaches beyond its rectangle along the route
         #: (:func:`rs_gym.agent.slip_body_margin` at the route's tightest curve): the
         #: ``body_margin`` of the ego's :class:`rs_gym.Agent`, so the filter's ego areas

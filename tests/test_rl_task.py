@@ -395,7 +395,7 @@ def test_dqn_hyperparameters() -> None:
         TrainArgs(env_options={"ego_route": "left"})
 
 
-@pytest.mark.parametrize("algo", ["dqn", "qrdqn"])
+@pytest.mark.parametrize("algo", ["dqn", "qrdqn", "qrdqn-cvar"])
 def test_dqn_with_attention_trains_256_steps_and_reloads(
     algo: str, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
@@ -408,8 +408,9 @@ def test_dqn_with_attention_trains_256_steps_and_reloads(
         *("--scenario", "left", "--randomize", "--timesteps", "256", "--seed", "3"),
         *("--runs-dir", str(tmp_path), "--eval-freq", "256", "--eval-episodes", "1"),
         *("--checkpoint-freq", "0", "--no-progress-bar", "--env-options", "flow_rate=light"),
-        *("--hp", "policy_kwargs={net_arch: [16], features_extractor_kwargs: {embed_dim: 8}}"),
+        *("--hp", "policy_kwargs={net_arch: [16], features_extractor_kwargs: {embed_dim: 8}"),
     ]
+    argv[-1] += ", cvar_alpha: 0.5}" if algo == "qrdqn-cvar" else "}"
     assert module.main(argv) == 0
     run_dir = Path(capsys.readouterr().out.strip().splitlines()[-1])
     assert (run_dir / "model.zip").is_file() and (run_dir / "replay_buffer.pkl").is_file()
@@ -417,8 +418,10 @@ def test_dqn_with_attention_trains_256_steps_and_reloads(
     assert config == {"observation_flatten": False, "flow_rate": "light"}  # what evaluation uses
     env = make(**config, ego_route="left")
     model = load_policy(str(run_dir), env)
-    assert type(model).__name__ == {"dqn": "DQN", "qrdqn": "QRDQN"}[algo]
+    assert type(model).__name__ == {"dqn": "DQN", "qrdqn": "QRDQN", "qrdqn-cvar": "CVaRQRDQN"}[algo]
     q_net = model.policy.q_net if algo == "dqn" else model.policy.quantile_net
+    if algo == "qrdqn-cvar":  # the risk level travels with the saved model
+        assert model.cvar_alpha == q_net.cvar_alpha == 0.5
     assert isinstance(q_net.features_extractor, EgoAttentionExtractor)
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
@@ -474,3 +477,21 @@ def test_checkpoints_keep_the_newest_buffer_and_a_packed_one_resumes(tmp_path: P
     assert model.name == "model_96_steps.zip" and replay == raw and raw.stat().st_size == size
     resume(run_dir, timesteps=128, trust_run=True)
     assert saved_timesteps(run_dir / "model.zip") == 128
+
+
+def test_the_cvar_ranks_a_rare_crash_below_a_sure_wait() -> None:
+    import torch
+
+    from policies.sb3.risk_averse import cvar
+
+    # go: +2 in 90 % of the outcomes, -5 in 10 %; wait: +1 always (mean go 1.3 > 1)
+    go = torch.tensor([-5.0] * 5 + [2.0] * 45)
+    wait = torch.ones(50)
+    quantiles = torch.stack([go, wait], dim=1)[None]  # (1, 50, 2)
+    assert cvar(quantiles, 1.0).argmax().item() == 0  # QR-DQN's mean goes
+    assert cvar(quantiles, 0.25).argmax().item() == 1  # the worst quarter waits
+    assert torch.allclose(cvar(quantiles, 0.25)[0, 0], torch.tensor((5 * -5.0 + 8 * 2.0) / 13))
+    with pytest.raises(
+        ValueError, match=r"'policy_kwargs.cvar_alpha' must be a number > 0 and <= 1"
+    ):
+        load_hyperparams("qrdqn-cvar", V1, overrides={"policy_kwargs": {"cvar_alpha": 0.0}})

@@ -34,6 +34,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 import rs_gym  # noqa: F401  (registers the environments)
 from policies.sb3.attention import EgoAttentionExtractor
+from policies.sb3.risk_averse import CVaRQRDQN
 from rs_gym.behaviour import BehaviourModel
 from rs_gym.config import ShadowingConfig
 from rs_gym.registration import ENV_IDS, SHORT_NAMES, scenario_key
@@ -72,14 +73,16 @@ __all__ = [
     "yaml_load",
 ]
 
-#: ``--algo``: SB3's algorithms and sb3-contrib's QR-DQN (distributional DQN: quantiles of the
-#: return instead of its mean, which curbs the overestimation of risky actions).
+#: ``--algo``: SB3's algorithms, sb3-contrib's QR-DQN (distributional DQN: quantiles of the
+#: return instead of its mean, which curbs the overestimation of risky actions) and its
+#: risk-averse variant (:class:`policies.sb3.risk_averse.CVaRQRDQN`: actions ranked by CVaR).
 ALGOS: dict[str, type[BaseAlgorithm]] = {
     "ppo": PPO,
     "sac": SAC,
     "td3": TD3,
     "dqn": DQN,
     "qrdqn": QRDQN,
+    "qrdqn-cvar": CVaRQRDQN,
 }
 #: The most training envs one run takes (``--n-envs``): each is a process (SubprocVecEnv), and
 #: spawning hundreds of them takes minutes in which the run cannot stop cleanly; more than
@@ -716,6 +719,7 @@ _POLICY_KWARGS_RULES: dict[str, Callable[[Any], Any]] = {
     "normalize_images": _boolean,
     "clip_mean": _number(0, open_low=True),
     "n_critics": _integer(1),
+    "cvar_alpha": _number(0, 1, open_low=True),  # qrdqn-cvar: the worst share ranked by
     "features_extractor_kwargs": _mapping,
 }
 
@@ -727,13 +731,32 @@ def _apply_rule(where: str, key: str, rule: Callable[[Any], Any], value: Any) ->
         raise ValueError(f"{where}: hyperparameter {key!r} must be {exc}, got {value!r}") from None
 
 
+def constructor_parameters(cls: type) -> dict[str, inspect.Parameter]:
+    """Return the named parameters of ``cls.__init__``, through ``**kwargs`` to its bases.
+
+    A subclass that adds one keyword and passes ``*args, **kwargs`` on (e.g.
+    :class:`policies.sb3.risk_averse.CVaRQRDQNPolicy`) takes its base's parameters too.
+    """
+    result: dict[str, inspect.Parameter] = {}
+    for klass in cls.__mro__:
+        if "__init__" not in vars(klass):
+            continue
+        parameters = inspect.signature(vars(klass)["__init__"]).parameters
+        for name, parameter in parameters.items():
+            if parameter.kind not in (parameter.VAR_POSITIONAL, parameter.VAR_KEYWORD):
+                result.setdefault(name, parameter)
+        if not any(p.kind is p.VAR_KEYWORD for p in parameters.values()):
+            break
+    return result
+
+
 def _check_policy_kwargs(where: str, algo: str, policy: Any, kwargs: Mapping[str, Any]) -> dict:
     classes = ALGOS[algo].policy_aliases
     policy_class = classes.get(policy, classes["MlpPolicy"]) if isinstance(policy, str) else None
     if policy_class is None:
         return dict(kwargs)
     skip = {"self", "observation_space", "action_space", "lr_schedule"}
-    valid = sorted(set(inspect.signature(policy_class.__init__).parameters) - skip)
+    valid = sorted(set(constructor_parameters(policy_class)) - skip)
     result = {}
     for key, value in kwargs.items():
         if key not in valid:

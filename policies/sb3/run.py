@@ -186,7 +186,7 @@ def check_run(run_dir: str | Path) -> Path:
             f" as final with {fix[:-1]} --timesteps {steps}`"
         )
     check_algorithm(str(args["algo"]), path)
-    observation_config(folder)
+    observation_config(str(folder))
     _filter_settings(args, folder)
     steps = saved_timesteps(path)
     if steps < target:
