@@ -4,16 +4,16 @@ The queue is every (arm, seed) of ``--arms`` x ``--seeds`` with one recipe (``RE
 ego-attention extractor on ``rs_gym/intersection-dense-v1``, left route, randomized, the flow
 of ``--flow``, the learner ``--algo`` with ``--hp`` overrides and the env options
 ``--env-options``; the same budget and hyperparameters for every arm). For each entry, in
-queue order, a run folder under ``ROOT/runs`` (``--root``) with that arm, seed, algorithm and
-env options is looked up: finished, it is skipped; unfinished (a machine that stopped), it is
-continued with ``train.py --resume FOLDER --trust-run`` (our own folders); missing, it is
-started. At most ``--jobs`` run at once, under ``nice``; each writes its log to ``ROOT/logs``.
-Stop it at any time (SIGINT/SIGTERM reach the runs, which save a checkpoint); start it again to
-go on.
+queue order, a run folder under ``ROOT/runs`` (``--root``) with that arm, seed, algorithm, env
+options and ``--hp`` is looked up: finished, it is skipped; unfinished (a machine that
+stopped), it is continued with ``train.py --resume FOLDER --trust-run`` (our own folders);
+missing, it is started. At most ``--jobs`` run at once, under ``nice``; each writes its log to
+``ROOT/logs``. Stop it at any time (SIGINT/SIGTERM reach the runs, which save a checkpoint);
+start it again to go on.
 
-Run: ``python scripts/rl_queue.py --root experiments/dense_v2 --algo qrdqn --hp n_steps=3
-buffer_size=100000 --env-options observation_turns=true --arms plain shadowing reach mask
---seeds 0 1 2 3 4`` (the comparison of ``docs/rl/dense_v1.md``).
+Run: ``python scripts/rl_queue.py --root experiments/comparison --algo qrdqn --hp n_steps=3
+buffer_size=100000 gamma=0.99 --env-options observation_turns=true --timesteps 100000 --arms
+plain shadowing reach mask --seeds 1 2 3 4 5`` (the comparison of ``docs/rl/dense_v1.md``).
 """
 
 from __future__ import annotations
@@ -45,16 +45,16 @@ RECIPE = [
 
 
 def find(
-    runs: Path, arm: str, seed: int, algo: str, options: dict[str, Any]
+    runs: Path, arm: str, seed: int, algo: str, options: dict[str, Any], hp: dict[str, Any]
 ) -> tuple[Path | None, bool]:
-    """The run folder of (arm, seed, algo, env options) under ``runs``; whether it is finished."""
+    """The run folder of (arm, seed, algo, env options, hp) under ``runs``; is it finished."""
     for folder in sorted(runs.glob("*")):
         path = folder / "args.yml"
         if not path.exists():
             continue
         args = yaml.safe_load(path.read_text())
         key = (run_kind(args), int(args["seed"]), args["algo"], args.get("env_options", {}))
-        if key == (arm, seed, algo, options):
+        if key == (arm, seed, algo, options) and args.get("hp", {}) == hp:
             return folder, (folder / "model.zip").exists()
     return None, False
 
@@ -78,6 +78,7 @@ def main() -> None:
                 print("\n".join(str(path) for path in pack_replay_buffer(folder)), flush=True)
         return
     options = {"flow_rate": args.flow, **parse_assignments(args.env_options, "--env-options")}
+    hp = parse_assignments(args.hp)
     runs = args.root / "runs"
     queue = [(arm, seed) for seed in args.seeds for arm in args.arms]
     running: list[subprocess.Popen[bytes]] = []
@@ -93,7 +94,7 @@ def main() -> None:
     signal.signal(signal.SIGTERM, stop)
     runs.mkdir(parents=True, exist_ok=True)
     for arm, seed in queue:
-        folder, finished = find(runs, arm, seed, args.algo, options)
+        folder, finished = find(runs, arm, seed, args.algo, options, hp)
         if finished:
             print(f"{arm} seed {seed}: finished ({folder})", flush=True)
             continue
