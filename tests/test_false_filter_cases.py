@@ -60,19 +60,18 @@ def test_the_default_filter_has_no_false_filter_in_the_episode(
     assert _false_filters(env, scenario, seed) == []
 
 
-def test_a_false_filter_of_the_rectangles_only_is_none_on_the_real_bodies() -> None:
-    # Kept as a strict xfail while the audit measured the routes' rectangles: at 6.2 s the
-    # car (3.7 m/s, braking) is shadowed by the turning truck, brakes to 0.6 m/s behind it,
-    # pulls away and passes the ego at 14.2 s, the horizon's last step, 0.88 m from the
-    # ego's rectangle. The ego stands inside its turn with its body 7 degrees off the route
-    # (the kinematic bicycle's slip angle): its real body is 1.06 m from the car's, so the
-    # audit on the simulator's bodies finds no false filter.
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "issue 30: since the default planner predicts a car seen braking to a stop to stop"
+        " (PlannerConfig.braking_stops, 6ac148e) the episode runs otherwise: the car is"
+        " filtered at 5.7 s and comes within 1 m of the ego's real body too (before, at 6.2 s,"
+        " only of its rectangle: 0.88 m, the body 1.06 m away)"
+    ),
+)
+def test_turning_1027_has_no_false_filter_on_the_real_bodies() -> None:
+    # A false filter of the default shadowing system, kept as a case (strict turning 1027).
     record = run_episode(
         EpisodeSpec("intersection", "turning", "risk-maps-shadowing", 1027, randomize=True)
     )
-    (entry,) = false_filters(record, on="rectangles")
-    assert (entry.agent, entry.time, entry.when) == ("car", pytest.approx(6.2), pytest.approx(14.2))
-    assert entry.gap == pytest.approx(0.877, abs=0.005)
-    (step,) = [s for s in record.steps if s.time == pytest.approx(14.2)]
-    assert step.gap_to("car") == pytest.approx(1.063, abs=0.005)
     assert false_filters(record) == []

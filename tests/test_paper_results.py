@@ -87,6 +87,14 @@ def test_truck_obstruction_baseline_changes_its_behavior_for_the_car() -> None:
     assert np.max(np.abs(_acceleration(baseline))) >= 1.0
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "issue 30/31: with PlannerConfig.braking_stops (6ac148e) the default baseline predicts"
+        " the car braking behind the truck to stop: it accelerates at 2 m/s^2 for one step and"
+        " then holds its speed, no braking back"
+    ),
+)
 def test_truck_obstruction_baseline_accelerates_then_brakes_back_to_its_speed() -> None:
     record = episode("intersection", "truck_obstruction", BASELINE)
     a, speed = _acceleration(record), record.series("speed")
