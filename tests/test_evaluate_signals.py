@@ -169,6 +169,7 @@ def test_a_second_signal_while_stopping_keeps_the_partial_episodes(
 
     monkeypatch.setattr(cli, "_run", run_then_signal)
     monkeypatch.setattr(cli, "_record_again", again)
+    before = signal.getsignal(signal.SIGTERM)  # SIG_DFL, or Ray's if a Ray test ran first
     argv = [*LONG_RUN[:6], "--episodes", "5", "--out", str(tmp_path)]
     assert cli.main(argv) == 143
     err = capsys.readouterr().err
@@ -176,4 +177,4 @@ def test_a_second_signal_while_stopping_keeps_the_partial_episodes(
     assert f"the 2 finished episode(s) are in {tmp_path / 'episodes.partial.csv'}" in err
     assert len(_rows(tmp_path / "episodes.partial.csv")) == 2
     assert {p.name for p in tmp_path.iterdir()} == {"episodes.partial.csv"}
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # restored
+    assert signal.getsignal(signal.SIGTERM) is before  # restored
