@@ -91,12 +91,8 @@ def test_the_opt_in_planner_waits_outside_the_late_truck_s_way() -> None:
     assert not _opt_in_episode("left", 1018, shadowing=False)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the ego creeps past its stop line into a gap at 11.5 s, aborts at 13 s when the"
-    " oncoming stream speeds up, and stops at 102.7 m in the way of a 12 m truck (w19) that is"
-    " 53-60 m away at 7.4 m/s; the truck hits it at 21.8 s (with the straight stretch the ego"
-    " waits at 94 m and passes at 40 s)",
-)
 def test_the_opt_in_planner_survives_left_1053() -> None:
+    # A strict xfail until this round (the ego crept past its stop line into a gap, aborted
+    # and stopped at 102.7 m in the way of a truck that hit it at 21.8 s); it passes since
+    # the ego's body margin and the planner's braking_stops (issue 30).
     assert not _opt_in_episode("left", 1053, shadowing=False)
