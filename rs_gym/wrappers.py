@@ -426,11 +426,6 @@ class RiskShadowingObservation(gym.ObservationWrapper, gym.utils.RecordConstruct
             return observation
         hidden = set(self.last_blanked)
         rows = [k for k, key in enumerate(self._row_ids) if key in hidden]
-        blanked = np.array(observation, copy=True)
-        if blanked.size % len(self._row_ids):
-            raise ValueError(
-                f"observation of shape {blanked.shape} does not split into"
-                f" {len(self._row_ids)} agent rows (info['agent_ids'])"
-            )
+        blanked = np.array(observation, copy=True)  # its rows were checked (_check_rows)
         blanked.reshape(len(self._row_ids), -1)[rows] = 0
         return blanked

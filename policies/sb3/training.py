@@ -249,6 +249,11 @@ def latest_model(run_dir: str | Path) -> tuple[Path, Path | None]:
     return model, replay if replay.is_file() else None
 
 
+def _gzip(source: Path, target: Path) -> None:
+    with open(source, "rb") as raw, gzip.open(target, "wb", compresslevel=1) as out:
+        shutil.copyfileobj(raw, out, length=1 << 20)
+
+
 def _gunzip(source: Path, target: Path) -> None:
     with gzip.open(source, "rb") as packed, open(target, "wb") as out:
         shutil.copyfileobj(packed, out, length=1 << 20)
@@ -273,12 +278,7 @@ def pack_replay_buffer(run_dir: str | Path) -> list[Path]:
     if replay is None:
         return [model]
     packed = replay.with_name(replay.name + ".gz")
-
-    def write(target: Path) -> None:
-        with open(replay, "rb") as source, gzip.open(target, "wb", compresslevel=1) as out:
-            shutil.copyfileobj(source, out, length=1 << 20)
-
-    _replace(write, packed)
+    _replace(partial(_gzip, replay), packed)
     return [model, packed]
 
 
